@@ -1,0 +1,13 @@
+//! The reconstruction objective `J = U + η/2·Φ`, its exact gradient (reverse sweep) and the
+//! forward-mode Jacobian of the marker residuals (conventions §4).
+
+mod adjoint;
+mod energy;
+mod frame;
+mod jacobian;
+mod mismatch;
+
+pub use energy::{energy, energy_weights};
+pub use frame::{FrameError, MarkerFrame, ORTHONORMAL_TOLERANCE};
+pub use jacobian::{MarkerJacobian, NormalEquations, marker_residual_jacobian, residuals};
+pub use mismatch::{Objective, ObjectiveTerms, Workspace};
