@@ -12,7 +12,9 @@ use crate::strain::{Strain, StrainComponent};
 #[non_exhaustive]
 pub enum LinearMapError {
     /// A column or the offset has another grid than the others.
-    #[error("{what} has {got} elements but the map is for {expected}; build every column on the arm's grid")]
+    #[error(
+        "{what} has {got} elements but the map is for {expected}; build every column on the arm's grid"
+    )]
     Grid {
         /// Which array.
         what: String,
@@ -22,7 +24,9 @@ pub enum LinearMapError {
         got: usize,
     },
     /// A profile has the wrong number of grid points for its component.
-    #[error("column {column} ({component}) has {got} values but {component} has {expected} grid points")]
+    #[error(
+        "column {column} ({component}) has {got} values but {component} has {expected} grid points"
+    )]
     ProfileLength {
         /// Column index.
         column: usize,
@@ -73,7 +77,9 @@ impl LinearStrainMap {
             });
         }
         if !offset.is_finite() {
-            return Err(LinearMapError::NonFinite { what: "offset".into() });
+            return Err(LinearMapError::NonFinite {
+                what: "offset".into(),
+            });
         }
         let p = columns.len();
         let mut kappa_columns = vec![0.0; (n - 1) * 3 * p];
@@ -87,7 +93,9 @@ impl LinearStrainMap {
                 });
             }
             if !col.is_finite() {
-                return Err(LinearMapError::NonFinite { what: format!("column {j}") });
+                return Err(LinearMapError::NonFinite {
+                    what: format!("column {j}"),
+                });
             }
             for i in 0..n - 1 {
                 for a in 0..3 {
@@ -209,7 +217,11 @@ impl LinearStrainMap {
     pub fn apply_into(&self, c: &[f64], out: &mut Strain) {
         let p = self.parameters;
         assert_eq!(c.len(), p, "expected {p} coefficients");
-        assert_eq!(out.elements(), self.elements, "strain buffer on another grid");
+        assert_eq!(
+            out.elements(),
+            self.elements,
+            "strain buffer on another grid"
+        );
         if self.kappa_active {
             for (i, (o, off)) in out.kappa.iter_mut().zip(&self.offset.kappa).enumerate() {
                 let block = &self.kappa_columns[i * 3 * p..(i + 1) * 3 * p];
@@ -274,7 +286,11 @@ impl LinearStrainMap {
     /// If the arm has another grid.
     #[must_use]
     pub fn energy_quadratic(&self, arm: &Arm) -> EnergyQuadratic {
-        assert_eq!(arm.elements(), self.elements, "map and arm on different grids");
+        assert_eq!(
+            arm.elements(),
+            self.elements,
+            "map and arm on different grids"
+        );
         let p = self.parameters;
         let w = energy_weights(arm);
         let rest = arm.rest_strain();
@@ -311,7 +327,11 @@ impl LinearStrainMap {
                 accumulate(&block[a * p..(a + 1) * p], w.nu[k][a], d);
             }
         }
-        EnergyQuadratic { hessian: h, linear: b, constant: u0 }
+        EnergyQuadratic {
+            hessian: h,
+            linear: b,
+            constant: u0,
+        }
     }
 }
 

@@ -26,7 +26,10 @@ impl Default for Pose {
 
 impl Pose {
     /// The identity pose.
-    pub const IDENTITY: Pose = Pose { lab_from_material: Mat3::IDENTITY, position: Vec3::ZERO };
+    pub const IDENTITY: Pose = Pose {
+        lab_from_material: Mat3::IDENTITY,
+        position: Vec3::ZERO,
+    };
 
     /// `q₁·q₂ = (R₁R₂, R₁x₂ + x₁)`.
     #[must_use]
@@ -65,7 +68,10 @@ pub fn left_jacobian(phi: Vec3) -> Mat3 {
 /// `(ω, v)` (angular, linear; body frame) for unit arc length.
 #[must_use]
 pub fn exp(omega: Vec3, v: Vec3) -> Pose {
-    Pose { lab_from_material: so3::exp(omega), position: left_jacobian(omega) * v }
+    Pose {
+        lab_from_material: so3::exp(omega),
+        position: left_jacobian(omega) * v,
+    }
 }
 
 /// `Log(q) = (ω, v)` with `ω = Log(R)`, `v = V(ω)⁻¹ x`; the inverse of [`exp`] for `|ω| < π`.

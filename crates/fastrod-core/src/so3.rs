@@ -68,7 +68,10 @@ pub fn rodrigues_coefficients(theta2: f64) -> (f64, f64, f64) {
                                     - t / 72.0
                                         * (1.0
                                             - t / 110.0
-                                                * (1.0 - t / 156.0 * (1.0 - t / 210.0 * (1.0 - t / 272.0)))))));
+                                                * (1.0
+                                                    - t / 156.0
+                                                        * (1.0
+                                                            - t / 210.0 * (1.0 - t / 272.0)))))));
         let b = 0.5
             * (1.0
                 - t / 12.0
@@ -80,7 +83,11 @@ pub fn rodrigues_coefficients(theta2: f64) -> (f64, f64, f64) {
                                         - t / 90.0
                                             * (1.0
                                                 - t / 132.0
-                                                    * (1.0 - t / 182.0 * (1.0 - t / 240.0 * (1.0 - t / 306.0))))))));
+                                                    * (1.0
+                                                        - t / 182.0
+                                                            * (1.0
+                                                                - t / 240.0
+                                                                    * (1.0 - t / 306.0))))))));
         let c = (1.0 / 6.0)
             * (1.0
                 - t / 20.0
@@ -92,12 +99,20 @@ pub fn rodrigues_coefficients(theta2: f64) -> (f64, f64, f64) {
                                         - t / 110.0
                                             * (1.0
                                                 - t / 156.0
-                                                    * (1.0 - t / 210.0 * (1.0 - t / 272.0 * (1.0 - t / 342.0))))))));
+                                                    * (1.0
+                                                        - t / 210.0
+                                                            * (1.0
+                                                                - t / 272.0
+                                                                    * (1.0 - t / 342.0))))))));
         (a, b, c)
     } else {
         let theta = theta2.sqrt();
         let (s, co) = theta.sin_cos();
-        (s / theta, (1.0 - co) / theta2, (theta - s) / (theta2 * theta))
+        (
+            s / theta,
+            (1.0 - co) / theta2,
+            (theta - s) / (theta2 * theta),
+        )
     }
 }
 
@@ -312,7 +327,10 @@ mod tests {
             assert!((b - (1.0 - co) / t2).abs() <= 1e-15, "b at {theta}");
             // c = (θ − sin θ)/θ³ suffers cancellation in libm form for small θ.
             if theta > 0.1 {
-                assert!((c - (theta - s) / (t2 * theta)).abs() <= 1e-13, "c at {theta}");
+                assert!(
+                    (c - (theta - s) / (t2 * theta)).abs() <= 1e-13,
+                    "c at {theta}"
+                );
             }
         }
         assert_eq!(rodrigues_coefficients(0.0), (1.0, 0.5, 1.0 / 6.0));
@@ -351,7 +369,11 @@ mod tests {
         let w = Vec3::new(-0.7, 0.4, 0.1);
         assert_eq!(hat(v) * w, v.cross(w));
         assert_eq!(vee(&hat(v)), v);
-        assert_close(&(hat(v) * hat(v)), &(v.outer(v) - Mat3::IDENTITY * v.norm_squared()), 1e-15);
+        assert_close(
+            &(hat(v) * hat(v)),
+            &(v.outer(v) - Mat3::IDENTITY * v.norm_squared()),
+            1e-15,
+        );
         // exp_and_right_jacobian agrees with the separate functions
         for phi in examples() {
             let (e, j) = exp_and_right_jacobian(phi);
@@ -415,7 +437,11 @@ mod tests {
     fn any_rotation_vector() -> impl Strategy<Value = Vec3> {
         (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, 0.0..3.1f64).prop_map(|(x, y, z, t)| {
             let v = Vec3::new(x, y, z);
-            if v.norm() < 1e-3 { Vec3::X * t } else { v.normalized() * t }
+            if v.norm() < 1e-3 {
+                Vec3::X * t
+            } else {
+                v.normalized() * t
+            }
         })
     }
 

@@ -66,7 +66,11 @@ impl StrainComponent {
     /// Number of grid points of this component on an `n`-element rod.
     #[must_use]
     pub fn grid_len(self, elements: usize) -> usize {
-        if self.is_curvature() { elements - 1 } else { elements }
+        if self.is_curvature() {
+            elements - 1
+        } else {
+            elements
+        }
     }
 }
 
@@ -95,7 +99,9 @@ impl StrainMask {
 
     /// The free components in order.
     pub fn components(self) -> impl Iterator<Item = StrainComponent> {
-        StrainComponent::ALL.into_iter().filter(move |c| self.contains(*c))
+        StrainComponent::ALL
+            .into_iter()
+            .filter(move |c| self.contains(*c))
     }
 
     /// Number of free components.
@@ -120,7 +126,9 @@ impl StrainMask {
     #[must_use]
     pub fn factors(self, nu: bool) -> Vec3 {
         let o = if nu { 3 } else { 0 };
-        Vec3(core::array::from_fn(|i| if self.0[o + i] { 1.0 } else { 0.0 }))
+        Vec3(core::array::from_fn(
+            |i| if self.0[o + i] { 1.0 } else { 0.0 },
+        ))
     }
 }
 
@@ -164,19 +172,28 @@ impl Strain {
     /// The straight, unstretched rod: `κ = 0`, `ν = e3`.
     #[must_use]
     pub fn straight(elements: usize) -> Strain {
-        Strain { kappa: vec![Vec3::ZERO; elements - 1], nu: vec![Vec3::Z; elements] }
+        Strain {
+            kappa: vec![Vec3::ZERO; elements - 1],
+            nu: vec![Vec3::Z; elements],
+        }
     }
 
     /// All zeros (the layout of a gradient).
     #[must_use]
     pub fn zeros(elements: usize) -> Strain {
-        Strain { kappa: vec![Vec3::ZERO; elements - 1], nu: vec![Vec3::ZERO; elements] }
+        Strain {
+            kappa: vec![Vec3::ZERO; elements - 1],
+            nu: vec![Vec3::ZERO; elements],
+        }
     }
 
     /// Constant strains `κ`, `ν` along the whole rod.
     #[must_use]
     pub fn uniform(elements: usize, kappa: Vec3, nu: Vec3) -> Strain {
-        Strain { kappa: vec![kappa; elements - 1], nu: vec![nu; elements] }
+        Strain {
+            kappa: vec![kappa; elements - 1],
+            nu: vec![nu; elements],
+        }
     }
 
     /// Number of elements `n`.
@@ -188,12 +205,20 @@ impl Strain {
     /// Value of component `c` at grid point `i`.
     #[must_use]
     pub fn get(&self, c: StrainComponent, i: usize) -> f64 {
-        if c.is_curvature() { self.kappa[i][c.axis()] } else { self.nu[i][c.axis()] }
+        if c.is_curvature() {
+            self.kappa[i][c.axis()]
+        } else {
+            self.nu[i][c.axis()]
+        }
     }
 
     /// Mutable access to component `c` at grid point `i`.
     pub fn get_mut(&mut self, c: StrainComponent, i: usize) -> &mut f64 {
-        if c.is_curvature() { &mut self.kappa[i][c.axis()] } else { &mut self.nu[i][c.axis()] }
+        if c.is_curvature() {
+            &mut self.kappa[i][c.axis()]
+        } else {
+            &mut self.nu[i][c.axis()]
+        }
     }
 
     /// Whether every entry is finite.
@@ -230,7 +255,9 @@ mod tests {
         assert_eq!(json, r#"["kappa1","kappa2","kappa3"]"#);
         let back: StrainMask = serde_json::from_str(&json).unwrap();
         assert_eq!(back, StrainMask::BEND_TWIST);
-        let err = serde_json::from_str::<StrainMask>(r#"["kappa4"]"#).unwrap_err().to_string();
+        let err = serde_json::from_str::<StrainMask>(r#"["kappa4"]"#)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("kappa4") && err.contains("nu3"), "{err}");
     }
 
@@ -242,6 +269,9 @@ mod tests {
         *s.get_mut(StrainComponent::Kappa3, 3) = 2.0;
         assert_eq!(s.kappa[3][2], 2.0);
         assert_eq!(s.get(StrainComponent::Nu3, 4), 1.0);
-        assert_eq!(StrainComponent::from_name("nu2"), Some(StrainComponent::Nu2));
+        assert_eq!(
+            StrainComponent::from_name("nu2"),
+            Some(StrainComponent::Nu2)
+        );
     }
 }

@@ -36,6 +36,9 @@ pub enum ArmError {
 
 impl ArmError {
     pub(crate) fn invalid(field: impl Into<String>, problem: impl Into<String>) -> ArmError {
-        ArmError::Invalid { field: field.into(), problem: problem.into() }
+        ArmError::Invalid {
+            field: field.into(),
+            problem: problem.into(),
+        }
     }
 }

@@ -58,7 +58,10 @@ impl From<Arm> for ArmSpec {
 
 fn check_positive(field: &str, v: f64) -> Result<(), ArmError> {
     if !v.is_finite() || v <= 0.0 {
-        return Err(ArmError::invalid(field, format!("must be a positive finite number, got {v}")));
+        return Err(ArmError::invalid(
+            field,
+            format!("must be a positive finite number, got {v}"),
+        ));
     }
     Ok(())
 }
@@ -67,7 +70,10 @@ fn check_len<T>(field: &str, v: &[T], expected: usize, what: &str) -> Result<(),
     if v.len() != expected {
         return Err(ArmError::invalid(
             field,
-            format!("has {} entries but the arm needs {expected} ({what})", v.len()),
+            format!(
+                "has {} entries but the arm needs {expected} ({what})",
+                v.len()
+            ),
         ));
     }
     Ok(())
@@ -91,7 +97,10 @@ impl Arm {
     pub fn from_spec(spec: ArmSpec) -> Result<Arm, ArmError> {
         let n = spec.elements;
         if n < 2 {
-            return Err(ArmError::invalid("elements", format!("must be at least 2, got {n}")));
+            return Err(ArmError::invalid(
+                "elements",
+                format!("must be at least 2, got {n}"),
+            ));
         }
         check_positive("length", spec.length)?;
         let length = spec.length;
@@ -112,8 +121,10 @@ impl Arm {
             }
             None => vec![length / n as f64; n],
         };
-        let rest_voronoi_lengths: Vec<f64> =
-            rest_lengths.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+        let rest_voronoi_lengths: Vec<f64> = rest_lengths
+            .windows(2)
+            .map(|w| 0.5 * (w[0] + w[1]))
+            .collect();
         let mut node_arc_lengths = Vec::with_capacity(n + 1);
         let mut s = 0.0;
         node_arc_lengths.push(0.0);
@@ -123,12 +134,17 @@ impl Arm {
         }
         // The last node sits at L exactly, whatever the rounding of the sum.
         node_arc_lengths[n] = length;
-        let element_centres: Vec<f64> =
-            (0..n).map(|k| node_arc_lengths[k] + 0.5 * rest_lengths[k]).collect();
+        let element_centres: Vec<f64> = (0..n)
+            .map(|k| node_arc_lengths[k] + 0.5 * rest_lengths[k])
+            .collect();
 
         // Cross-section
         let cs = &spec.cross_section;
-        let given = [cs.radius.is_some(), cs.element_radius.is_some(), cs.node_radius.is_some()];
+        let given = [
+            cs.radius.is_some(),
+            cs.element_radius.is_some(),
+            cs.node_radius.is_some(),
+        ];
         if given.iter().filter(|g| **g).count() != 1 {
             return Err(ArmError::invalid(
                 "cross_section",
@@ -158,15 +174,21 @@ impl Arm {
         check_positive("material.shear_modulus", mat.shear_modulus)?;
         check_positive("material.density", mat.density)?;
         check_positive("material.shear_factor", mat.shear_factor)?;
-        let (e, g, rho, alpha_c) =
-            (mat.youngs_modulus, mat.shear_modulus, mat.density, mat.shear_factor);
+        let (e, g, rho, alpha_c) = (
+            mat.youngs_modulus,
+            mat.shear_modulus,
+            mat.density,
+            mat.shear_factor,
+        );
 
         // PyElastica's factory function, in its order of operations.
         let pi = std::f64::consts::PI;
         let area: Vec<f64> = element_radius.iter().map(|r| pi * r * r).collect();
         let i1: Vec<f64> = area.iter().map(|a| a * a / (4.0 * pi)).collect();
-        let bend_element: Vec<Vec3> =
-            i1.iter().map(|&i| Vec3::new(e * i, e * i, g * (2.0 * i))).collect();
+        let bend_element: Vec<Vec3> = i1
+            .iter()
+            .map(|&i| Vec3::new(e * i, e * i, g * (2.0 * i)))
+            .collect();
         let derived_bend: Vec<Vec3> = (0..n - 1)
             .map(|i| {
                 let (la, lb) = (rest_lengths[i], rest_lengths[i + 1]);
@@ -175,11 +197,18 @@ impl Arm {
                 }))
             })
             .collect();
-        let derived_shear: Vec<Vec3> =
-            area.iter().map(|&a| Vec3::new(alpha_c * g * a, alpha_c * g * a, e * a)).collect();
+        let derived_shear: Vec<Vec3> = area
+            .iter()
+            .map(|&a| Vec3::new(alpha_c * g * a, alpha_c * g * a, e * a))
+            .collect();
         let (bend_stiffness, shear_stiffness) = match &spec.stiffness {
             Some(st) => {
-                check_len("stiffness.bend", &st.bend, n - 1, "one per Voronoi point, n − 1")?;
+                check_len(
+                    "stiffness.bend",
+                    &st.bend,
+                    n - 1,
+                    "one per Voronoi point, n − 1",
+                )?;
                 check_len("stiffness.shear", &st.shear, n, "one per element")?;
                 for (i, b) in st.bend.iter().enumerate() {
                     for a in 0..3 {
@@ -195,8 +224,11 @@ impl Arm {
             }
             None => (derived_bend, derived_shear),
         };
-        let volume: Vec<f64> =
-            element_radius.iter().zip(&rest_lengths).map(|(r, l)| pi * r.powi(2) * l).collect();
+        let volume: Vec<f64> = element_radius
+            .iter()
+            .zip(&rest_lengths)
+            .map(|(r, l)| pi * r.powi(2) * l)
+            .collect();
         let mut mass = vec![0.0; n + 1];
         for k in 0..n {
             mass[k] += 0.5 * rho * volume[k];
@@ -215,9 +247,17 @@ impl Arm {
         let mut rest_strain = Strain::straight(n);
         if let Some(rs) = &spec.rest_strain {
             if let Some(k) = &rs.kappa {
-                check_len("rest_strain.kappa", k, n - 1, "one per Voronoi point, n − 1")?;
+                check_len(
+                    "rest_strain.kappa",
+                    k,
+                    n - 1,
+                    "one per Voronoi point, n − 1",
+                )?;
                 if k.iter().any(|v| !v.is_finite()) {
-                    return Err(ArmError::invalid("rest_strain.kappa", "holds NaN or infinity"));
+                    return Err(ArmError::invalid(
+                        "rest_strain.kappa",
+                        "holds NaN or infinity",
+                    ));
                 }
                 rest_strain.kappa = k.clone();
             }
@@ -240,16 +280,25 @@ impl Arm {
         if b.d1.dot(b.d3).abs() > 1e-9 {
             return Err(ArmError::invalid(
                 "base.d1",
-                format!("must be orthogonal to base.d3 (d1·d3 = {:e})", b.d1.dot(b.d3)),
+                format!(
+                    "must be orthogonal to base.d3 (d1·d3 = {:e})",
+                    b.d1.dot(b.d3)
+                ),
             ));
         }
         let d2 = b.d3.cross(b.d1);
-        let base = Pose { lab_from_material: Mat3::from_columns(b.d1, d2, b.d3), position: b.position };
+        let base = Pose {
+            lab_from_material: Mat3::from_columns(b.d1, d2, b.d3),
+            position: b.position,
+        };
 
         // Markers
         let s_m = &spec.markers.arc_lengths;
         if s_m.is_empty() {
-            return Err(ArmError::invalid("markers.arc_lengths", "is empty; give at least one marker"));
+            return Err(ArmError::invalid(
+                "markers.arc_lengths",
+                "is empty; give at least one marker",
+            ));
         }
         let mut markers = Vec::with_capacity(s_m.len());
         for (m, &s) in s_m.iter().enumerate() {
@@ -269,13 +318,20 @@ impl Arm {
                     ),
                 ));
             }
-            markers.push(MarkerLocation::locate(s.min(length), &node_arc_lengths, &element_centres));
+            markers.push(MarkerLocation::locate(
+                s.min(length),
+                &node_arc_lengths,
+                &element_centres,
+            ));
         }
 
         // Reconstruction defaults
         let rec = &spec.reconstruction;
         if rec.basis_functions == 0 {
-            return Err(ArmError::invalid("reconstruction.basis_functions", "must be at least 1"));
+            return Err(ArmError::invalid(
+                "reconstruction.basis_functions",
+                "must be at least 1",
+            ));
         }
         if rec.hidden_layers.is_empty() || rec.hidden_layers.contains(&0) {
             return Err(ArmError::invalid(
@@ -341,9 +397,14 @@ impl Arm {
     /// # Errors
     /// [`ArmError::Io`], [`ArmError::Toml`], [`ArmError::Json`] or [`ArmError::Invalid`].
     pub fn load(path: &Path) -> Result<Arm, ArmError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ArmError::Io { path: path.display().to_string(), source })?;
-        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+        let text = std::fs::read_to_string(path).map_err(|source| ArmError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+        {
             Arm::from_json_str(&text)
         } else {
             Arm::from_toml_str(&text)
@@ -364,7 +425,8 @@ impl Arm {
     /// # Errors
     /// [`ArmError::Json`] or [`ArmError::Invalid`].
     pub fn from_json_str(text: &str) -> Result<Arm, ArmError> {
-        let spec: ArmSpec = serde_json::from_str(text).map_err(|e| ArmError::Json(e.to_string()))?;
+        let spec: ArmSpec =
+            serde_json::from_str(text).map_err(|e| ArmError::Json(e.to_string()))?;
         Arm::from_spec(spec)
     }
 
@@ -537,7 +599,11 @@ impl Arm {
             v.iter().flat_map(|x| x.0).collect()
         }
         if self.elements() != other.elements() {
-            return Some(format!("{} elements vs {}", self.elements(), other.elements()));
+            return Some(format!(
+                "{} elements vs {}",
+                self.elements(),
+                other.elements()
+            ));
         }
         if !close_all(&self.rest_lengths, &other.rest_lengths) {
             return Some("rest lengths differ".into());

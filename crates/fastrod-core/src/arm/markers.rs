@@ -46,9 +46,17 @@ impl MarkerLocation {
         } else {
             // i with c_i <= s < c_{i+1}
             let i = centre.partition_point(|&c| c <= s) - 1;
-            OrientationSource::Between { voronoi: i, h: s - centre[i] }
+            OrientationSource::Between {
+                voronoi: i,
+                h: s - centre[i],
+            }
         };
-        MarkerLocation { arc_length: s, element, offset, orientation }
+        MarkerLocation {
+            arc_length: s,
+            element,
+            offset,
+            orientation,
+        }
     }
 }
 
@@ -61,15 +69,24 @@ mod tests {
         let s_node = [0.0, 1.0, 2.0, 3.0];
         let centre = [0.5, 1.5, 2.5];
         let m = MarkerLocation::locate(3.0, &s_node, &centre);
-        assert_eq!((m.element, m.offset, m.orientation), (2, 1.0, OrientationSource::Tip));
+        assert_eq!(
+            (m.element, m.offset, m.orientation),
+            (2, 1.0, OrientationSource::Tip)
+        );
         let m = MarkerLocation::locate(1.0, &s_node, &centre);
         assert_eq!(m.element, 0);
         assert_eq!(m.offset, 1.0);
-        assert_eq!(m.orientation, OrientationSource::Between { voronoi: 0, h: 0.5 });
+        assert_eq!(
+            m.orientation,
+            OrientationSource::Between { voronoi: 0, h: 0.5 }
+        );
         let m = MarkerLocation::locate(0.25, &s_node, &centre);
         assert_eq!((m.element, m.orientation), (0, OrientationSource::Base));
         let m = MarkerLocation::locate(1.5, &s_node, &centre);
-        assert_eq!(m.orientation, OrientationSource::Between { voronoi: 1, h: 0.0 });
+        assert_eq!(
+            m.orientation,
+            OrientationSource::Between { voronoi: 1, h: 0.0 }
+        );
         let m = MarkerLocation::locate(2.7, &s_node, &centre);
         assert_eq!((m.element, m.orientation), (2, OrientationSource::Tip));
     }

@@ -47,7 +47,10 @@ pub fn br2() -> ArmSpec {
         elements: 100,
         length,
         rest_lengths: None,
-        cross_section: CrossSectionSpec { radius: Some(br2_radius()), ..Default::default() },
+        cross_section: CrossSectionSpec {
+            radius: Some(br2_radius()),
+            ..Default::default()
+        },
         material: MaterialSpec {
             youngs_modulus: 3.0e6,
             shear_modulus: 3.0e6 / (0.5 + 1.0),
@@ -61,7 +64,9 @@ pub fn br2() -> ArmSpec {
             d1: Vec3::new(1.0, 0.0, 0.0),
             d3: Vec3::new(0.0, 0.0, -1.0),
         },
-        markers: MarkersSpec { arc_lengths: vec![length / 3.0, 2.0 * length / 3.0, length] },
+        markers: MarkersSpec {
+            arc_lengths: vec![length / 3.0, 2.0 * length / 3.0, length],
+        },
         free_strains: StrainMask::BEND_TWIST,
         reconstruction: ReconstructionSpec {
             basis_functions: 3,
@@ -111,7 +116,9 @@ pub fn octopus() -> ArmSpec {
             d1: Vec3::new(0.0, 0.0, -1.0),
             d3: Vec3::new(1.0, 0.0, 0.0),
         },
-        markers: MarkersSpec { arc_lengths: (1..=8).map(|m| length * m as f64 / 8.0).collect() },
+        markers: MarkersSpec {
+            arc_lengths: (1..=8).map(|m| length * m as f64 / 8.0).collect(),
+        },
         free_strains: StrainMask::ALL,
         reconstruction: ReconstructionSpec {
             basis_functions: 4,

@@ -41,7 +41,11 @@ impl Posture {
     /// Largest node distance to `other` [m].
     #[must_use]
     pub fn max_position_diff(&self, other: &Posture) -> f64 {
-        self.position.iter().zip(&other.position).map(|(a, b)| (*a - *b).norm()).fold(0.0, f64::max)
+        self.position
+            .iter()
+            .zip(&other.position)
+            .map(|(a, b)| (*a - *b).norm())
+            .fold(0.0, f64::max)
     }
 
     /// Largest director entry difference to `other`.
@@ -67,8 +71,18 @@ impl Posture {
 /// If the strain or posture does not have the arm's number of elements.
 pub fn integrate_into(arm: &Arm, strain: &Strain, posture: &mut Posture) {
     let n = arm.elements();
-    assert_eq!(strain.nu.len(), n, "strain has {} elements, arm {n}", strain.nu.len());
-    assert_eq!(posture.elements(), n, "posture has {} elements, arm {n}", posture.elements());
+    assert_eq!(
+        strain.nu.len(),
+        n,
+        "strain has {} elements, arm {n}",
+        strain.nu.len()
+    );
+    assert_eq!(
+        posture.elements(),
+        n,
+        "posture has {} elements, arm {n}",
+        posture.elements()
+    );
     let l0 = arm.rest_lengths();
     let d0 = arm.rest_voronoi_lengths();
     let base = arm.base();

@@ -17,8 +17,18 @@ use crate::strain::Strain;
 /// If the posture or strain does not have the arm's number of elements.
 pub fn strain_of_posture_into(arm: &Arm, posture: &Posture, strain: &mut Strain) {
     let n = arm.elements();
-    assert_eq!(posture.elements(), n, "posture has {} elements, arm {n}", posture.elements());
-    assert_eq!(strain.nu.len(), n, "strain has {} elements, arm {n}", strain.nu.len());
+    assert_eq!(
+        posture.elements(),
+        n,
+        "posture has {} elements, arm {n}",
+        posture.elements()
+    );
+    assert_eq!(
+        strain.nu.len(),
+        n,
+        "strain has {} elements, arm {n}",
+        strain.nu.len()
+    );
     let l0 = arm.rest_lengths();
     let d0 = arm.rest_voronoi_lengths();
     let r = &posture.lab_from_material;

@@ -24,16 +24,26 @@ pub fn pose_at(loc: &MarkerLocation, strain: &Strain, posture: &Posture) -> Pose
             posture.lab_from_material[voronoi] * so3::exp(strain.kappa[voronoi] * h)
         }
     };
-    Pose { lab_from_material, position }
+    Pose {
+        lab_from_material,
+        position,
+    }
 }
 
 /// The pose at arc length `s ∈ [0, L]` (clamped to the rod).
 #[must_use]
 pub fn pose_at_arc_length(arm: &Arm, strain: &Strain, posture: &Posture, s: f64) -> Pose {
     if s <= 0.0 {
-        return Pose { lab_from_material: posture.lab_from_material[0], position: posture.position[0] };
+        return Pose {
+            lab_from_material: posture.lab_from_material[0],
+            position: posture.position[0],
+        };
     }
-    let loc = MarkerLocation::locate(s.min(arm.length()), arm.node_arc_lengths(), arm.element_centres());
+    let loc = MarkerLocation::locate(
+        s.min(arm.length()),
+        arm.node_arc_lengths(),
+        arm.element_centres(),
+    );
     pose_at(&loc, strain, posture)
 }
 

@@ -97,7 +97,12 @@ fn reverse_sweep(
     gradient: &mut Strain,
 ) {
     let n = arm.elements();
-    assert_eq!(gradient.nu.len(), n, "gradient buffer has {} elements, arm {n}", gradient.nu.len());
+    assert_eq!(
+        gradient.nu.len(),
+        n,
+        "gradient buffer has {} elements, arm {n}",
+        gradient.nu.len()
+    );
     let mask = objective.free_strains();
     let (fk, fn_) = (mask.factors(false), mask.factors(true));
     let (want_kappa, want_nu) = (mask.any_kappa(), mask.any_nu());
@@ -132,7 +137,9 @@ fn reverse_sweep(
         if want_nu {
             let d = nu_k - rest.nu[k];
             let s = shear[k];
-            gradient.nu[k] = Vec3(core::array::from_fn(|a| fn_[a] * (body[a] + l0[k] * s[a] * d[a])));
+            gradient.nu[k] = Vec3(core::array::from_fn(|a| {
+                fn_[a] * (body[a] + l0[k] * s[a] * d[a])
+            }));
         } else {
             gradient.nu[k] = Vec3::ZERO;
         }
@@ -171,8 +178,9 @@ fn reverse_sweep(
             if want_kappa {
                 let d = strain.kappa[k] - rest.kappa[k];
                 let b = bend[k];
-                gradient.kappa[k] =
-                    Vec3(core::array::from_fn(|a| fk[a] * (dkappa[a] + d0[k] * b[a] * d[a])));
+                gradient.kappa[k] = Vec3(core::array::from_fn(|a| {
+                    fk[a] * (dkappa[a] + d0[k] * b[a] * d[a])
+                }));
             } else {
                 gradient.kappa[k] = Vec3::ZERO;
             }

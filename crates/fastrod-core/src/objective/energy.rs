@@ -24,7 +24,10 @@ pub(crate) fn energy_masked(arm: &Arm, mask: StrainMask, strain: &Strain) -> f64
             let d = strain.kappa[i] - rest.kappa[i];
             let b = arm.bend_stiffness()[i];
             let w = arm.rest_voronoi_lengths()[i];
-            u += w * (f[0] * b[0] * d[0] * d[0] + f[1] * b[1] * d[1] * d[1] + f[2] * b[2] * d[2] * d[2]);
+            u += w
+                * (f[0] * b[0] * d[0] * d[0]
+                    + f[1] * b[1] * d[1] * d[1]
+                    + f[2] * b[2] * d[2] * d[2]);
         }
     }
     if mask.any_nu() {
@@ -33,7 +36,10 @@ pub(crate) fn energy_masked(arm: &Arm, mask: StrainMask, strain: &Strain) -> f64
             let d = strain.nu[k] - rest.nu[k];
             let s = arm.shear_stiffness()[k];
             let w = arm.rest_lengths()[k];
-            u += w * (f[0] * s[0] * d[0] * d[0] + f[1] * s[1] * d[1] * d[1] + f[2] * s[2] * d[2] * d[2]);
+            u += w
+                * (f[0] * s[0] * d[0] * d[0]
+                    + f[1] * s[1] * d[1] * d[1]
+                    + f[2] * s[2] * d[2] * d[2]);
         }
     }
     0.5 * u
@@ -54,6 +60,11 @@ pub fn energy_weights(arm: &Arm) -> Strain {
             .zip(arm.rest_voronoi_lengths())
             .map(|(b, w)| scale(*b, *w, fk))
             .collect(),
-        nu: arm.shear_stiffness().iter().zip(arm.rest_lengths()).map(|(s, w)| scale(*s, *w, fn_)).collect(),
+        nu: arm
+            .shear_stiffness()
+            .iter()
+            .zip(arm.rest_lengths())
+            .map(|(s, w)| scale(*s, *w, fn_))
+            .collect(),
     }
 }

@@ -80,7 +80,11 @@ impl MarkerFrame {
         lab_from_material: Vec<Mat3>,
         valid: Vec<bool>,
     ) -> Result<MarkerFrame, FrameError> {
-        let f = MarkerFrame { position, lab_from_material, valid };
+        let f = MarkerFrame {
+            position,
+            lab_from_material,
+            valid,
+        };
         f.check()?;
         Ok(f)
     }
@@ -146,18 +150,28 @@ impl MarkerFrame {
             });
         }
         if self.valid.len() != m {
-            return Err(FrameError::Length { field: "valid", expected: m, got: self.valid.len() });
+            return Err(FrameError::Length {
+                field: "valid",
+                expected: m,
+                got: self.valid.len(),
+            });
         }
         for i in 0..m {
             if !self.valid[i] {
                 continue;
             }
             if !self.position[i].is_finite() {
-                return Err(FrameError::NonFinite { marker: i, field: "position" });
+                return Err(FrameError::NonFinite {
+                    marker: i,
+                    field: "position",
+                });
             }
             let r = &self.lab_from_material[i];
             if !r.is_finite() {
-                return Err(FrameError::NonFinite { marker: i, field: "director" });
+                return Err(FrameError::NonFinite {
+                    marker: i,
+                    field: "director",
+                });
             }
             let error = r.orthonormality_error();
             if error > ORTHONORMAL_TOLERANCE {

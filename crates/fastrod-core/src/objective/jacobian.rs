@@ -168,7 +168,8 @@ impl Objective {
         // energy part: constant Hessian, affine gradient
         out.hessian.copy_from_slice(&energy.hessian);
         for j in 0..p {
-            out.gradient[j] = energy.linear[j] + dot(&energy.hessian[j * p..(j + 1) * p], coefficients);
+            out.gradient[j] =
+                energy.linear[j] + dot(&energy.hessian[j * p..(j + 1) * p], coefficients);
         }
         let wx = self.position_weight();
         let wr2 = 2.0 * self.rotation_weight();
@@ -200,8 +201,16 @@ impl Objective {
 fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut MarkerJacobian) {
     let n = arm.elements();
     let p = map.parameters();
-    assert_eq!(jac.parameters, p, "Jacobian buffer for {} parameters, map has {p}", jac.parameters);
-    assert_eq!(jac.position.len(), arm.marker_count() * 3 * p, "Jacobian buffer for another marker count");
+    assert_eq!(
+        jac.parameters, p,
+        "Jacobian buffer for {} parameters, map has {p}",
+        jac.parameters
+    );
+    assert_eq!(
+        jac.position.len(),
+        arm.marker_count() * 3 * p,
+        "Jacobian buffer for another marker count"
+    );
     let (kappa_active, nu_active) = map.changes();
     ws.tangent.resize(9 * p, 0.0);
     let (dphi, rest) = ws.tangent.split_at_mut(3 * p);
@@ -273,7 +282,12 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
 /// valid marker `√w_x·(x(s_m) − x_m)` (3) and `√w_R·vec(R(s_m) − R_m)` (9, row-major). For
 /// tests and for solvers that want the plain residual form.
 #[must_use]
-pub fn residuals(objective: &Objective, arm: &Arm, strain: &Strain, frame: &MarkerFrame) -> Vec<f64> {
+pub fn residuals(
+    objective: &Objective,
+    arm: &Arm,
+    strain: &Strain,
+    frame: &MarkerFrame,
+) -> Vec<f64> {
     let mut ws = Workspace::new(arm);
     forward(arm, strain, &mut ws, false);
     let w = energy_weights(arm);
@@ -289,7 +303,10 @@ pub fn residuals(objective: &Objective, arm: &Arm, strain: &Strain, frame: &Mark
             r.push(w.nu[k][a].sqrt() * (strain.nu[k][a] - rest.nu[k][a]));
         }
     }
-    let (sx, sr) = (objective.position_weight().sqrt(), objective.rotation_weight().sqrt());
+    let (sx, sr) = (
+        objective.position_weight().sqrt(),
+        objective.rotation_weight().sqrt(),
+    );
     for m in 0..frame.len() {
         if !frame.valid[m] {
             continue;
@@ -314,7 +331,10 @@ pub fn marker_residual_jacobian(
     frame: &MarkerFrame,
 ) -> Vec<f64> {
     let p = jacobian.parameters();
-    let (sx, sr) = (objective.position_weight().sqrt(), objective.rotation_weight().sqrt());
+    let (sx, sr) = (
+        objective.position_weight().sqrt(),
+        objective.rotation_weight().sqrt(),
+    );
     let mut out = Vec::new();
     for m in 0..frame.len() {
         if !frame.valid[m] {

@@ -112,8 +112,15 @@ impl Objective {
     /// If `η` is not positive and finite (check user input before).
     #[must_use]
     pub fn with_eta(arm: &Arm, eta: f64) -> Objective {
-        assert!(eta.is_finite() && eta > 0.0, "η must be positive and finite, got {eta}");
-        Objective { eta, length: arm.length(), mask: arm.free_strains() }
+        assert!(
+            eta.is_finite() && eta > 0.0,
+            "η must be positive and finite, got {eta}"
+        );
+        Objective {
+            eta,
+            length: arm.length(),
+            mask: arm.free_strains(),
+        }
     }
 
     /// `η`.
@@ -166,7 +173,11 @@ impl Objective {
         ws: &mut Workspace,
         direct_gradients: bool,
     ) -> ObjectiveTerms {
-        assert_eq!(frame.len(), arm.marker_count(), "frame and arm have different marker counts");
+        assert_eq!(
+            frame.len(),
+            arm.marker_count(),
+            "frame and arm have different marker counts"
+        );
         let inv_l2 = 1.0 / (self.length * self.length);
         let wx = self.position_weight();
         let wr = self.rotation_weight();
@@ -195,7 +206,13 @@ impl Objective {
             }
         }
         let energy = energy_masked(arm, self.mask, strain);
-        ObjectiveTerms { energy, mismatch: phi, value: energy + 0.5 * self.eta * phi, valid_markers: valid, eta: self.eta }
+        ObjectiveTerms {
+            energy,
+            mismatch: phi,
+            value: energy + 0.5 * self.eta * phi,
+            valid_markers: valid,
+            eta: self.eta,
+        }
     }
 }
 
@@ -203,8 +220,19 @@ impl Objective {
 /// marker poses and the marker span steps.
 pub(crate) fn forward(arm: &Arm, strain: &Strain, ws: &mut Workspace, jacobians: bool) {
     let n = arm.elements();
-    assert_eq!(strain.nu.len(), n, "strain has {} elements, arm {n}", strain.nu.len());
-    assert_eq!(strain.kappa.len(), n - 1, "strain kappa has {} points, arm {}", strain.kappa.len(), n - 1);
+    assert_eq!(
+        strain.nu.len(),
+        n,
+        "strain has {} elements, arm {n}",
+        strain.nu.len()
+    );
+    assert_eq!(
+        strain.kappa.len(),
+        n - 1,
+        "strain kappa has {} points, arm {}",
+        strain.kappa.len(),
+        n - 1
+    );
     let l0 = arm.rest_lengths();
     let d0 = arm.rest_voronoi_lengths();
     let base = arm.base();
@@ -248,6 +276,9 @@ pub(crate) fn forward(arm: &Arm, strain: &Strain, ws: &mut Workspace, jacobians:
                 posture.lab_from_material[voronoi] * e
             }
         };
-        ws.marker_pose[m] = Pose { lab_from_material, position };
+        ws.marker_pose[m] = Pose {
+            lab_from_material,
+            position,
+        };
     }
 }
