@@ -473,3 +473,95 @@ mod tests {
         assert_eq!(Mat3::from_columns(a.column(0), a.column(1), a.column(2)), a);
     }
 }
+
+/// Kernels generic over fused multiply–add.
+///
+/// Rust never contracts `a·b + c` into an FMA on its own, and `f64::mul_add` without the
+/// `fma` target feature is a slow library call. The hot loops are therefore written once
+/// over `madd::<F>` and compiled twice: `F = true` inside `#[target_feature(enable =
+/// "avx2,fma")]` functions chosen at run time, `F = false` for any x86-64 or other CPU. The
+/// two agree to round-off.
+pub mod fused {
+    use super::{Mat3, Vec3};
+
+    /// `a·b + c`, fused when `F`.
+    #[inline(always)]
+    #[must_use]
+    pub fn madd<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+        if F { a.mul_add(b, c) } else { a * b + c }
+    }
+
+    /// `A·B`.
+    #[inline(always)]
+    #[must_use]
+    pub fn mat_mul<const F: bool>(a: &Mat3, b: &Mat3) -> Mat3 {
+        let (a, b) = (&a.0, &b.0);
+        let mut out = [[0.0; 3]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                out[i][j] = madd::<F>(
+                    a[i][2],
+                    b[2][j],
+                    madd::<F>(a[i][1], b[1][j], a[i][0] * b[0][j]),
+                );
+            }
+        }
+        Mat3(out)
+    }
+
+    /// `A·v`.
+    #[inline(always)]
+    #[must_use]
+    pub fn mat_vec<const F: bool>(a: &Mat3, v: Vec3) -> Vec3 {
+        let (a, v) = (&a.0, v.0);
+        Vec3(core::array::from_fn(|i| {
+            madd::<F>(a[i][2], v[2], madd::<F>(a[i][1], v[1], a[i][0] * v[0]))
+        }))
+    }
+
+    /// `Aᵀ·v`.
+    #[inline(always)]
+    #[must_use]
+    pub fn mat_t_vec<const F: bool>(a: &Mat3, v: Vec3) -> Vec3 {
+        let (a, v) = (&a.0, v.0);
+        Vec3(core::array::from_fn(|i| {
+            madd::<F>(a[2][i], v[2], madd::<F>(a[1][i], v[1], a[0][i] * v[0]))
+        }))
+    }
+
+    /// `a × b`.
+    #[inline(always)]
+    #[must_use]
+    pub fn cross<const F: bool>(a: Vec3, b: Vec3) -> Vec3 {
+        let (a, b) = (a.0, b.0);
+        Vec3([
+            madd::<F>(a[1], b[2], -(a[2] * b[1])),
+            madd::<F>(a[2], b[0], -(a[0] * b[2])),
+            madd::<F>(a[0], b[1], -(a[1] * b[0])),
+        ])
+    }
+}
+
+/// Runs `$body::<true>(args)` inside an `avx2,fma` function when the CPU has them, else
+/// `$body::<false>(args)`. The detection is cached by the standard library.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! dispatch_fma {
+    ($name:ident, $body:ident, ($($arg:ident : $ty:ty),*) -> $ret:ty) => {
+        #[inline]
+        fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2,fma")]
+                unsafe fn fused($($arg: $ty),*) -> $ret {
+                    $body::<true>($($arg),*)
+                }
+                if std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has the features `fused` is compiled for.
+                    return unsafe { fused($($arg),*) };
+                }
+            }
+            $body::<false>($($arg),*)
+        }
+    };
+}

@@ -60,6 +60,23 @@ pub struct LinearStrainMap {
     nu_columns: Vec<f64>,
     kappa_active: bool,
     nu_active: bool,
+    /// Per axis of `κ` and of `ν`, the span of columns that are non-zero anywhere: a PCA
+    /// basis changes one component per column, so most of each row is zero.
+    spans: [std::ops::Range<usize>; 6],
+}
+
+/// The smallest column range holding every non-zero of `columns[(i·3 + axis)·p + j]`.
+fn column_span(columns: &[f64], p: usize, axis: usize) -> std::ops::Range<usize> {
+    let (mut lo, mut hi) = (p, 0);
+    for row in columns.chunks_exact(p).skip(axis).step_by(3) {
+        for (j, v) in row.iter().enumerate() {
+            if *v != 0.0 {
+                lo = lo.min(j);
+                hi = hi.max(j + 1);
+            }
+        }
+    }
+    if lo >= hi { 0..0 } else { lo..hi }
 }
 
 impl LinearStrainMap {
@@ -110,6 +127,15 @@ impl LinearStrainMap {
         }
         let kappa_active = kappa_columns.iter().any(|v| *v != 0.0);
         let nu_active = nu_columns.iter().any(|v| *v != 0.0);
+        let spans = core::array::from_fn(|c| {
+            if p == 0 {
+                0..0
+            } else if c < 3 {
+                column_span(&kappa_columns, p, c)
+            } else {
+                column_span(&nu_columns, p, c - 3)
+            }
+        });
         Ok(LinearStrainMap {
             elements: n,
             parameters: p,
@@ -118,6 +144,7 @@ impl LinearStrainMap {
             nu_columns,
             kappa_active,
             nu_active,
+            spans,
         })
     }
 
@@ -175,6 +202,12 @@ impl LinearStrainMap {
         (self.kappa_active, self.nu_active)
     }
 
+    /// The columns that can change component `c` (all others are zero in its rows).
+    #[must_use]
+    pub fn span(&self, c: StrainComponent) -> std::ops::Range<usize> {
+        self.spans[c.index()].clone()
+    }
+
     /// `A_κ` entries of Voronoi point `i`: `[axis][column]`, `3·p` values.
     #[inline]
     #[must_use]
@@ -226,7 +259,8 @@ impl LinearStrainMap {
             for (i, (o, off)) in out.kappa.iter_mut().zip(&self.offset.kappa).enumerate() {
                 let block = &self.kappa_columns[i * 3 * p..(i + 1) * 3 * p];
                 for a in 0..3 {
-                    o[a] = off[a] + dot(&block[a * p..(a + 1) * p], c);
+                    let r = self.spans[a].clone();
+                    o[a] = off[a] + dot(&block[a * p + r.start..a * p + r.end], &c[r]);
                 }
             }
         } else {
@@ -236,7 +270,8 @@ impl LinearStrainMap {
             for (k, (o, off)) in out.nu.iter_mut().zip(&self.offset.nu).enumerate() {
                 let block = &self.nu_columns[k * 3 * p..(k + 1) * 3 * p];
                 for a in 0..3 {
-                    o[a] = off[a] + dot(&block[a * p..(a + 1) * p], c);
+                    let r = self.spans[3 + a].clone();
+                    o[a] = off[a] + dot(&block[a * p + r.start..a * p + r.end], &c[r]);
                 }
             }
         } else {
@@ -264,7 +299,12 @@ impl LinearStrainMap {
             for (i, gi) in g.kappa.iter().enumerate() {
                 let block = &self.kappa_columns[i * 3 * p..(i + 1) * 3 * p];
                 for a in 0..3 {
-                    axpy(out, gi[a], &block[a * p..(a + 1) * p]);
+                    let r = self.spans[a].clone();
+                    axpy(
+                        &mut out[r.clone()],
+                        gi[a],
+                        &block[a * p + r.start..a * p + r.end],
+                    );
                 }
             }
         }
@@ -272,7 +312,12 @@ impl LinearStrainMap {
             for (k, gk) in g.nu.iter().enumerate() {
                 let block = &self.nu_columns[k * 3 * p..(k + 1) * 3 * p];
                 for a in 0..3 {
-                    axpy(out, gk[a], &block[a * p..(a + 1) * p]);
+                    let r = self.spans[3 + a].clone();
+                    axpy(
+                        &mut out[r.clone()],
+                        gk[a],
+                        &block[a * p + r.start..a * p + r.end],
+                    );
                 }
             }
         }

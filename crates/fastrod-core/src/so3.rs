@@ -11,6 +11,7 @@
 //! `sqrt`, `sin`, `cos` and division) and from libm beyond. That is what the integrate
 //! target (≤ 1.5 µs for 100 elements) forces.
 
+use crate::linalg::fused::madd;
 use crate::linalg::{Mat3, Vec3};
 
 /// Upper bound of `θ²` below which the Taylor polynomials are used.
@@ -55,56 +56,59 @@ pub fn vee_antisymmetric(m: &Mat3) -> Vec3 {
 #[inline(always)]
 #[must_use]
 pub fn rodrigues_coefficients(theta2: f64) -> (f64, f64, f64) {
+    rodrigues_coefficients_fused::<false>(theta2)
+}
+
+/// [`rodrigues_coefficients`] over [`madd`](crate::linalg::fused::madd).
+#[inline(always)]
+#[must_use]
+pub fn rodrigues_coefficients_fused<const F: bool>(theta2: f64) -> (f64, f64, f64) {
     if theta2 <= SERIES_THETA2_MAX {
+        // Horner in t = θ² with the reciprocal factorials as constants (multiplications only).
         let t = theta2;
-        // a = Σ (−t)^k / (2k+1)!,  b = Σ (−t)^k / (2k+2)!,  c = Σ (−t)^k / (2k+3)!
-        let a = 1.0
-            - t / 6.0
-                * (1.0
-                    - t / 20.0
-                        * (1.0
-                            - t / 42.0
-                                * (1.0
-                                    - t / 72.0
-                                        * (1.0
-                                            - t / 110.0
-                                                * (1.0
-                                                    - t / 156.0
-                                                        * (1.0
-                                                            - t / 210.0 * (1.0 - t / 272.0)))))));
-        let b = 0.5
-            * (1.0
-                - t / 12.0
-                    * (1.0
-                        - t / 30.0
-                            * (1.0
-                                - t / 56.0
-                                    * (1.0
-                                        - t / 90.0
-                                            * (1.0
-                                                - t / 132.0
-                                                    * (1.0
-                                                        - t / 182.0
-                                                            * (1.0
-                                                                - t / 240.0
-                                                                    * (1.0 - t / 306.0))))))));
-        let c = (1.0 / 6.0)
-            * (1.0
-                - t / 20.0
-                    * (1.0
-                        - t / 42.0
-                            * (1.0
-                                - t / 72.0
-                                    * (1.0
-                                        - t / 110.0
-                                            * (1.0
-                                                - t / 156.0
-                                                    * (1.0
-                                                        - t / 210.0
-                                                            * (1.0
-                                                                - t / 272.0
-                                                                    * (1.0 - t / 342.0))))))));
-        (a, b, c)
+        const A: [f64; 9] = [
+            1.0,
+            -1.0 / 6.0,
+            1.0 / 120.0,
+            -1.0 / 5040.0,
+            1.0 / 362880.0,
+            -1.0 / 39916800.0,
+            1.0 / 6227020800.0,
+            -1.0 / 1307674368000.0,
+            1.0 / 355687428096000.0,
+        ];
+        const B: [f64; 9] = [
+            1.0 / 2.0,
+            -1.0 / 24.0,
+            1.0 / 720.0,
+            -1.0 / 40320.0,
+            1.0 / 3628800.0,
+            -1.0 / 479001600.0,
+            1.0 / 87178291200.0,
+            -1.0 / 20922789888000.0,
+            1.0 / 6402373705728000.0,
+        ];
+        const C: [f64; 9] = [
+            1.0 / 6.0,
+            -1.0 / 120.0,
+            1.0 / 5040.0,
+            -1.0 / 362880.0,
+            1.0 / 39916800.0,
+            -1.0 / 6227020800.0,
+            1.0 / 1307674368000.0,
+            -1.0 / 355687428096000.0,
+            1.0 / 121645100408832000.0,
+        ];
+        // θ ≤ 0.1 (the usual per-element angle): six terms reach 1e-18; up to θ = 1/2 nine.
+        let terms = if t <= 0.01 { 6 } else { 9 };
+        let horner = |k: &[f64; 9]| {
+            let mut v = k[terms - 1];
+            for &ki in k[..terms - 1].iter().rev() {
+                v = madd::<F>(v, t, ki);
+            }
+            v
+        };
+        (horner(&A), horner(&B), horner(&C))
     } else {
         let theta = theta2.sqrt();
         let (s, co) = theta.sin_cos();
@@ -132,15 +136,53 @@ pub fn exp(phi: Vec3) -> Mat3 {
 
 #[inline(always)]
 fn exp_from_coefficients(phi: Vec3, theta2: f64, a: f64, b: f64) -> Mat3 {
+    exp_from_coefficients_fused::<false>(phi, theta2, a, b)
+}
+
+#[inline(always)]
+fn exp_from_coefficients_fused<const F: bool>(phi: Vec3, theta2: f64, a: f64, b: f64) -> Mat3 {
     let [x, y, z] = phi.0;
-    let cos = 1.0 - b * theta2;
+    let cos = madd::<F>(-b, theta2, 1.0);
     let (bx, by, bz) = (b * x, b * y, b * z);
     let (ax, ay, az) = (a * x, a * y, a * z);
     Mat3([
-        [cos + bx * x, bx * y - az, bx * z + ay],
-        [by * x + az, cos + by * y, by * z - ax],
-        [bz * x - ay, bz * y + ax, cos + bz * z],
+        [
+            madd::<F>(bx, x, cos),
+            madd::<F>(bx, y, -az),
+            madd::<F>(bx, z, ay),
+        ],
+        [
+            madd::<F>(by, x, az),
+            madd::<F>(by, y, cos),
+            madd::<F>(by, z, -ax),
+        ],
+        [
+            madd::<F>(bz, x, -ay),
+            madd::<F>(bz, y, ax),
+            madd::<F>(bz, z, cos),
+        ],
     ])
+}
+
+/// [`exp`] over [`madd`](crate::linalg::fused::madd).
+#[inline(always)]
+#[must_use]
+pub fn exp_fused<const F: bool>(phi: Vec3) -> Mat3 {
+    let theta2 = phi.norm_squared();
+    let (a, b, _) = rodrigues_coefficients_fused::<F>(theta2);
+    exp_from_coefficients_fused::<F>(phi, theta2, a, b)
+}
+
+/// [`exp_and_right_jacobian`] over [`madd`](crate::linalg::fused::madd).
+#[inline(always)]
+#[must_use]
+pub fn exp_and_right_jacobian_fused<const F: bool>(phi: Vec3) -> (Mat3, Mat3) {
+    let theta2 = phi.norm_squared();
+    let (a, b, c) = rodrigues_coefficients_fused::<F>(theta2);
+    (
+        exp_from_coefficients_fused::<F>(phi, theta2, a, b),
+        right_jacobian_from_coefficients_fused::<F>(phi, theta2, b, c),
+    )
 }
 
 /// The right Jacobian of SO(3), `Exp(φ + δ) ≈ Exp(φ)·Exp(Jr(φ)·δ)`:
@@ -157,14 +199,36 @@ pub fn right_jacobian(phi: Vec3) -> Mat3 {
 
 #[inline(always)]
 fn right_jacobian_from_coefficients(phi: Vec3, theta2: f64, b: f64, c: f64) -> Mat3 {
+    right_jacobian_from_coefficients_fused::<false>(phi, theta2, b, c)
+}
+
+#[inline(always)]
+fn right_jacobian_from_coefficients_fused<const F: bool>(
+    phi: Vec3,
+    theta2: f64,
+    b: f64,
+    c: f64,
+) -> Mat3 {
     let [x, y, z] = phi.0;
-    let d = 1.0 - c * theta2;
+    let d = madd::<F>(-c, theta2, 1.0);
     let (cx, cy, cz) = (c * x, c * y, c * z);
     let (bx, by, bz) = (b * x, b * y, b * z);
     Mat3([
-        [d + cx * x, cx * y + bz, cx * z - by],
-        [cy * x - bz, d + cy * y, cy * z + bx],
-        [cz * x + by, cz * y - bx, d + cz * z],
+        [
+            madd::<F>(cx, x, d),
+            madd::<F>(cx, y, bz),
+            madd::<F>(cx, z, -by),
+        ],
+        [
+            madd::<F>(cy, x, -bz),
+            madd::<F>(cy, y, d),
+            madd::<F>(cy, z, bx),
+        ],
+        [
+            madd::<F>(cz, x, by),
+            madd::<F>(cz, y, -bx),
+            madd::<F>(cz, z, d),
+        ],
     ])
 }
 
@@ -322,9 +386,11 @@ mod tests {
             let theta = 0.5 * i as f64 / 500.0;
             let t2 = theta * theta;
             let (a, b, c) = rodrigues_coefficients(t2);
-            let (s, co) = theta.sin_cos();
+            let s = theta.sin();
             assert!((a - s / theta).abs() <= 2e-16, "a at {theta}");
-            assert!((b - (1.0 - co) / t2).abs() <= 1e-15, "b at {theta}");
+            // 1 − cos θ = 2 sin²(θ/2), free of cancellation
+            let half = (0.5 * theta).sin();
+            assert!((b - 2.0 * half * half / t2).abs() <= 2e-16, "b at {theta}");
             // c = (θ − sin θ)/θ³ suffers cancellation in libm form for small θ.
             if theta > 0.1 {
                 assert!(
@@ -449,7 +515,7 @@ mod tests {
         #[test]
         fn exp_log_round_trip(phi in any_rotation_vector()) {
             let back = log(&exp(phi));
-            prop_assert!((back - phi).max_abs() < 1e-10 * (1.0 + 1.0 / (3.1416 - phi.norm())));
+            prop_assert!((back - phi).max_abs() < 1e-10 * (1.0 + 1.0 / (std::f64::consts::PI + 1e-4 - phi.norm())));
             prop_assert!(exp(phi).orthonormality_error() < 1e-14);
         }
 

@@ -3,7 +3,7 @@
 use rayon::prelude::*;
 
 use crate::arm::Arm;
-use crate::linalg::{Mat3, Vec3};
+use crate::linalg::{Mat3, Vec3, fused};
 use crate::so3;
 use crate::strain::Strain;
 
@@ -70,6 +70,13 @@ impl Posture {
 /// # Panics
 /// If the strain or posture does not have the arm's number of elements.
 pub fn integrate_into(arm: &Arm, strain: &Strain, posture: &mut Posture) {
+    integrate_dispatch(arm, strain, posture);
+}
+
+crate::dispatch_fma!(integrate_dispatch, integrate_body, (arm: &Arm, strain: &Strain, posture: &mut Posture) -> ());
+
+#[inline(always)]
+fn integrate_body<const F: bool>(arm: &Arm, strain: &Strain, posture: &mut Posture) {
     let n = arm.elements();
     assert_eq!(
         strain.nu.len(),
@@ -83,21 +90,38 @@ pub fn integrate_into(arm: &Arm, strain: &Strain, posture: &mut Posture) {
         "posture has {} elements, arm {n}",
         posture.elements()
     );
-    let l0 = arm.rest_lengths();
-    let d0 = arm.rest_voronoi_lengths();
+    assert_eq!(
+        strain.kappa.len() + 1,
+        n,
+        "strain kappa has {} points, arm {}",
+        strain.kappa.len(),
+        n - 1
+    );
+    let (l0, d0) = (arm.rest_lengths(), arm.rest_voronoi_lengths());
     let base = arm.base();
     let mut r = base.lab_from_material;
     let mut x = base.position;
     posture.position[0] = x;
     posture.lab_from_material[0] = r;
-    for k in 0..n {
-        x += r * (strain.nu[k] * l0[k]);
-        posture.position[k + 1] = x;
-        if k + 1 < n {
-            r = r * so3::exp(strain.kappa[k] * d0[k]);
-            posture.lab_from_material[k + 1] = r;
-        }
+    // zipped iterators: no bounds checks in the loop
+    let elements = strain
+        .nu
+        .iter()
+        .zip(l0)
+        .zip(posture.position[1..].iter_mut());
+    let steps = strain
+        .kappa
+        .iter()
+        .zip(d0)
+        .zip(posture.lab_from_material[1..].iter_mut());
+    for (((nu, l), x_next), ((kappa, d), r_next)) in elements.zip(steps) {
+        x += fused::mat_vec::<F>(&r, *nu * *l);
+        *x_next = x;
+        r = fused::mat_mul::<F>(&r, &so3::exp_fused::<F>(*kappa * *d));
+        *r_next = r;
     }
+    x += fused::mat_vec::<F>(&r, strain.nu[n - 1] * l0[n - 1]);
+    posture.position[n] = x;
 }
 
 /// [`integrate_into`] with a new posture.

@@ -18,7 +18,7 @@
 //! gradient); markers past the last centre attach to `R_{n−1}` directly.
 
 use crate::arm::{Arm, OrientationSource};
-use crate::linalg::Vec3;
+use crate::linalg::{Vec3, fused};
 use crate::linear_map::LinearStrainMap;
 use crate::objective::frame::MarkerFrame;
 use crate::objective::mismatch::{Objective, ObjectiveTerms, Workspace, forward};
@@ -88,7 +88,14 @@ impl Objective {
     }
 }
 
-fn reverse_sweep(
+crate::dispatch_fma!(
+    reverse_sweep,
+    reverse_sweep_body,
+    (objective: &Objective, arm: &Arm, strain: &Strain, frame: &MarkerFrame, ws: &Workspace, gradient: &mut Strain) -> ()
+);
+
+#[inline(always)]
+fn reverse_sweep_body<const F: bool>(
     objective: &Objective,
     arm: &Arm,
     strain: &Strain,
@@ -132,7 +139,7 @@ fn reverse_sweep(
                 jump += g;
             }
         }
-        let body = rk.transpose_mul_vec(lever);
+        let body = fused::mat_t_vec::<F>(rk, lever);
         let nu_k = strain.nu[k];
         if want_nu {
             let d = nu_k - rest.nu[k];
@@ -143,11 +150,11 @@ fn reverse_sweep(
         } else {
             gradient.nu[k] = Vec3::ZERO;
         }
-        let mut mu = nu_k.cross(body);
+        let mut mu = fused::cross::<F>(nu_k, body);
         let mut dkappa = Vec3::ZERO;
         if k + 1 < n {
-            mu += ws.step[k] * mu_next;
-            dkappa = ws.step_jacobian[k].transpose_mul_vec(mu_next) * d0[k];
+            mu += fused::mat_vec::<F>(&ws.step[k], mu_next);
+            dkappa = fused::mat_t_vec::<F>(&ws.step_jacobian[k], mu_next) * d0[k];
         }
         while rot_cursor > 0 {
             let m = rot_cursor - 1;

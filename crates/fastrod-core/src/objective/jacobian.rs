@@ -22,7 +22,7 @@ use crate::objective::energy::energy_weights;
 use crate::objective::frame::MarkerFrame;
 use crate::objective::mismatch::{Objective, ObjectiveTerms, Workspace, forward};
 use crate::so3;
-use crate::strain::Strain;
+use crate::strain::{Strain, StrainComponent};
 
 /// `∂x(s_m)/∂c` and the spatial `∂φ(s_m)/∂c` of every marker, `[marker][axis][parameter]`.
 #[derive(Clone, Debug, PartialEq)]
@@ -90,15 +90,27 @@ impl NormalEquations {
     }
 }
 
-/// `out[a][j] = Σ_b M[a][b]·block[b][j]` for a `3 × p` block.
+/// `out[a][j] += scale·Σ_b M[a][b]·block[b][j]` for a `3 × p` block whose row `b` is
+/// non-zero only in `spans[b]`.
 #[inline(always)]
-fn mat_times_block(m: &Mat3, block: &[f64], p: usize, scale: f64, out: &mut [f64]) {
+fn mat_times_block(
+    m: &Mat3,
+    block: &[f64],
+    spans: &[std::ops::Range<usize>; 3],
+    p: usize,
+    scale: f64,
+    out: &mut [f64],
+) {
     for a in 0..3 {
         let row = &mut out[a * p..(a + 1) * p];
-        for b in 0..3 {
+        for (b, span) in spans.iter().enumerate() {
             let f = m.0[a][b] * scale;
-            if f != 0.0 {
-                axpy(row, f, &block[b * p..(b + 1) * p]);
+            if f != 0.0 && !span.is_empty() {
+                axpy(
+                    &mut row[span.clone()],
+                    f,
+                    &block[b * p + span.start..b * p + span.end],
+                );
             }
         }
     }
@@ -212,6 +224,8 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
         "Jacobian buffer for another marker count"
     );
     let (kappa_active, nu_active) = map.changes();
+    let kappa_spans = [0, 1, 2].map(|a| map.span(StrainComponent::ALL[a]));
+    let nu_spans = [3, 4, 5].map(|a| map.span(StrainComponent::ALL[a]));
     ws.tangent.resize(9 * p, 0.0);
     let (dphi, rest) = ws.tangent.split_at_mut(3 * p);
     let (dx, tmp) = rest.split_at_mut(3 * p);
@@ -239,7 +253,7 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
             out.copy_from_slice(dx);
             add_cross_block(dphi, ws.marker_pose[m].position - xk, p, out);
             if nu_active {
-                mat_times_block(rk, map.nu_block(k), p, markers[m].offset, out);
+                mat_times_block(rk, map.nu_block(k), &nu_spans, p, markers[m].offset, out);
             }
         }
         // orientation markers on frame k (span k, or the tip frame)
@@ -254,7 +268,7 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
                     out.copy_from_slice(dphi);
                     if kappa_active {
                         let w = ws.marker_pose[m].lab_from_material * ws.marker_step[m].1;
-                        mat_times_block(&w, map.kappa_block(k), p, h, out);
+                        mat_times_block(&w, map.kappa_block(k), &kappa_spans, p, h, out);
                     }
                 }
                 _ => break,
@@ -264,12 +278,12 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
         // advance the chain to node k+1 and frame k+1
         add_cross_block(dphi, posture.position[k + 1] - xk, p, dx);
         if nu_active {
-            mat_times_block(rk, map.nu_block(k), p, l0[k], dx);
+            mat_times_block(rk, map.nu_block(k), &nu_spans, p, l0[k], dx);
         }
         if k + 1 < n && kappa_active {
             let w = posture.lab_from_material[k + 1] * ws.step_jacobian[k];
             tmp.fill(0.0);
-            mat_times_block(&w, map.kappa_block(k), p, d0[k], tmp);
+            mat_times_block(&w, map.kappa_block(k), &kappa_spans, p, d0[k], tmp);
             for (a, b) in dphi.iter_mut().zip(tmp.iter()) {
                 *a += *b;
             }
@@ -336,14 +350,14 @@ pub fn marker_residual_jacobian(
         objective.rotation_weight().sqrt(),
     );
     let mut out = Vec::new();
-    for m in 0..frame.len() {
+    for (m, pose) in poses.iter().enumerate() {
         if !frame.valid[m] {
             continue;
         }
         for a in 0..3 {
             out.extend(jacobian.position_row(m, a).iter().map(|v| v * sx));
         }
-        let r = poses[m].lab_from_material;
+        let r = pose.lab_from_material;
         let mut rows = vec![0.0; 9 * p];
         for j in 0..p {
             let dphi = Vec3::new(

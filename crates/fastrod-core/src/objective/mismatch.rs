@@ -3,7 +3,7 @@
 
 use crate::arm::{Arm, OrientationSource};
 use crate::kinematics::Posture;
-use crate::linalg::{Mat3, Vec3};
+use crate::linalg::{Mat3, Vec3, fused};
 use crate::objective::energy::energy_masked;
 use crate::objective::frame::MarkerFrame;
 use crate::se3::Pose;
@@ -219,6 +219,13 @@ impl Objective {
 /// The shared forward pass: posture, rotation steps `E_i` (and `Jr_i` when `jacobians`),
 /// marker poses and the marker span steps.
 pub(crate) fn forward(arm: &Arm, strain: &Strain, ws: &mut Workspace, jacobians: bool) {
+    forward_dispatch(arm, strain, ws, jacobians);
+}
+
+crate::dispatch_fma!(forward_dispatch, forward_body, (arm: &Arm, strain: &Strain, ws: &mut Workspace, jacobians: bool) -> ());
+
+#[inline(always)]
+fn forward_body<const F: bool>(arm: &Arm, strain: &Strain, ws: &mut Workspace, jacobians: bool) {
     let n = arm.elements();
     assert_eq!(
         strain.nu.len(),
@@ -227,37 +234,50 @@ pub(crate) fn forward(arm: &Arm, strain: &Strain, ws: &mut Workspace, jacobians:
         strain.nu.len()
     );
     assert_eq!(
-        strain.kappa.len(),
-        n - 1,
+        strain.kappa.len() + 1,
+        n,
         "strain kappa has {} points, arm {}",
         strain.kappa.len(),
         n - 1
     );
-    let l0 = arm.rest_lengths();
-    let d0 = arm.rest_voronoi_lengths();
+    assert_eq!(ws.posture.elements(), n, "workspace made for another arm");
+    let (l0, d0) = (arm.rest_lengths(), arm.rest_voronoi_lengths());
     let base = arm.base();
     let posture = &mut ws.posture;
     let mut r = base.lab_from_material;
     let mut x = base.position;
     posture.position[0] = x;
     posture.lab_from_material[0] = r;
-    for k in 0..n {
-        x += r * (strain.nu[k] * l0[k]);
-        posture.position[k + 1] = x;
-        if k + 1 < n {
-            let phi = strain.kappa[k] * d0[k];
-            let e = if jacobians {
-                let (e, j) = so3::exp_and_right_jacobian(phi);
-                ws.step_jacobian[k] = j;
-                e
-            } else {
-                so3::exp(phi)
-            };
-            ws.step[k] = e;
-            r = r * e;
-            posture.lab_from_material[k + 1] = r;
-        }
+    let elements = strain
+        .nu
+        .iter()
+        .zip(l0)
+        .zip(posture.position[1..].iter_mut());
+    let steps = strain
+        .kappa
+        .iter()
+        .zip(d0)
+        .zip(posture.lab_from_material[1..].iter_mut());
+    let cache = ws.step.iter_mut().zip(ws.step_jacobian.iter_mut());
+    for ((((nu, l), x_next), ((kappa, d), r_next)), (e_out, j_out)) in
+        elements.zip(steps).zip(cache)
+    {
+        x += fused::mat_vec::<F>(&r, *nu * *l);
+        *x_next = x;
+        let phi = *kappa * *d;
+        let e = if jacobians {
+            let (e, j) = so3::exp_and_right_jacobian_fused::<F>(phi);
+            *j_out = j;
+            e
+        } else {
+            so3::exp_fused::<F>(phi)
+        };
+        *e_out = e;
+        r = fused::mat_mul::<F>(&r, &e);
+        *r_next = r;
     }
+    x += fused::mat_vec::<F>(&r, strain.nu[n - 1] * l0[n - 1]);
+    posture.position[n] = x;
     for (m, loc) in arm.markers().iter().enumerate() {
         let k = loc.element;
         let rk = posture.lab_from_material[k];
