@@ -28,6 +28,7 @@ pub mod arm;
 pub mod kinematics;
 pub mod linalg;
 mod linear_map;
+mod noise;
 pub mod objective;
 pub mod se3;
 pub mod so3;
@@ -37,6 +38,7 @@ pub use arm::{Arm, ArmError, ArmSpec, MarkerLocation, OrientationSource};
 pub use kinematics::{Posture, integrate, integrate_batch, integrate_into, strain_of_posture};
 pub use linalg::{Mat3, Vec3};
 pub use linear_map::{EnergyQuadratic, LinearMapError, LinearStrainMap};
+pub use noise::MarkerNoise;
 pub use objective::{
     FrameError, MarkerFrame, MarkerJacobian, NormalEquations, Objective, ObjectiveTerms, Workspace,
 };

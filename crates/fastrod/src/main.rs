@@ -1,1 +1,51 @@
-fn main() {}
+//! `fastrod`: the command line over the fastrod libraries.
+//!
+//! Each subcommand lives in `cmd/<name>.rs` as a `clap::Args` struct and a `run` function
+//! that loads its inputs, calls one library function and writes its outputs.
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// Real-time reconstruction of soft continuum arms (Cosserat rods) from a few noisy marker
+/// poses.
+#[derive(Parser)]
+#[command(name = "fastrod", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the built-in arms or show one, with its derived quantities.
+    #[command(subcommand)]
+    Arm(cmd::arm::ArmCommand),
+    /// Integrate a strain dataset and write its marker poses (with optional noise).
+    Markers(cmd::markers::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Arm(c) => cmd::arm::run(c),
+        Command::Markers(a) => cmd::markers::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            // a closed pipe (`fastrod arm show br2 | head`) is not a failure
+            if err.chain().any(|e| {
+                e.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            }) {
+                return ExitCode::SUCCESS;
+            }
+            let _ = writeln!(std::io::stderr(), "error: {err:#}");
+            ExitCode::from(2)
+        }
+    }
+}

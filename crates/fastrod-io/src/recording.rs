@@ -1,0 +1,316 @@
+//! The marker recording (conventions §6): the input of `reconstruct`.
+
+use std::path::Path;
+
+use fastrod_core::kinematics::marker_poses_into;
+use fastrod_core::{Arm, MarkerFrame, MarkerNoise, Pose, Posture, Strain};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::StrainDataset;
+
+use crate::IoError;
+use crate::dataset::resolve_arm;
+use crate::layout::{
+    posture_at, push_directors, push_positions, push_row_form, push_vectors, rotation_at, strain_at,
+};
+use crate::npz::{NpzIn, NpzOut};
+
+/// The true posture and strains of a simulated frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroundTruth {
+    /// Node positions and element frames.
+    pub posture: Posture,
+    /// Strains.
+    pub strain: Strain,
+}
+
+/// Marker poses over time, in the arm's reference frame, with optional ground truth.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MarkerRecording {
+    /// The arm the recording was made for, when the file says (`arm`).
+    pub arm: Option<Arm>,
+    /// Frame times [s].
+    pub time: Vec<f64>,
+    /// Marker arc lengths `s_m` [m].
+    pub marker_s: Vec<f64>,
+    /// One frame of marker poses per time.
+    pub frames: Vec<MarkerFrame>,
+    /// Ground truth per frame, for recordings made from simulation.
+    pub truth: Option<Vec<GroundTruth>>,
+}
+
+impl MarkerRecording {
+    /// The markers of every frame of a dataset, with ground truth, and `noise` added
+    /// (frame `t` draws from its own stream `seed + t`, so the result does not depend on
+    /// the number of threads).
+    #[must_use]
+    pub fn from_dataset(
+        dataset: &StrainDataset,
+        noise: &MarkerNoise,
+        seed: u64,
+    ) -> MarkerRecording {
+        let arm = &dataset.arm;
+        let frames = dataset
+            .frames
+            .par_iter()
+            .enumerate()
+            .map(|(t, f)| {
+                let mut poses = vec![Pose::IDENTITY; arm.marker_count()];
+                marker_poses_into(arm, &f.strain, &f.posture, &mut poses);
+                let mut frame = MarkerFrame::from_poses(&poses);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(t as u64));
+                noise.apply(arm.length(), &mut frame, &mut rng);
+                frame
+            })
+            .collect();
+        MarkerRecording {
+            arm: Some(arm.clone()),
+            time: dataset.frames.iter().map(|f| f.time).collect(),
+            marker_s: arm.marker_arc_lengths().to_vec(),
+            frames,
+            truth: Some(
+                dataset
+                    .frames
+                    .iter()
+                    .map(|f| GroundTruth {
+                        posture: f.posture.clone(),
+                        strain: f.strain.clone(),
+                    })
+                    .collect(),
+            ),
+        }
+    }
+
+    /// Number of frames.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Whether there are no frames.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Checks that the recording's marker layout is `arm`'s: the same number of markers at
+    /// the same arc lengths (to 1e-9 m), and the same rod when the file names its arm.
+    ///
+    /// # Errors
+    /// [`IoError::ArmMismatch`] saying which.
+    pub fn check_for(&self, arm: &Arm, path: &str) -> Result<(), IoError> {
+        let mismatch = |difference: String| IoError::ArmMismatch {
+            path: path.to_string(),
+            arm: arm.name().to_string(),
+            difference,
+        };
+        let ours = arm.marker_arc_lengths();
+        if self.marker_s.len() != ours.len() {
+            return Err(mismatch(format!(
+                "the recording has {} markers, the arm {}",
+                self.marker_s.len(),
+                ours.len()
+            )));
+        }
+        if let Some(m) = (0..ours.len()).find(|&m| (self.marker_s[m] - ours[m]).abs() > 1e-9) {
+            return Err(mismatch(format!(
+                "marker {m} sits at s = {} m in the recording but at {} m on the arm",
+                self.marker_s[m], ours[m]
+            )));
+        }
+        if let Some(a) = &self.arm {
+            if let Some(d) = arm.difference(a) {
+                return Err(mismatch(format!("{d} (recording made for `{}`)", a.name())));
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the recording (uncompressed `.npz`).
+    ///
+    /// # Errors
+    /// [`IoError::Io`].
+    pub fn write_npz(&self, path: &Path) -> Result<(), IoError> {
+        let t = self.frames.len();
+        let m = self.marker_s.len();
+        let mut out = NpzOut::create(path, false)?;
+        out.f64("time", &[t], self.time.clone())?;
+        out.f64("marker_s", &[m], self.marker_s.clone())?;
+        let mut pos = Vec::with_capacity(t * m * 3);
+        let mut dir = Vec::with_capacity(t * m * 9);
+        let mut valid = Vec::with_capacity(t * m);
+        for f in &self.frames {
+            for i in 0..m {
+                pos.extend_from_slice(&f.position[i].0);
+                push_row_form(&mut dir, &f.lab_from_material[i]);
+                valid.push(f.valid[i]);
+            }
+        }
+        out.f64("marker_position", &[t, m, 3], pos)?;
+        out.f64("marker_director", &[t, m, 3, 3], dir)?;
+        out.bool("valid", &[t, m], valid)?;
+        if let Some(truth) = &self.truth {
+            let n = truth.first().map_or(0, |g| g.strain.elements());
+            let mut x = Vec::new();
+            let mut d = Vec::new();
+            let mut k = Vec::new();
+            let mut nu = Vec::new();
+            for g in truth {
+                push_positions(&mut x, &g.posture);
+                push_directors(&mut d, &g.posture);
+                push_vectors(&mut k, &g.strain.kappa);
+                push_vectors(&mut nu, &g.strain.nu);
+            }
+            out.f64("true_position", &[t, 3, n + 1], x)?;
+            out.f64("true_director", &[t, 3, 3, n], d)?;
+            out.f64("true_kappa", &[t, 3, n - 1], k)?;
+            out.f64("true_nu", &[t, 3, n], nu)?;
+        }
+        if let Some(arm) = &self.arm {
+            out.string("arm", &arm.to_json_string())?;
+        }
+        out.finish()
+    }
+
+    /// Reads and checks a recording: shapes, finite values and orthonormal directors of
+    /// every valid marker (an occluded marker may hold anything, NaN included).
+    ///
+    /// # Errors
+    /// [`IoError`] naming the array, the frame and the marker.
+    pub fn read_npz(path: &Path) -> Result<MarkerRecording, IoError> {
+        let npz = NpzIn::open(path)?;
+        let p = npz.path().to_string();
+        let time = npz.f64("time", "")?;
+        let t = time.len();
+        npz.expect_shape("time", &time, &[t], "(T)")?;
+        npz.expect_finite("time", &time)?;
+        let s = npz.f64(
+            "marker_s",
+            "; record the markers' arc lengths along the arm",
+        )?;
+        let m = s.len();
+        npz.expect_shape("marker_s", &s, &[m], "(M)")?;
+        npz.expect_finite("marker_s", &s)?;
+        let marker_s: Vec<f64> = s.iter().copied().collect();
+        if let Some(i) =
+            (0..m).find(|&i| marker_s[i] <= 0.0 || (i > 0 && marker_s[i] <= marker_s[i - 1]))
+        {
+            return Err(IoError::Invalid {
+                path: p,
+                message: format!(
+                    "`marker_s[{i}]` = {} m: marker arc lengths must be positive and increasing from base to tip",
+                    marker_s[i]
+                ),
+            });
+        }
+        let x = npz.f64("marker_position", "")?;
+        npz.expect_shape("marker_position", &x, &[t, m, 3], "(T, M, 3)")?;
+        let d = npz.f64("marker_director", "")?;
+        npz.expect_shape("marker_director", &d, &[t, m, 3, 3], "(T, M, 3, 3)")?;
+        let valid = if npz.has("valid") {
+            let v = npz.bool("valid", "")?;
+            npz.expect_shape("valid", &v, &[t, m], "(T, M)")?;
+            Some(v)
+        } else {
+            None
+        };
+        let mut frames = Vec::with_capacity(t);
+        for i in 0..t {
+            let f = MarkerFrame {
+                position: (0..m)
+                    .map(|j| fastrod_core::Vec3::new(x[[i, j, 0]], x[[i, j, 1]], x[[i, j, 2]]))
+                    .collect(),
+                lab_from_material: (0..m).map(|j| rotation_at(&d, i, j)).collect(),
+                valid: (0..m)
+                    .map(|j| valid.as_ref().is_none_or(|v| v[[i, j]]))
+                    .collect(),
+            };
+            f.check().map_err(|source| IoError::Frame {
+                path: p.clone(),
+                frame: i,
+                source,
+            })?;
+            frames.push(f);
+        }
+        let truth_names = ["true_position", "true_director", "true_kappa", "true_nu"];
+        let present: Vec<bool> = truth_names.iter().map(|n| npz.has(n)).collect();
+        let truth = if present.iter().all(|b| *b) {
+            let tx = npz.f64("true_position", "")?;
+            let n = tx.shape().get(2).map_or(0, |v| v.saturating_sub(1));
+            if n < 2 {
+                return Err(IoError::Shape {
+                    path: p,
+                    array: "true_position".into(),
+                    expected: "(T, 3, n+1)".into(),
+                    got: tx.shape().to_vec(),
+                });
+            }
+            npz.expect_shape("true_position", &tx, &[t, 3, n + 1], "(T, 3, n+1)")?;
+            let td = npz.f64("true_director", "")?;
+            npz.expect_shape("true_director", &td, &[t, 3, 3, n], "(T, 3, 3, n)")?;
+            let tk = npz.f64("true_kappa", "")?;
+            npz.expect_shape("true_kappa", &tk, &[t, 3, n - 1], "(T, 3, n−1)")?;
+            let tn = npz.f64("true_nu", "")?;
+            npz.expect_shape("true_nu", &tn, &[t, 3, n], "(T, 3, n)")?;
+            for (name, a) in [
+                ("true_position", &tx),
+                ("true_director", &td),
+                ("true_kappa", &tk),
+                ("true_nu", &tn),
+            ] {
+                npz.expect_finite(name, a)?;
+            }
+            Some(
+                (0..t)
+                    .map(|i| GroundTruth {
+                        posture: posture_at(&tx, &td, i),
+                        strain: strain_at(&tk, &tn, i),
+                    })
+                    .collect::<Vec<_>>(),
+            )
+        } else if let Some(j) = present
+            .iter()
+            .position(|b| !*b)
+            .filter(|_| present.iter().any(|b| *b))
+        {
+            return Err(IoError::MissingArray {
+                path: p,
+                array: truth_names[j].into(),
+                hint:
+                    "; ground truth needs all of true_position, true_director, true_kappa, true_nu"
+                        .into(),
+            });
+        } else {
+            None
+        };
+        let arm = if npz.has("arm") {
+            Some(resolve_arm(&npz, None)?)
+        } else {
+            None
+        };
+        if let (Some(a), Some(tr)) = (&arm, &truth) {
+            if tr
+                .first()
+                .is_some_and(|g| g.strain.elements() != a.elements())
+            {
+                return Err(IoError::Invalid {
+                    path: npz.path().into(),
+                    message: format!(
+                        "ground truth has {} elements but the embedded arm {}",
+                        tr[0].strain.elements(),
+                        a.elements()
+                    ),
+                });
+            }
+        }
+        Ok(MarkerRecording {
+            arm,
+            time: time.iter().copied().collect(),
+            marker_s,
+            frames,
+            truth,
+        })
+    }
+}

@@ -1,0 +1,132 @@
+//! The `fastrod` binary, run for real.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use fastrod_core::{Arm, Vec3};
+use fastrod_io::{MarkerRecording, StrainDataset};
+
+fn fastrod(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fastrod"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn arm_list_and_show() {
+    let o = fastrod(&["arm", "list"]);
+    assert!(o.status.success());
+    let out = String::from_utf8(o.stdout).unwrap();
+    assert!(out.contains("br2") && out.contains("octopus"), "{out}");
+
+    let dir = tempfile::tempdir().unwrap();
+    for (format, file) in [("toml", "arm.toml"), ("json", "arm.json")] {
+        let o = fastrod(&["arm", "show", "octopus", "--format", format]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains("mass"), "derived quantities on stderr");
+        // what `show` prints is an arm file fastrod reads back
+        let path = dir.path().join(file);
+        std::fs::write(&path, &o.stdout).unwrap();
+        let back = Arm::load(&path).unwrap();
+        assert!(back == Arm::preset("octopus").unwrap());
+        let o = fastrod(&["arm", "show", path.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let o = fastrod(&["arm", "show", "no-such-arm"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("neither a built-in arm"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+fn write_dataset(path: &Path) -> Arm {
+    let arm = Arm::preset("br2").unwrap();
+    let mut ds = StrainDataset::new(arm.clone());
+    for t in 0..5 {
+        let mut s = arm.rest_strain().clone();
+        for k in s.kappa.iter_mut() {
+            *k = Vec3::new(0.0, 3.0 * t as f64, -1.0 * t as f64);
+        }
+        ds.push_strain(t as f64 / 30.0, 0, s);
+    }
+    ds.write_npz(path).unwrap();
+    arm
+}
+
+#[test]
+fn markers_from_a_dataset_exact_and_noisy() {
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("strains.npz");
+    let arm = write_dataset(&ds);
+    let exact = dir.path().join("exact.npz");
+    let o = fastrod(&[
+        "markers",
+        "--arm",
+        "br2",
+        "--dataset",
+        ds.to_str().unwrap(),
+        "--out",
+        exact.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = MarkerRecording::read_npz(&exact).unwrap();
+    assert_eq!(rec.len(), 5);
+    let truth = rec.truth.as_ref().unwrap();
+    let tip = truth[4].posture.tip();
+    assert!(
+        (rec.frames[4].position[2] - tip).norm() < 1e-15,
+        "exact markers without noise"
+    );
+    rec.check_for(&arm, "exact").unwrap();
+
+    let noisy = dir.path().join("noisy.npz");
+    let o = fastrod(&[
+        "markers",
+        "--dataset",
+        ds.to_str().unwrap(),
+        "--out",
+        noisy.to_str().unwrap(),
+        "--noise-position",
+        "0.02",
+        "--noise-angle",
+        "0.02",
+        "--seed",
+        "4",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec2 = MarkerRecording::read_npz(&noisy).unwrap();
+    let d = (rec2.frames[4].position[2] - tip).norm();
+    assert!(
+        d > 1e-5 && d < 0.05,
+        "noise of 0.02 L per coordinate, got {d}"
+    );
+
+    let o = fastrod(&[
+        "markers",
+        "--dataset",
+        ds.to_str().unwrap(),
+        "--out",
+        noisy.to_str().unwrap(),
+        "--noise-angle",
+        "-1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = fastrod(&[
+        "markers",
+        "--arm",
+        "octopus",
+        "--dataset",
+        ds.to_str().unwrap(),
+        "--out",
+        noisy.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("another arm"), "{}", stderr(&o));
+}
