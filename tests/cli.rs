@@ -52,7 +52,7 @@ fn write_dataset(path: &Path) -> Arm {
     for t in 0..5 {
         let mut s = arm.rest_strain().clone();
         for k in s.kappa.iter_mut() {
-            *k = Vec3::new(0.0, 3.0 * t as f64, -1.0 * t as f64);
+            *k = Vec3::new(0.0, 3.0 * t as f64, -(t as f64));
         }
         ds.push_strain(t as f64 / 30.0, 0, s);
     }
