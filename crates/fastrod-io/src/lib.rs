@@ -29,6 +29,7 @@ mod dataset;
 mod error;
 pub mod layout;
 pub mod npz;
+pub mod plot;
 mod reconstruction;
 mod recording;
 
