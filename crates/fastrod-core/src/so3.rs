@@ -100,15 +100,29 @@ pub fn rodrigues_coefficients_fused<const F: bool>(theta2: f64) -> (f64, f64, f6
             1.0 / 121645100408832000.0,
         ];
         // θ ≤ 0.1 (the usual per-element angle): six terms reach 1e-18; up to θ = 1/2 nine.
-        let terms = if t <= 0.01 { 6 } else { 9 };
-        let horner = |k: &[f64; 9]| {
-            let mut v = k[terms - 1];
-            for &ki in k[..terms - 1].iter().rev() {
-                v = madd::<F>(v, t, ki);
+        // Fixed term counts, so each evaluation unrolls to straight-line FMAs.
+        #[inline(always)]
+        fn horner<const F: bool, const N: usize>(k: &[f64; 9], t: f64) -> f64 {
+            let mut v = k[N - 1];
+            let mut i = N - 1;
+            while i > 0 {
+                i -= 1;
+                v = madd::<F>(v, t, k[i]);
             }
             v
-        };
-        (horner(&A), horner(&B), horner(&C))
+        }
+        if t <= 0.01 {
+            return (
+                horner::<F, 6>(&A, t),
+                horner::<F, 6>(&B, t),
+                horner::<F, 6>(&C, t),
+            );
+        }
+        (
+            horner::<F, 9>(&A, t),
+            horner::<F, 9>(&B, t),
+            horner::<F, 9>(&C, t),
+        )
     } else {
         let theta = theta2.sqrt();
         let (s, co) = theta.sin_cos();

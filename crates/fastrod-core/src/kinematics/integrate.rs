@@ -103,24 +103,18 @@ fn integrate_body<const F: bool>(arm: &Arm, strain: &Strain, posture: &mut Postu
     let mut x = base.position;
     posture.position[0] = x;
     posture.lab_from_material[0] = r;
-    // zipped iterators: no bounds checks in the loop
-    let elements = strain
-        .nu
-        .iter()
-        .zip(l0)
-        .zip(posture.position[1..].iter_mut());
-    let steps = strain
-        .kappa
-        .iter()
-        .zip(d0)
-        .zip(posture.lab_from_material[1..].iter_mut());
-    for (((nu, l), x_next), ((kappa, d), r_next)) in elements.zip(steps) {
-        x += fused::mat_vec::<F>(&r, *nu * *l);
-        *x_next = x;
-        r = fused::mat_mul::<F>(&r, &so3::exp_fused::<F>(*kappa * *d));
-        *r_next = r;
+    // Slices of known length: the compiler proves every index in range (no bounds checks).
+    let (nu, kappa) = (&strain.nu[..n], &strain.kappa[..n - 1]);
+    let (l0, d0) = (&l0[..n], &d0[..n - 1]);
+    let position = &mut posture.position[..n + 1];
+    let frames = &mut posture.lab_from_material[..n];
+    for k in 0..n - 1 {
+        x += fused::mat_vec::<F>(&r, nu[k] * l0[k]);
+        position[k + 1] = x;
+        r = fused::mat_mul::<F>(&r, &so3::exp_fused::<F>(kappa[k] * d0[k]));
+        frames[k + 1] = r;
     }
-    x += fused::mat_vec::<F>(&r, strain.nu[n - 1] * l0[n - 1]);
+    x += fused::mat_vec::<F>(&r, nu[n - 1] * l0[n - 1]);
     posture.position[n] = x;
 }
 
