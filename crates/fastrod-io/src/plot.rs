@@ -38,8 +38,9 @@ pub enum PlotError {
     Empty(String),
 }
 
-/// One line of a chart.
+/// One line of a chart; build it with [`Series::line`] or [`Series::markers`].
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct Series {
     /// Legend entry.
     pub name: String,
@@ -47,6 +48,8 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Draw as markers only (no line).
     pub markers_only: bool,
+    /// Palette index; by default the series' position in its chart.
+    pub color: Option<usize>,
 }
 
 impl Series {
@@ -57,7 +60,26 @@ impl Series {
             name: name.into(),
             points,
             markers_only: false,
+            color: None,
         }
+    }
+
+    /// Markers at `points`, no line.
+    #[must_use]
+    pub fn markers(name: impl Into<String>, points: Vec<(f64, f64)>) -> Series {
+        Series {
+            name: name.into(),
+            points,
+            markers_only: true,
+            color: None,
+        }
+    }
+
+    /// The same series drawn in palette colour `index` (8 colours, cycled).
+    #[must_use]
+    pub fn with_color(mut self, index: usize) -> Series {
+        self.color = Some(index);
+        self
     }
 }
 
@@ -277,7 +299,7 @@ fn draw_lines<DB: DrawingBackend>(
                 .draw()
                 .map_err(|e| e.to_string())?;
             for (i, s) in c.series.iter().enumerate() {
-                let color = PALETTE[i % PALETTE.len()];
+                let color = PALETTE[s.color.unwrap_or(i) % PALETTE.len()];
                 let pts: Vec<(f64, f64)> = s
                     .points
                     .iter()
@@ -457,11 +479,7 @@ mod tests {
                     "train",
                     (1..50).map(|i| (i as f64, 100.0 / i as f64)).collect(),
                 ),
-                Series {
-                    name: "validation".into(),
-                    points: vec![(10.0, 9.0), (20.0, 4.0)],
-                    markers_only: true,
-                },
+                Series::markers("validation", vec![(10.0, 9.0), (20.0, 4.0)]),
             ],
         };
         let boxes = BoxPlot {

@@ -1,0 +1,245 @@
+//! Figures comparing a reconstruction with the ground truth of a simulated recording:
+//! strain profiles at a few instants, the tip trajectory, and the error over time.
+
+use std::path::{Path, PathBuf};
+
+use fastrod_core::{Arm, StrainComponent};
+use fastrod_io::plot::{Figure, LineChart, Panel, PlotError, Series};
+use fastrod_io::{GroundTruth, Reconstruction};
+
+/// Per-frame distance of the reconstructed centreline to the true one.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CentrelineError {
+    /// Mean over the nodes of `|x_j − x̂_j|`, per frame [m].
+    pub mean: Vec<f64>,
+    /// Tip distance `|x_n − x̂_n|`, per frame [m].
+    pub tip: Vec<f64>,
+}
+
+/// `mean_j |x_j − x̂_j|` and `|x_n − x̂_n|` per frame (flagged frames give NaN).
+#[must_use]
+pub fn centreline_error(rec: &Reconstruction, truth: &[GroundTruth]) -> CentrelineError {
+    let (mut mean, mut tip) = (Vec::new(), Vec::new());
+    for (f, g) in rec.frames.iter().zip(truth) {
+        if f.flagged {
+            mean.push(f64::NAN);
+            tip.push(f64::NAN);
+            continue;
+        }
+        let d: Vec<f64> = f
+            .posture
+            .position
+            .iter()
+            .zip(&g.posture.position)
+            .map(|(a, b)| (*a - *b).norm())
+            .collect();
+        mean.push(d.iter().sum::<f64>() / d.len() as f64);
+        tip.push(*d.last().unwrap_or(&f64::NAN));
+    }
+    CentrelineError { mean, tip }
+}
+
+fn strain_profile(arm: &Arm, c: StrainComponent, values: impl Fn(usize) -> f64) -> Vec<(f64, f64)> {
+    let s = if c.is_curvature() {
+        &arm.node_arc_lengths()[1..arm.elements()]
+    } else {
+        arm.element_centres()
+    };
+    s.iter().enumerate().map(|(i, s)| (*s, values(i))).collect()
+}
+
+/// Strain profiles, estimated (markers) vs true (lines), at the given frames;
+/// one panel per free strain component. Writes `<stem>.png` and `<stem>.svg`.
+///
+/// # Errors
+/// [`PlotError`] when the files cannot be written.
+pub fn strain_profiles(
+    stem: &Path,
+    rec: &Reconstruction,
+    truth: &[GroundTruth],
+    frames: &[usize],
+) -> Result<[PathBuf; 2], PlotError> {
+    let arm = &rec.arm;
+    let mut panels = Vec::new();
+    for c in arm.free_strains().components() {
+        let mut series = Vec::new();
+        for (j, &t) in frames.iter().enumerate() {
+            let label = format!("t = {:.2} s", rec.time[t]);
+            let truth_pts = strain_profile(arm, c, |i| truth[t].strain.get(c, i));
+            let est_pts = strain_profile(arm, c, |i| rec.frames[t].strain.get(c, i));
+            series.push(Series::line(format!("true, {label}"), truth_pts).with_color(j));
+            series.push(Series::markers(format!("estimated, {label}"), est_pts).with_color(j));
+        }
+        let unit = if c.is_curvature() { "1/m" } else { "-" };
+        panels.push(Panel::Lines(LineChart {
+            title: format!("{c} along the arm"),
+            x_label: "arc length s [m]".into(),
+            y_label: format!("{c} [{unit}]"),
+            log_y: false,
+            series,
+        }));
+    }
+    let columns = panels.len().min(3);
+    Figure {
+        panels,
+        columns,
+        panel_size: (640, 480),
+    }
+    .save(stem)
+}
+
+/// Tip coordinates over time, estimated vs true (one panel per coordinate).
+///
+/// # Errors
+/// [`PlotError`] when the files cannot be written.
+pub fn tip_trajectory(
+    stem: &Path,
+    rec: &Reconstruction,
+    truth: &[GroundTruth],
+) -> Result<[PathBuf; 2], PlotError> {
+    let panels = ["x", "y", "z"]
+        .iter()
+        .enumerate()
+        .map(|(a, name)| {
+            let t = rec.time.iter().copied();
+            let truth_pts = t
+                .clone()
+                .zip(truth.iter().map(|g| g.posture.tip()[a] * 1e3))
+                .collect();
+            let est_pts = t
+                .zip(rec.frames.iter().map(|f| {
+                    if f.flagged {
+                        f64::NAN
+                    } else {
+                        f.posture.tip()[a] * 1e3
+                    }
+                }))
+                .collect();
+            Panel::Lines(LineChart {
+                title: format!("tip {name}"),
+                x_label: "time [s]".into(),
+                y_label: format!("{name} [mm]"),
+                log_y: false,
+                series: vec![
+                    Series::line("true", truth_pts),
+                    Series::markers("estimated", est_pts),
+                ],
+            })
+        })
+        .collect();
+    Figure {
+        panels,
+        columns: 3,
+        panel_size: (560, 420),
+    }
+    .save(stem)
+}
+
+/// Centreline error (mean and tip, mm) and marker error `e = Φ/N_m` over time.
+///
+/// # Errors
+/// [`PlotError`] when the files cannot be written.
+pub fn error_over_time(
+    stem: &Path,
+    rec: &Reconstruction,
+    truth: &[GroundTruth],
+) -> Result<[PathBuf; 2], PlotError> {
+    let err = centreline_error(rec, truth);
+    let t = &rec.time;
+    let mm = |v: &[f64]| {
+        t.iter()
+            .copied()
+            .zip(v.iter().map(|x| x * 1e3))
+            .collect::<Vec<_>>()
+    };
+    let centre = LineChart {
+        title: "centreline error".into(),
+        x_label: "time [s]".into(),
+        y_label: "error [mm]".into(),
+        log_y: false,
+        series: vec![
+            Series::line("mean over nodes", mm(&err.mean)),
+            Series::line("tip", mm(&err.tip)),
+        ],
+    };
+    let marker = LineChart {
+        title: "marker error e = Φ/N_m".into(),
+        x_label: "time [s]".into(),
+        y_label: "e".into(),
+        log_y: true,
+        series: vec![Series::line(
+            "e",
+            t.iter()
+                .copied()
+                .zip(rec.frames.iter().map(|f| f.error))
+                .collect(),
+        )],
+    };
+    Figure {
+        panels: vec![Panel::Lines(centre), Panel::Lines(marker)],
+        columns: 2,
+        panel_size: (640, 440),
+    }
+    .save(stem)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fastrod_core::{Vec3, integrate};
+    use fastrod_io::ReconstructedFrame;
+
+    #[test]
+    fn figures_of_a_reconstruction() {
+        let arm = Arm::preset("br2").unwrap();
+        let (mut frames, mut truth, mut time) = (Vec::new(), Vec::new(), Vec::new());
+        for t in 0..20 {
+            let mut s = arm.rest_strain().clone();
+            for (i, k) in s.kappa.iter_mut().enumerate() {
+                *k = Vec3::new(
+                    0.1,
+                    0.8 * t as f64 * (1.0 - i as f64 / 120.0),
+                    -0.5 * t as f64,
+                );
+            }
+            let mut est = s.clone();
+            for k in est.kappa.iter_mut() {
+                k[1] += 0.3;
+            }
+            truth.push(GroundTruth {
+                posture: integrate(&arm, &s),
+                strain: s,
+            });
+            frames.push(ReconstructedFrame {
+                posture: integrate(&arm, &est),
+                strain: est,
+                coefficients: vec![],
+                objective: 1.0,
+                error: 1e-5 * (1.0 + t as f64),
+                latency_s: 1e-6,
+                iterations: 0,
+                flagged: t == 7,
+            });
+            time.push(t as f64 / 15.0);
+        }
+        let rec = Reconstruction {
+            arm,
+            time,
+            frames,
+            solver: "test".into(),
+        };
+        let err = centreline_error(&rec, &truth);
+        assert!(err.mean[7].is_nan() && err.tip[19] > err.mean[19] && err.tip[19] > 1e-4);
+        let dir = tempfile::tempdir().unwrap();
+        let keep = std::env::var_os("FASTROD_KEEP_PLOT").map(PathBuf::from);
+        let base = keep.as_deref().unwrap_or(dir.path());
+        for [png, svg] in [
+            strain_profiles(&base.join("strains"), &rec, &truth, &[2, 10, 19]).unwrap(),
+            tip_trajectory(&base.join("tip"), &rec, &truth).unwrap(),
+            error_over_time(&base.join("error"), &rec, &truth).unwrap(),
+        ] {
+            assert!(std::fs::metadata(png).unwrap().len() > 10_000);
+            assert!(std::fs::read_to_string(svg).unwrap().contains("<svg"));
+        }
+    }
+}
