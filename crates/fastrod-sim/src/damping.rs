@@ -94,7 +94,10 @@ pub(crate) enum Damper {
 /// `e^x` for `|x| ≤ 1/16` by its Taylor series (to round-off), libm beyond.
 #[inline(always)]
 fn exp_small(x: f64) -> f64 {
-    if x.abs() <= 0.0625 {
+    if x.abs() <= 2e-3 {
+        // x⁶/720 < 1e-19
+        1.0 + x * (1.0 + x / 2.0 * (1.0 + x / 3.0 * (1.0 + x / 4.0 * (1.0 + x / 5.0))))
+    } else if x.abs() <= 0.0625 {
         1.0 + x
             * (1.0
                 + x / 2.0

@@ -60,7 +60,7 @@ pub use forcing::{EndpointForces, ExternalLoads, Forcing, Gravity, UniformTorque
 pub use model::Model;
 pub use protocol::{PROTOCOLS, Protocol, RunSpec};
 pub use rod::{Rod, RodFields};
-pub use rotations::Trigonometry;
+pub use rotations::Fidelity;
 pub use run::{
     Frame, Progress, ProgressEvent, ProtocolOutcome, RunFailure, RunOptions, RunResult,
     simulate_protocol, simulate_run,

@@ -3,7 +3,7 @@
 use fastrod_core::{Arm, Mat3, Posture, Vec3};
 
 use crate::internal_forces::compute_internal_forces_and_torques;
-use crate::rotations::Trigonometry;
+use crate::rotations::Fidelity;
 
 /// A discrete Cosserat rod as PyElastica 1.0 stores it (`models.md` §3.1, `CosseratRod`):
 /// the state on the staggered grid, the per-rod constants, and the fields of the last force
@@ -50,6 +50,9 @@ pub(crate) struct RodConstants {
     pub(crate) rest_sigma: Vec<Vec3>,
     pub(crate) rest_kappa: Vec<Vec3>,
     pub(crate) rest_radius: Vec<f64>,
+    pub(crate) inv_rest_lengths: Vec<f64>,
+    pub(crate) inv_rest_voronoi_lengths: Vec<f64>,
+    pub(crate) inv_mass: Vec<f64>,
 }
 
 impl RodConstants {
@@ -115,9 +118,13 @@ impl RodConstants {
         for k in 0..n {
             mass[k + 1] += 0.5 * rho * volume[k];
         }
-        let rest_voronoi_lengths = l0.windows(2).map(|w| 0.5 * (w[1] + w[0])).collect();
+        let rest_voronoi_lengths: Vec<f64> = l0.windows(2).map(|w| 0.5 * (w[1] + w[0])).collect();
         let rest = arm.rest_strain();
+        let recip = |v: &[f64]| v.iter().map(|x| 1.0 / x).collect::<Vec<f64>>();
         RodConstants {
+            inv_rest_lengths: recip(&l0),
+            inv_rest_voronoi_lengths: recip(&rest_voronoi_lengths),
+            inv_mass: recip(&mass),
             rest_lengths: l0,
             rest_voronoi_lengths,
             volume,
@@ -166,6 +173,8 @@ pub struct RodFields {
     pub(crate) q_tangent: Vec<Vec3>,
     /// Scratch: `Q_kᵀ n_L,k / e_k` (n).
     pub(crate) lab_stress: Vec<Vec3>,
+    /// Scratch: `1/e_k` (n).
+    pub(crate) inv_dilatation: Vec<f64>,
     /// Scratch: `m_L,i / e_v,i³` (n − 1).
     pub(crate) scaled_couple: Vec<Vec3>,
     /// Scratch: `(κ_i × m_L,i) D0_i / e_v,i³` (n − 1).
@@ -189,6 +198,7 @@ impl RodFields {
             internal_torques: vec![Vec3::ZERO; n],
             q_tangent: vec![Vec3::ZERO; n],
             lab_stress: vec![Vec3::ZERO; n],
+            inv_dilatation: vec![1.0; n],
             scaled_couple: vec![Vec3::ZERO; n - 1],
             bend_twist_3d: vec![Vec3::ZERO; n - 1],
         }
@@ -256,7 +266,7 @@ impl Rod {
             omega: vec![Vec3::ZERO; n],
             fields: RodFields::zeros(n),
         };
-        compute_internal_forces_and_torques(&mut rod, Trigonometry::default());
+        compute_internal_forces_and_torques(&mut rod, Fidelity::default());
         rod
     }
 
@@ -333,7 +343,7 @@ impl Rod {
     }
 
     /// Sets the state from a posture (column form `R_k`) with the given velocities, and
-    /// re-evaluates the fields (with the default [`Trigonometry`]).
+    /// re-evaluates the fields (with the default [`Fidelity`]).
     ///
     /// # Panics
     /// If the lengths do not match the rod.
@@ -352,7 +362,7 @@ impl Rod {
         }
         self.velocity.copy_from_slice(velocity);
         self.omega.copy_from_slice(omega);
-        compute_internal_forces_and_torques(self, Trigonometry::default());
+        compute_internal_forces_and_torques(self, Fidelity::default());
     }
 
     /// The current posture in column form (`R_k = Q_kᵀ`).

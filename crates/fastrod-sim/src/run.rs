@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::error::{SetupError, SimError};
 use crate::protocol::{Protocol, RunSpec};
-use crate::rotations::Trigonometry;
+use crate::rotations::Fidelity;
 use crate::setup::SimulationSetup;
 use crate::stepper::Stepper;
 
@@ -27,8 +27,8 @@ pub struct RunOptions {
     /// An element angular speed above this means the run exploded [rad/s]. (default: `1e6`)
     pub max_angular_speed: f64,
     /// How the rotation kernels evaluate `sin`, `cos`, `arccos`. (default:
-    /// [`Trigonometry::Series`]; `Libm` is PyElastica bit for bit, slower)
-    pub trigonometry: Trigonometry,
+    /// [`Fidelity::Fast`]; `Libm` is PyElastica bit for bit, slower)
+    pub fidelity: Fidelity,
 }
 
 impl Default for RunOptions {
@@ -38,7 +38,7 @@ impl Default for RunOptions {
             fps: 30.0,
             max_speed: 1e3,
             max_angular_speed: 1e6,
-            trigonometry: Trigonometry::Series,
+            fidelity: Fidelity::Fast,
         }
     }
 }
@@ -227,8 +227,7 @@ pub fn simulate_run(
         .schedule
         .bind(&model.actuator_names())
         .map_err(setup_err)?;
-    let mut stepper =
-        Stepper::new(&rod, &model, options.dt).with_trigonometry(options.trigonometry);
+    let mut stepper = Stepper::new(&rod, &model, options.dt).with_fidelity(options.fidelity);
     let arm = &setup.arm;
     let n = arm.elements();
     let steps = options.steps(run.duration);

@@ -9,7 +9,7 @@ use crate::forcing::ExternalLoads;
 use crate::internal_forces::compute_internal_forces_and_torques;
 use crate::model::Model;
 use crate::rod::Rod;
-use crate::rotations::{Trigonometry, rotation_matrix};
+use crate::rotations::{Fidelity, rotation_matrix};
 
 /// Advances a rod by PyElastica's `PositionVerlet`, keeping its own scratch space (external
 /// loads, actuator stresses, accelerations, damper coefficients). Its [`step`](Stepper::step)
@@ -23,7 +23,7 @@ pub struct Stepper {
     alpha: Vec<Vec3>,
     dampers: Vec<Damper>,
     clamped_inputs: Vec<f64>,
-    trig: Trigonometry,
+    trig: Fidelity,
 }
 
 impl Stepper {
@@ -45,14 +45,14 @@ impl Stepper {
             alpha: vec![Vec3::ZERO; n],
             dampers: model.dampers.iter().map(|d| d.build(rod, dt)).collect(),
             clamped_inputs: vec![0.0; model.actuators.len()],
-            trig: Trigonometry::default(),
+            trig: Fidelity::default(),
         }
     }
 
     /// The same stepper evaluating the rotation kernels with `trig` (default
-    /// [`Trigonometry::Series`]; [`Trigonometry::Libm`] reproduces PyElastica bit for bit).
+    /// [`Fidelity::Fast`]; [`Fidelity::Exact`] reproduces PyElastica bit for bit).
     #[must_use]
-    pub fn with_trigonometry(mut self, trig: Trigonometry) -> Stepper {
+    pub fn with_fidelity(mut self, trig: Fidelity) -> Stepper {
         self.trig = trig;
         self
     }
@@ -133,13 +133,11 @@ impl Stepper {
             add_internal_stress_loads(rod, &self.stress, &mut self.loads);
         }
 
-        kick(
-            rod,
-            &self.loads,
-            &mut self.acceleration,
-            &mut self.alpha,
-            dt,
-        );
+        let (loads, acc, alpha) = (&self.loads, &mut self.acceleration, &mut self.alpha);
+        match self.trig {
+            Fidelity::Exact => kick::<true>(rod, loads, acc, alpha, dt),
+            Fidelity::Fast => kick::<false>(rod, loads, acc, alpha, dt),
+        }
         if let Some(bc) = &model.boundary {
             bc.constrain_rates(rod);
         }
@@ -162,7 +160,7 @@ impl Stepper {
 /// ```
 /// with [`rotation_matrix`] (`_get_rotation_matrix`).
 #[inline]
-fn drift(rod: &mut Rod, h: f64, trig: Trigonometry) {
+fn drift(rod: &mut Rod, h: f64, trig: Fidelity) {
     for (x, v) in rod.position.iter_mut().zip(&rod.velocity) {
         *x = Vec3::new(x[0] + h * v[0], x[1] + h * v[1], x[2] + h * v[2]);
     }
@@ -177,13 +175,25 @@ fn drift(rod: &mut Rod, h: f64, trig: Trigonometry) {
 /// a_j = (F_int + F_ext)_j / m_j,   α_k = (J_k⁻¹ (τ_int + τ_ext)_k) e_k
 /// v_j += dt a_j,                   ω_k += dt α_k
 /// ```
+/// (`EXACT = false`: `·(1/m_j)` for `/m_j`.)
 #[inline]
-fn kick(rod: &mut Rod, loads: &ExternalLoads, acc: &mut [Vec3], alpha: &mut [Vec3], dt: f64) {
+fn kick<const EXACT: bool>(
+    rod: &mut Rod,
+    loads: &ExternalLoads,
+    acc: &mut [Vec3],
+    alpha: &mut [Vec3],
+    dt: f64,
+) {
     let m = &rod.constants.mass;
+    let inv_m = &rod.constants.inv_mass;
     let fi = &rod.fields.internal_forces;
     for j in 0..rod.velocity.len() {
         let f = fi[j] + loads.forces[j];
-        let a = Vec3::new(f[0] / m[j], f[1] / m[j], f[2] / m[j]);
+        let a = if EXACT {
+            Vec3::new(f[0] / m[j], f[1] / m[j], f[2] / m[j])
+        } else {
+            f * inv_m[j]
+        };
         acc[j] = a;
         let v = &mut rod.velocity[j];
         *v = Vec3::new(v[0] + dt * a[0], v[1] + dt * a[1], v[2] + dt * a[2]);

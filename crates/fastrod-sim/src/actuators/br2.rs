@@ -103,7 +103,7 @@ impl Actuator for FreeChamber {
             }
             q_prev = q;
             let norm = (na[0] * na[0] + na[1] * na[1] + na[2] * na[2]).sqrt();
-            let ta = Vec3::new(na[0] / norm, na[1] / norm, na[2] / norm);
+            let ta = Vec3::new(na[0] / norm, na[1] / norm, na[2] / norm); // as COBRA: 3 divisions
             let f = ta * kf;
             let mut c = r.cross(f);
             c[2] += kc * ta[2];
