@@ -160,10 +160,51 @@ impl ProtocolOutcome {
     pub fn first_error(&self) -> Option<&SimError> {
         self.failures.first().map(|f| &f.error)
     }
+
+    /// Frames of all finished runs.
+    #[must_use]
+    pub fn frame_count(&self) -> usize {
+        self.runs.iter().map(|r| r.frames.len()).sum()
+    }
+
+    /// Steps of all finished runs.
+    #[must_use]
+    pub fn steps(&self) -> u64 {
+        self.runs.iter().map(|r| r.steps).sum()
+    }
+
+    /// Simulated time of all finished runs [s].
+    #[must_use]
+    pub fn simulated_seconds(&self) -> f64 {
+        self.runs.iter().map(|r| r.simulated).sum()
+    }
+
+    /// `(min, max)` of each strain component `κ1, κ2, κ3, ν1, ν2, ν3` over all frames and
+    /// grid points (`None` without frames).
+    #[must_use]
+    pub fn strain_ranges(&self) -> Option<[(f64, f64); 6]> {
+        let mut r = [(f64::INFINITY, f64::NEG_INFINITY); 6];
+        let mut any = false;
+        for f in self.runs.iter().flat_map(|r| &r.frames) {
+            any = true;
+            for k in &f.strain.kappa {
+                for a in 0..3 {
+                    r[a] = (r[a].0.min(k[a]), r[a].1.max(k[a]));
+                }
+            }
+            for v in &f.strain.nu {
+                for a in 0..3 {
+                    r[3 + a] = (r[3 + a].0.min(v[a]), r[3 + a].1.max(v[a]));
+                }
+            }
+        }
+        any.then_some(r)
+    }
 }
 
 /// What a progress callback hears.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum ProgressEvent {
     /// Some more steps of some run are done.
     Steps(u64),
