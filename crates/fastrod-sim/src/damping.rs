@@ -314,9 +314,15 @@ impl Damper {
                 for k in 0..rod.omega.len() {
                     let (c, lc) = (rotational[k], ln_rotational[k]);
                     let w = &mut rod.omega[k];
-                    for a in 0..3 {
-                        w[a] *= pow_near_one(c[a], lc[a], e[k]);
-                    }
+                    let f0 = pow_near_one(c[0], lc[0], e[k]);
+                    // the two bending axes of a round section share their coefficient
+                    let f1 = if c[1] == c[0] {
+                        f0
+                    } else {
+                        pow_near_one(c[1], lc[1], e[k])
+                    };
+                    let f2 = pow_near_one(c[2], lc[2], e[k]);
+                    *w = Vec3::new(w[0] * f0, w[1] * f1, w[2] * f2);
                 }
             } else {
                 let c = rotational[0];

@@ -104,10 +104,16 @@ impl Actuator for FreeChamber {
             q_prev = q;
             let norm = (na[0] * na[0] + na[1] * na[1] + na[2] * na[2]).sqrt();
             let ta = Vec3::new(na[0] / norm, na[1] / norm, na[2] / norm); // as COBRA: 3 divisions
-            let f = ta * kf;
-            let mut c = r.cross(f);
-            c[2] += kc * ta[2];
-            stress.force[k] += f;
+            let c = if kf == 0.0 {
+                // a twisting chamber: no force, only the couple (r × 0 = 0 exactly)
+                Vec3::new(0.0, 0.0, kc * ta[2])
+            } else {
+                let f = ta * kf;
+                stress.force[k] += f;
+                let mut c = r.cross(f);
+                c[2] += kc * ta[2];
+                c
+            };
             if k > 0 {
                 stress.couple[k - 1] += (c + c_prev) * 0.5;
             }
