@@ -14,7 +14,7 @@ use crate::rod::Rod;
 /// Forces still act on node 0 but have no effect.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OneEndFixed {
-    /// The held position of node 0 [m].
+    /// The held position of node 0 \[m\].
     pub position: Vec3,
     /// The held directors of element 0 (row form `Q_0`).
     pub material_from_lab: Mat3,

@@ -51,7 +51,7 @@ pub enum Damping {
         nu: PerElement,
         /// `ν_t` [kg m/s]: one value, or one per element.
         nu_for_torques: PerElement,
-        /// Reference radius r̄ of COOMM's scaling [m]. (default: none, no scaling)
+        /// Reference radius r̄ of COOMM's scaling \[m\]. (default: none, no scaling)
         #[serde(default, skip_serializing_if = "Option::is_none")]
         reference_radius: Option<f64>,
     },

@@ -83,9 +83,9 @@ pub enum SimError {
         run: usize,
         /// Name of the run.
         name: String,
-        /// Simulation time at which it was detected [s].
+        /// Simulation time at which it was detected \[s\].
         time: f64,
-        /// The time step [s].
+        /// The time step \[s\].
         dt: f64,
         /// What was seen (NaN, the speed reached).
         what: String,

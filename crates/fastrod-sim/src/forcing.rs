@@ -9,7 +9,7 @@ use crate::rod::Rod;
 /// torques in the material frame (PyElastica's `external_forces`, `external_torques`).
 #[derive(Clone, Debug)]
 pub struct ExternalLoads {
-    /// Nodal forces (n + 1), lab frame [N].
+    /// Nodal forces (n + 1), lab frame \[N\].
     pub forces: Vec<Vec3>,
     /// Element torques (n), material frame [N m].
     pub torques: Vec<Vec3>,
@@ -36,7 +36,7 @@ impl ExternalLoads {
 /// (PyElastica's `NoForces` subclasses: `apply_forces` then `apply_torques`).
 pub trait Forcing: Send + Sync + std::fmt::Debug {
     /// Adds this load to `loads`; `time` is the simulation time of the force evaluation
-    /// (the middle of the step) [s], `rod` holds the mid-step state and its fields.
+    /// (the middle of the step) \[s\], `rod` holds the mid-step state and its fields.
     fn apply(&self, rod: &Rod, time: f64, loads: &mut ExternalLoads);
 }
 
@@ -62,11 +62,11 @@ impl Forcing for Gravity {
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EndpointForces {
-    /// Force on node 0, lab frame [N].
+    /// Force on node 0, lab frame \[N\].
     pub start: Vec3,
-    /// Force on the last node, lab frame [N].
+    /// Force on the last node, lab frame \[N\].
     pub end: Vec3,
-    /// Linear ramp time `t_ramp` [s] (must be positive, as in PyElastica).
+    /// Linear ramp time `t_ramp` \[s\] (must be positive, as in PyElastica).
     pub ramp_up_time: f64,
 }
 

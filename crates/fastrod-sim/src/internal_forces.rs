@@ -23,7 +23,7 @@ use crate::rotations::{Fidelity, inv_rotate};
 ///         + (J ω/e)_k × ω_k + (J ω/e)_k ė_k/e_k
 /// ```
 /// with the difference `Δʰ` and the trapezoid `Aʰ` of [`operators`](crate::operators)
-/// (m values → m + 1 points). Writes every field of [`RodFields`](crate::RodFields).
+/// (m values → m + 1 points). Writes every field of [`RodFields`].
 /// Allocation-free. With [`Fidelity::Fast`] the divisions by `l`, `l0`, `D0`, `e` become
 /// multiplications by reciprocals. `trig` chooses how `arccos` and `sin` are evaluated ([`Fidelity`]).
 pub fn compute_internal_forces_and_torques(rod: &mut Rod, trig: Fidelity) {

@@ -16,7 +16,7 @@ pub struct RunSpec {
     pub name: String,
     /// The actuator inputs over time.
     pub schedule: Schedule,
-    /// Simulated duration [s].
+    /// Simulated duration \[s\].
     pub duration: f64,
 }
 
@@ -310,7 +310,7 @@ impl Protocol {
         Ok(Protocol { name, runs })
     }
 
-    /// Every run's duration replaced by `duration` [s].
+    /// Every run's duration replaced by `duration` \[s\].
     #[must_use]
     pub fn with_duration(mut self, duration: f64) -> Protocol {
         for r in &mut self.runs {
@@ -319,7 +319,7 @@ impl Protocol {
         self
     }
 
-    /// Total simulated time [s].
+    /// Total simulated time \[s\].
     #[must_use]
     pub fn simulated_seconds(&self) -> f64 {
         self.runs.iter().map(|r| r.duration).sum()

@@ -23,7 +23,7 @@ use crate::rotations::Fidelity;
 pub struct Rod {
     pub(crate) constants: RodConstants,
 
-    /// Node positions `x_j` (n + 1), lab frame [m].
+    /// Node positions `x_j` (n + 1), lab frame \[m\].
     pub position: Vec<Vec3>,
     /// Node velocities `v_j` (n + 1), lab frame [m/s].
     pub velocity: Vec<Vec3>,
@@ -145,11 +145,11 @@ impl RodConstants {
 /// last step.
 #[derive(Clone, Debug)]
 pub struct RodFields {
-    /// Element lengths `l_k = |x_{k+1} − x_k| + 1e-14` [m].
+    /// Element lengths `l_k = |x_{k+1} − x_k| + 1e-14` \[m\].
     pub lengths: Vec<f64>,
     /// Unit tangents `t_k = (x_{k+1} − x_k)/l_k`, lab frame.
     pub tangents: Vec<Vec3>,
-    /// Volume-conserving radius `r_k = √(V_k/(π l_k))` [m].
+    /// Volume-conserving radius `r_k = √(V_k/(π l_k))` \[m\].
     pub radius: Vec<f64>,
     /// Dilatation `e_k = l_k/l0_k`.
     pub dilatation: Vec<f64>,
@@ -161,11 +161,11 @@ pub struct RodFields {
     pub sigma: Vec<Vec3>,
     /// Curvature `κ_i` per rest length (material) [1/m].
     pub kappa: Vec<Vec3>,
-    /// `n_L,k = S_k (σ_k − σ°_k)` (material) [N].
+    /// `n_L,k = S_k (σ_k − σ°_k)` (material) \[N\].
     pub internal_stress: Vec<Vec3>,
     /// `m_L,i = B_i (κ_i − κ°_i)` (material) [N m].
     pub internal_couple: Vec<Vec3>,
-    /// Internal nodal forces (lab) [N].
+    /// Internal nodal forces (lab) \[N\].
     pub internal_forces: Vec<Vec3>,
     /// Internal element torques (material) [N m].
     pub internal_torques: Vec<Vec3>,
@@ -218,7 +218,7 @@ impl Rod {
     /// The rod of an arm in its rest pose, at rest (`v = ω = 0`).
     ///
     /// The constants are derived as PyElastica's factory function does
-    /// ([`RodConstants::allocate`]). A straight arm (rest strain `κ° = 0`, `ν° = e3`) starts as
+    /// (PyElastica's `allocate`, see the source). A straight arm (rest strain `κ° = 0`, `ν° = e3`) starts as
     /// `CosseratRod.straight_rod` lays it out: nodes on `numpy.linspace` from the base along
     /// `d3`, every element with the base directors. A pre-curved arm starts from its rest
     /// posture (conventions §2). The fields are evaluated once, so that they describe the
@@ -276,25 +276,25 @@ impl Rod {
         self.constants.rest_lengths.len()
     }
 
-    /// Rest element lengths `l0_k` [m].
+    /// Rest element lengths `l0_k` \[m\].
     #[must_use]
     pub fn rest_lengths(&self) -> &[f64] {
         &self.constants.rest_lengths
     }
 
-    /// Rest Voronoi lengths `D0_i = ½(l0_i + l0_{i+1})` [m].
+    /// Rest Voronoi lengths `D0_i = ½(l0_i + l0_{i+1})` \[m\].
     #[must_use]
     pub fn rest_voronoi_lengths(&self) -> &[f64] {
         &self.constants.rest_voronoi_lengths
     }
 
-    /// Element volumes `V_k = π r0_k² l0_k` [m³].
+    /// Element volumes `V_k = π r0_k² l0_k` \[m³\].
     #[must_use]
     pub fn volume(&self) -> &[f64] {
         &self.constants.volume
     }
 
-    /// Nodal masses `m_j` [kg].
+    /// Nodal masses `m_j` \[kg\].
     #[must_use]
     pub fn mass(&self) -> &[f64] {
         &self.constants.mass
@@ -312,7 +312,7 @@ impl Rod {
         &self.constants.inv_mass_second_moment
     }
 
-    /// Diagonal shear/stretch stiffness `S_k` [N].
+    /// Diagonal shear/stretch stiffness `S_k` \[N\].
     #[must_use]
     pub fn shear_matrix(&self) -> &[Vec3] {
         &self.constants.shear_matrix
@@ -324,7 +324,7 @@ impl Rod {
         &self.constants.bend_matrix
     }
 
-    /// Element radii of the rest state `r0_k` [m].
+    /// Element radii of the rest state `r0_k` \[m\].
     #[must_use]
     pub fn rest_radius(&self) -> &[f64] {
         &self.constants.rest_radius

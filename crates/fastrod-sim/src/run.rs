@@ -16,9 +16,9 @@ use crate::stepper::Stepper;
 /// How runs are stepped and recorded.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RunOptions {
-    /// Time step [s]. (default: `1e-5`, as COBRA and COOMM)
+    /// Time step \[s\]. (default: `1e-5`, as COBRA and COOMM)
     pub dt: f64,
-    /// Recording rate [Hz]: a frame every `k = ⌊1/(fps·dt)⌋` steps, including t = 0, as
+    /// Recording rate \[Hz\]: a frame every `k = ⌊1/(fps·dt)⌋` steps, including t = 0, as
     /// PyElastica callbacks (`step % k == 0`; 3333 steps at 30 Hz and dt = 1e-5).
     /// (default: `30`)
     pub fps: f64,
@@ -107,7 +107,7 @@ impl RunOptions {
 /// half-step-old strains of the last force evaluation).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
-    /// Simulation time [s] (PyElastica's accumulated time).
+    /// Simulation time \[s\] (PyElastica's accumulated time).
     pub time: f64,
     /// Node positions and element frames (column form).
     pub posture: Posture,
@@ -126,9 +126,9 @@ pub struct RunResult {
     pub frames: Vec<Frame>,
     /// Steps taken.
     pub steps: u64,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub simulated: f64,
-    /// Wall time of the stepping [s].
+    /// Wall time of the stepping \[s\].
     pub wall: Duration,
 }
 
@@ -173,7 +173,7 @@ impl ProtocolOutcome {
         self.runs.iter().map(|r| r.steps).sum()
     }
 
-    /// Simulated time of all finished runs [s].
+    /// Simulated time of all finished runs \[s\].
     #[must_use]
     pub fn simulated_seconds(&self) -> f64 {
         self.runs.iter().map(|r| r.simulated).sum()

@@ -28,7 +28,7 @@ impl Signal {
         }
     }
 
-    /// A signal through keyframes `(time [s], value)`.
+    /// A signal through keyframes `(time \[s\], value)`.
     ///
     /// # Errors
     /// If there are none, a value or time is not finite, or the times do not increase.
@@ -62,7 +62,7 @@ impl Signal {
         })
     }
 
-    /// The value at time `t` [s].
+    /// The value at time `t` \[s\].
     #[inline]
     #[must_use]
     pub fn value(&self, t: f64) -> f64 {
@@ -91,7 +91,7 @@ impl Signal {
         (lo, hi)
     }
 
-    /// Time of the last keyframe [s].
+    /// Time of the last keyframe \[s\].
     #[must_use]
     pub fn end_time(&self) -> f64 {
         *self.times.last().expect("a signal has keyframes")
@@ -162,7 +162,7 @@ impl Schedule {
             .map(|i| &self.signals[i])
     }
 
-    /// Time of the last keyframe of any signal [s] (0 without signals).
+    /// Time of the last keyframe of any signal \[s\] (0 without signals).
     #[must_use]
     pub fn end_time(&self) -> f64 {
         self.signals

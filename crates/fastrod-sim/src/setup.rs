@@ -83,13 +83,13 @@ fn default_true() -> bool {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EndpointForceSpec {
-    /// Force on node 0, lab frame [N]. (default: zero)
+    /// Force on node 0, lab frame \[N\]. (default: zero)
     #[serde(default)]
     pub start: Vec3,
-    /// Force on the last node, lab frame [N]. (default: zero)
+    /// Force on the last node, lab frame \[N\]. (default: zero)
     #[serde(default)]
     pub end: Vec3,
-    /// Linear ramp time [s] (positive).
+    /// Linear ramp time \[s\] (positive).
     pub ramp_up_time: f64,
 }
 
@@ -102,7 +102,7 @@ pub enum ActuatorSpec {
     FreeChamber {
         /// Schedule column of its pressure.
         name: String,
-        /// Fibre offset, material frame [m].
+        /// Fibre offset, material frame \[m\].
         offset: Vec3,
         /// `k_f` [N/psi]. (default: 0)
         #[serde(default)]
@@ -110,7 +110,7 @@ pub enum ActuatorSpec {
         /// `k_c` [N m/psi]. (default: 0)
         #[serde(default)]
         couple_per_psi: f64,
-        /// Largest pressure [psi]. (default: 30)
+        /// Largest pressure \[psi\]. (default: 30)
         #[serde(default = "default_max_pressure")]
         max_pressure: f64,
     },

@@ -27,7 +27,7 @@ pub struct Stepper {
 }
 
 impl Stepper {
-    /// A stepper with time step `dt` [s] for `rod` under `model` (the damper coefficients
+    /// A stepper with time step `dt` \[s\] for `rod` under `model` (the damper coefficients
     /// depend on `dt`, as PyElastica's `time_step` argument).
     ///
     /// # Panics
@@ -57,7 +57,7 @@ impl Stepper {
         self
     }
 
-    /// The time step [s].
+    /// The time step \[s\].
     #[must_use]
     pub fn dt(&self) -> f64 {
         self.dt

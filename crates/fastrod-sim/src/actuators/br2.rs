@@ -6,7 +6,7 @@ use fastrod_core::Vec3;
 use super::{Actuator, InternalStress};
 use crate::rod::Rod;
 
-/// Largest BR2 chamber pressure [psi]; pressures are clamped to `[0, 30]`.
+/// Largest BR2 chamber pressure \[psi\]; pressures are clamped to `[0, 30]`.
 pub const BR2_MAX_PRESSURE_PSI: f64 = 30.0;
 
 /// One FREE: a straight fibre at a constant material-frame offset `r_a` from the centreline,
@@ -23,13 +23,13 @@ pub const BR2_MAX_PRESSURE_PSI: f64 = 30.0;
 pub struct FreeChamber {
     /// The chamber's name, the schedule column of its pressure (`bend`, `twist_cw`, …).
     pub name: String,
-    /// Fibre offset `r_a` in the cross-section, material frame `(d1, d2, d3)` [m].
+    /// Fibre offset `r_a` in the cross-section, material frame `(d1, d2, d3)` \[m\].
     pub offset: Vec3,
     /// Force coefficient `k_f` [N/psi] (negative: the chamber pushes, extending its fibre).
     pub force_per_psi: f64,
     /// Twist-couple coefficient `k_c` [N m/psi].
     pub couple_per_psi: f64,
-    /// Largest pressure [psi]; pressures are clamped to `[0, max_pressure]`.
+    /// Largest pressure \[psi\]; pressures are clamped to `[0, max_pressure]`.
     pub max_pressure: f64,
 }
 

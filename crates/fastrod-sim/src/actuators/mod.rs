@@ -1,37 +1,12 @@
 //! Actuators as internal stresses (`models.md` §3.6): the [`Actuator`] trait, the
 //! [`InternalStress`] it produces, and the map that turns it into loads.
 
+mod actuator;
 mod br2;
 mod internal_couple;
 mod stress;
 
+pub use actuator::Actuator;
 pub use br2::{BR2_MAX_PRESSURE_PSI, FreeChamber, br2_chambers};
 pub use internal_couple::UniformInternalCouple;
 pub use stress::{InternalStress, add_internal_stress_loads};
-
-use crate::rod::Rod;
-
-/// An actuator that acts through internal stresses: from the rod's mid-step state and its
-/// scalar input (a pressure, an activation…), it adds a material-frame internal force `f_k`
-/// (per element) and couple `C_i` (per Voronoi point) to the rod's stresses. The stepper
-/// sums the stresses of all actuators and maps them to loads once
-/// ([`add_internal_stress_loads`]).
-pub trait Actuator: Send + Sync + std::fmt::Debug {
-    /// The actuator's name: the schedule column that drives it (e.g. `bend`).
-    fn name(&self) -> &str;
-
-    /// The valid input range `[low, high]` in the input's unit; inputs outside are clamped.
-    fn input_range(&self) -> (f64, f64) {
-        (f64::NEG_INFINITY, f64::INFINITY)
-    }
-
-    /// The input's unit, for messages (e.g. `psi`).
-    fn input_unit(&self) -> &str {
-        ""
-    }
-
-    /// Adds this actuator's internal stress at input `input` (already clamped to
-    /// [`input_range`](Actuator::input_range)) to `stress`; `rod.fields` holds the
-    /// mid-step strains.
-    fn add_internal_stress(&self, rod: &Rod, input: f64, stress: &mut InternalStress);
-}

@@ -9,7 +9,7 @@ use crate::rod::Rod;
 /// material frame, added to the elastic `n = S σ/e` and `m = B κ/e_v³`.
 #[derive(Clone, Debug)]
 pub struct InternalStress {
-    /// Internal force `f_k` (n), material frame [N].
+    /// Internal force `f_k` (n), material frame \[N\].
     pub force: Vec<Vec3>,
     /// Internal couple `C_i` (n − 1), material frame [N m].
     pub couple: Vec<Vec3>,
