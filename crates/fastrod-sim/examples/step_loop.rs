@@ -1,5 +1,6 @@
 //! Steps the BR2 arm (three chambers pressurised) for a given number of steps on one thread
-//! and prints the steps per second: `cargo run --release --example step_loop -- 300000`.
+//! and prints the steps per second: `cargo run --release --example step_loop -- 300000`
+//! (append `bare` for the clamped rod alone).
 
 use std::time::Instant;
 
@@ -10,7 +11,14 @@ fn main() {
         .nth(1)
         .and_then(|s| s.parse().ok())
         .unwrap_or(300_000);
-    let (mut rod, model) = SimulationSetup::preset("br2").expect("preset").build();
+    let bare = std::env::args().nth(2).as_deref() == Some("bare");
+    let (mut rod, mut model) = SimulationSetup::preset("br2").expect("preset").build();
+    if bare {
+        // clamped base only
+        model.forcings.clear();
+        model.dampers.clear();
+        model.actuators.clear();
+    }
     let mut stepper = Stepper::new(&rod, &model, 1e-5);
     let mut t = 0.0_f64;
     let start = Instant::now();
@@ -20,7 +28,8 @@ fn main() {
             (25.0 * t).min(25.0),
             (10.0 * t).min(10.0),
         ];
-        t = stepper.step(&mut rod, &model, &p, t);
+        let inputs: &[f64] = if bare { &[] } else { &p };
+        t = stepper.step(&mut rod, &model, inputs, t);
     }
     let wall = start.elapsed().as_secs_f64();
     println!(
