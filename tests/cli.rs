@@ -130,3 +130,67 @@ fn markers_from_a_dataset_exact_and_noisy() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("another arm"), "{}", stderr(&o));
 }
+
+#[test]
+fn simulate_writes_a_dataset_and_refuses_bad_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds.npz");
+    let schedule = dir.path().join("s.csv");
+    std::fs::write(
+        &schedule,
+        "time,bend,twist_cw,twist_ccw\n0,0,0,0\n0.05,20,0,10\n",
+    )
+    .unwrap();
+    let o = fastrod(&[
+        "simulate",
+        "br2",
+        "--schedule",
+        schedule.to_str().unwrap(),
+        "--duration",
+        "0.1",
+        "--fps",
+        "100",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ds = StrainDataset::read_npz(&out, None).unwrap();
+    assert_eq!(ds.len(), 11, "t = 0 and every 10 ms up to 0.1 s");
+    assert_eq!(ds.arm.name(), "br2");
+    // the bending chamber bends the arm about d2 (κ2 > 0), the CCW chamber twists it (κ3 > 0)
+    let k = &ds.frames[10].strain.kappa;
+    let mean = |a: usize| k.iter().map(|v| v[a]).sum::<f64>() / k.len() as f64;
+    assert!(
+        mean(1) > 3.0 && mean(2) > 1.0,
+        "mean κ = ({}, {}, {})",
+        mean(0),
+        mean(1),
+        mean(2)
+    );
+
+    let o = fastrod(&[
+        "simulate",
+        "br2",
+        "--protocol",
+        "br2",
+        "--dt=-1",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("dt"), "{}", stderr(&o));
+    let unwritable = dir.path().join("no-such-dir").join("ds.npz");
+    let o = fastrod(&[
+        "simulate",
+        "br2",
+        "--duration",
+        "0.01",
+        "--out",
+        unwritable.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cannot write"), "{}", stderr(&o));
+}

@@ -26,6 +26,9 @@ enum Command {
     Arm(cmd::arm::ArmCommand),
     /// Integrate a strain dataset and write its marker poses (with optional noise).
     Markers(cmd::markers::Args),
+    /// Simulate an arm with its actuators (PyElastica's Cosserat rod) and record a strain
+    /// dataset.
+    Simulate(cmd::simulate::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +36,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Arm(c) => cmd::arm::run(c),
         Command::Markers(a) => cmd::markers::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
