@@ -47,9 +47,13 @@ mod error;
 pub mod features;
 pub mod model;
 pub mod network;
+pub mod sample;
 pub mod synthetic;
+pub mod train;
 
 pub use basis::{BasisOptions, ComponentBasis, ComponentCount, StrainBasis};
 pub use error::LearnError;
 pub use model::{Model, Scratch, TrainingSummary};
 pub use network::{Adam, Mlp};
+pub use sample::{Covariance, SampleOptions, TrainingSet, sample};
+pub use train::{TrainHistory, TrainOptions, TrainOutcome, train};

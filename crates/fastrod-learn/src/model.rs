@@ -208,7 +208,6 @@ impl Model {
         &self.net
     }
 
-    #[allow(dead_code)] // the trainer lands in the next commit
     pub(crate) fn network_mut(&mut self) -> &mut Mlp<f32> {
         &mut self.net
     }
@@ -225,7 +224,6 @@ impl Model {
         (&self.output_mean, &self.output_std)
     }
 
-    #[allow(dead_code)]
     pub(crate) fn set_input_scaling(&mut self, mean: Vec<f64>, std: Vec<f64>) {
         self.input_mean = mean;
         self.input_std = std;
@@ -237,7 +235,6 @@ impl Model {
         &self.training
     }
 
-    #[allow(dead_code)]
     pub(crate) fn set_training(&mut self, t: TrainingSummary) {
         self.training = t;
     }

@@ -100,6 +100,6 @@ pub fn random_modes(
     ds
 }
 
-/// The octopus-like scales of [`random_modes`]: bend 8 1/m, twist 4 1/m, shear 0.03,
-/// stretch 0.05.
-pub const OCTOPUS_SCALE: [f64; 6] = [8.0, 8.0, 4.0, 0.03, 0.03, 0.05];
+/// The octopus-like scales of [`random_modes`]: bend 4 1/m, twist 2 1/m, shear 0.015,
+/// stretch 0.025 (the leading mode; mode `j` has `1/(j+1)` of it).
+pub const OCTOPUS_SCALE: [f64; 6] = [4.0, 4.0, 2.0, 0.015, 0.015, 0.025];

@@ -39,6 +39,7 @@ fn reconstructs_a_dataset_of_known_basis_functions_exactly() {
         &s,
         &BasisOptions {
             components: ComponentCount::Each(2),
+            frame_stride: 1,
         },
     )
     .unwrap();
@@ -87,6 +88,7 @@ fn explained_variance_target_picks_the_count() {
         &strains(&ds),
         &BasisOptions {
             components: ComponentCount::ExplainedVariance(0.999_999),
+            frame_stride: 1,
         },
     )
     .unwrap();
@@ -98,6 +100,7 @@ fn explained_variance_target_picks_the_count() {
         &strains(&ds),
         &BasisOptions {
             components: ComponentCount::ExplainedVariance(1.5),
+            frame_stride: 1,
         },
     );
     assert!(matches!(bad, Err(LearnError::Option { .. })));
@@ -157,6 +160,7 @@ fn too_few_frames_wrong_counts_and_nan_are_refused() {
         &strains(&ds),
         &BasisOptions {
             components: ComponentCount::PerComponent(vec![2, 2]),
+            frame_stride: 1,
         },
     )
     .unwrap_err();

@@ -26,6 +26,12 @@ enum Command {
     Arm(cmd::arm::ArmCommand),
     /// Integrate a strain dataset and write its marker poses (with optional noise).
     Markers(cmd::markers::Args),
+    /// Reduce a strain dataset to a PCA basis per free strain component.
+    Reduce(cmd::reduce::Args),
+    /// Draw a training set of noisy marker poses from a basis.
+    Sample(cmd::sample::Args),
+    /// Train the network on the reconstruction objective J (no labels).
+    Train(cmd::train::Args),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +39,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Arm(c) => cmd::arm::run(c),
         Command::Markers(a) => cmd::markers::run(a),
+        Command::Reduce(a) => cmd::reduce::run(a),
+        Command::Sample(a) => cmd::sample::run(a),
+        Command::Train(a) => cmd::train::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -23,6 +23,9 @@ pub enum ComponentCount {
 pub struct BasisOptions {
     /// Basis functions per component. (default: the arm's `reconstruction.basis_functions`)
     pub components: ComponentCount,
+    /// Use every `frame_stride`-th frame of a dataset in [`StrainBasis::fit_dataset`] (the
+    /// published BR2 pipeline keeps every 2nd frame). (default: `1`)
+    pub frame_stride: usize,
 }
 
 impl BasisOptions {
@@ -31,6 +34,7 @@ impl BasisOptions {
     pub fn for_arm(arm: &Arm) -> BasisOptions {
         BasisOptions {
             components: ComponentCount::Each(arm.spec().reconstruction.basis_functions),
+            frame_stride: 1,
         }
     }
 }
@@ -133,6 +137,15 @@ impl StrainBasis {
             }
         }
         let free: Vec<StrainComponent> = arm.free_strains().components().collect();
+        if free.is_empty() {
+            return Err(LearnError::Option {
+                option: "--arm",
+                problem: format!(
+                    "`{}` has no free strain components; set `free_strains` in the arm description",
+                    arm.name()
+                ),
+            });
+        }
         let counts = requested_counts(arm, &free, &opts.components)?;
         if t < 2 {
             let requested = counts
@@ -175,6 +188,29 @@ impl StrainBasis {
             }
         }
         StrainBasis::from_parts(arm.clone(), components, mean, cov, t)
+    }
+
+    /// [`fit`](Self::fit) on every `opts.frame_stride`-th frame of a strain dataset.
+    ///
+    /// # Errors
+    /// As [`fit`](Self::fit); [`LearnError::Option`] for a zero stride.
+    pub fn fit_dataset(
+        dataset: &fastrod_io::StrainDataset,
+        opts: &BasisOptions,
+    ) -> Result<StrainBasis, LearnError> {
+        if opts.frame_stride == 0 {
+            return Err(LearnError::Option {
+                option: "--every",
+                problem: "is 0; keep every frame with 1, every 2nd with 2".into(),
+            });
+        }
+        let strains: Vec<Strain> = dataset
+            .frames
+            .iter()
+            .step_by(opts.frame_stride)
+            .map(|f| f.strain.clone())
+            .collect();
+        StrainBasis::fit(&dataset.arm, &strains, opts)
     }
 
     /// Assembles a basis and its linear map from its parts (checked).

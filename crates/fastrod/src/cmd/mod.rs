@@ -2,3 +2,6 @@
 
 pub mod arm;
 pub mod markers;
+pub mod reduce;
+pub mod sample;
+pub mod train;

@@ -1,0 +1,669 @@
+//! Training without labels: the network is fitted by minimising the reconstruction
+//! objective `J` of its own output, with the exact physics gradient as the upstream
+//! gradient of the backward pass.
+//!
+//! Per batch `B` of samples (marker features `f_b`, noisy frames `m_b`):
+//! ```text
+//! α_b = output_mean + output_std ⊙ MLP_θ((f_b − input_mean)/input_std)
+//! ℒ   = 1/|B| Σ_b J(ε̄ + A·α_b; m_b) / (η·N_m)                  (conventions §4)
+//! ∂ℒ/∂y_b = output_std ⊙ ∂J/∂α_b / (|B|·η·N_m),   ∂J/∂α = Aᵀ ∂J/∂ε   (one reverse sweep)
+//! θ ← Adam(θ, ∂ℒ/∂θ)                                              (backward pass)
+//! ```
+//! as in the reference publication (physics-informed, no labels; `reference/adjoint`
+//! §2 for the chain rule through the basis). The samples of a batch are split over the
+//! threads; `--seeds K` trains K networks in parallel instead and keeps the best by
+//! validation loss.
+
+use std::path::{Path, PathBuf};
+
+use fastrod_core::{Objective, Workspace};
+use fastrod_io::plot::{LineChart, Series};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::LearnError;
+use crate::model::{Model, TrainingSummary};
+use crate::network::{Adam, BatchScratch, Mlp, Real};
+use crate::sample::{TrainingSet, progress_bar};
+
+/// Options of [`train`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainOptions {
+    /// Hidden layer widths. (default: the arm's `reconstruction.hidden_layers`)
+    pub hidden: Option<Vec<usize>>,
+    /// Passes over the training split. (default: `100`)
+    pub epochs: usize,
+    /// Samples per Adam step. (default: `128`)
+    pub batch_size: usize,
+    /// Adam learning rate. (default: `1e-3`)
+    pub learning_rate: f64,
+    /// Fraction of the samples held out for validation. (default: `0.2`)
+    pub validation_fraction: f64,
+    /// `η` of `J = U + η/2·Φ`. (default: the arm's `reconstruction.eta`, `1e4`)
+    pub eta: Option<f64>,
+    /// Seed of the split and of the first network; network `k` uses `seed + k`.
+    /// (default: `0`)
+    pub seed: u64,
+    /// Networks to train (in parallel); the best by validation loss is kept. (default: `1`)
+    pub seeds: usize,
+    /// Show a progress bar with the current losses on stderr. (default: `false`)
+    pub progress: bool,
+}
+
+impl Default for TrainOptions {
+    fn default() -> Self {
+        TrainOptions {
+            hidden: None,
+            epochs: 100,
+            batch_size: 128,
+            learning_rate: 1e-3,
+            validation_fraction: 0.2,
+            eta: None,
+            seed: 0,
+            seeds: 1,
+            progress: false,
+        }
+    }
+}
+
+/// The losses of one network's training (normalised loss `J/(η·N_m)`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainHistory {
+    /// The network's seed.
+    pub seed: u64,
+    /// Mean loss of every training step (batch), in order.
+    pub train_loss: Vec<f64>,
+    /// Mean validation loss before training (index 0) and after each epoch.
+    pub validation_loss: Vec<f64>,
+    /// The epoch with the lowest validation loss (0 = the untrained network).
+    pub best_epoch: usize,
+    /// Steps per epoch.
+    pub steps_per_epoch: usize,
+}
+
+impl TrainHistory {
+    /// The lowest validation loss.
+    #[must_use]
+    pub fn best_validation_loss(&self) -> f64 {
+        self.validation_loss[self.best_epoch]
+    }
+}
+
+/// What [`train`] returns.
+#[derive(Clone, Debug)]
+pub struct TrainOutcome {
+    /// The kept network, ready to save.
+    pub model: Model,
+    /// Per trained network, its losses; `kept` indexes the model's.
+    pub runs: Vec<TrainHistory>,
+    /// Index of the kept network in `runs`.
+    pub kept: usize,
+    /// Mean loss at the true coefficients of the validation samples (the noise floor).
+    pub noise_floor: f64,
+}
+
+impl TrainOutcome {
+    /// The kept network's history.
+    #[must_use]
+    pub fn history(&self) -> &TrainHistory {
+        &self.runs[self.kept]
+    }
+
+    /// Draws the loss curves (training steps, validation per epoch, noise floor; log
+    /// scale) into `<stem>.png` and `<stem>.svg`.
+    ///
+    /// # Errors
+    /// [`LearnError::Plot`].
+    pub fn plot(&self, stem: &Path) -> Result<[PathBuf; 2], LearnError> {
+        let mut series = Vec::new();
+        for (k, h) in self.runs.iter().enumerate() {
+            let tag = if self.runs.len() > 1 {
+                format!(" (seed {})", h.seed)
+            } else {
+                String::new()
+            };
+            // the step losses, averaged into at most 1000 points
+            let steps = h.train_loss.len().max(1);
+            let bin = steps.div_ceil(1000).max(1);
+            let pts: Vec<(f64, f64)> = h
+                .train_loss
+                .chunks(bin)
+                .enumerate()
+                .map(|(i, c)| {
+                    let x = ((i * bin) as f64 + c.len() as f64 / 2.0) / h.steps_per_epoch as f64;
+                    (x, c.iter().sum::<f64>() / c.len() as f64)
+                })
+                .collect();
+            if k == self.kept || self.runs.len() <= 4 {
+                series.push(Series::line(format!("train{tag}"), pts));
+            }
+            let val: Vec<(f64, f64)> = h
+                .validation_loss
+                .iter()
+                .enumerate()
+                .map(|(e, v)| (e as f64, *v))
+                .collect();
+            series.push(Series::line(format!("validation{tag}"), val));
+        }
+        let epochs = self
+            .history()
+            .validation_loss
+            .len()
+            .saturating_sub(1)
+            .max(1) as f64;
+        series.push(Series::line(
+            "noise floor: J at the true coefficients",
+            vec![(0.0, self.noise_floor), (epochs, self.noise_floor)],
+        ));
+        let chart = LineChart {
+            title: format!(
+                "Training on the objective J ({}): best validation J/(ηN_m) = {:.4e} at epoch {}",
+                self.model.arm().name(),
+                self.history().best_validation_loss(),
+                self.history().best_epoch
+            ),
+            x_label: "epoch".into(),
+            y_label: "J / (η N_m)".into(),
+            log_y: true,
+            series,
+        };
+        Ok(chart.save(stem)?)
+    }
+}
+
+/// What every chunk of work reads.
+pub(crate) struct Context<'a> {
+    pub set: &'a TrainingSet,
+    pub objective: Objective,
+    pub input_mean: &'a [f64],
+    pub input_std: &'a [f64],
+    pub output_mean: &'a [f64],
+    pub output_std: &'a [f64],
+    /// `1/(η·N_m)`.
+    pub scale: f64,
+}
+
+/// Per-thread buffers of a training step or a validation pass.
+pub(crate) struct Chunk<T> {
+    pub net: BatchScratch<T>,
+    ws: Workspace,
+    alpha: Vec<f64>,
+    dj: Vec<f64>,
+    pub grad: Vec<T>,
+}
+
+impl<T: Real> Chunk<T> {
+    pub fn new(net: &Mlp<T>, ctx: &Context<'_>, capacity: usize) -> Chunk<T> {
+        let p = net.outputs();
+        Chunk {
+            net: BatchScratch::new(net, capacity),
+            ws: Workspace::new(ctx.set.basis.arm()),
+            alpha: vec![0.0; p],
+            dj: vec![0.0; p],
+            grad: vec![T::ZERO; net.params().len()],
+        }
+    }
+
+    fn load_inputs(&mut self, ctx: &Context<'_>, samples: &[usize]) {
+        let cap = self.net.capacity();
+        let input = self.net.input_mut();
+        for (b, &s) in samples.iter().enumerate() {
+            let f = ctx.set.features_of(s);
+            for (i, v) in f.iter().enumerate() {
+                input[i * cap + b] = T::from_f64((v - ctx.input_mean[i]) / ctx.input_std[i]);
+            }
+        }
+    }
+
+    fn alpha_of(&mut self, ctx: &Context<'_>, b: usize) {
+        let cap = self.net.capacity();
+        let y = self.net.output();
+        for (j, a) in self.alpha.iter_mut().enumerate() {
+            *a = ctx.output_mean[j] + ctx.output_std[j] * y[j * cap + b].to_f64();
+        }
+    }
+
+    /// Forward, physics and backward of `samples`; sets `self.grad` to the gradient of
+    /// `weight · Σ_b J_b/(η·N_m)` and returns `Σ_b J_b/(η·N_m)`.
+    pub fn loss_and_gradient(
+        &mut self,
+        net: &Mlp<T>,
+        ctx: &Context<'_>,
+        samples: &[usize],
+        weight: f64,
+    ) -> f64 {
+        let arm = ctx.set.basis.arm();
+        let map = ctx.set.basis.map();
+        let cap = self.net.capacity();
+        self.load_inputs(ctx, samples);
+        net.forward_batch(&mut self.net, samples.len());
+        let mut total = 0.0;
+        for (b, &s) in samples.iter().enumerate() {
+            self.alpha_of(ctx, b);
+            let terms = ctx.objective.value_and_gradient_coefficients(
+                arm,
+                map,
+                &self.alpha,
+                &ctx.set.frames[s],
+                &mut self.ws,
+                &mut self.dj,
+            );
+            total += terms.value * ctx.scale;
+            let up = self.net.output_gradient_mut();
+            for (j, g) in self.dj.iter().enumerate() {
+                up[j * cap + b] = T::from_f64(g * ctx.output_std[j] * ctx.scale * weight);
+            }
+        }
+        self.grad.fill(T::ZERO);
+        net.backward_batch(&mut self.net, samples.len(), &mut self.grad);
+        total
+    }
+
+    /// `Σ_b J_b/(η·N_m)` of `samples`, in batches of the capacity.
+    pub fn loss(&mut self, net: &Mlp<T>, ctx: &Context<'_>, samples: &[usize]) -> f64 {
+        let arm = ctx.set.basis.arm();
+        let map = ctx.set.basis.map();
+        let mut total = 0.0;
+        for batch in samples.chunks(self.net.capacity()) {
+            self.load_inputs(ctx, batch);
+            net.forward_batch(&mut self.net, batch.len());
+            for (b, &s) in batch.iter().enumerate() {
+                self.alpha_of(ctx, b);
+                let terms = ctx.objective.value_coefficients(
+                    arm,
+                    map,
+                    &self.alpha,
+                    &ctx.set.frames[s],
+                    &mut self.ws,
+                );
+                total += terms.value * ctx.scale;
+            }
+        }
+        total
+    }
+}
+
+/// Trains a model on `set` (see the [module documentation](self)).
+///
+/// The split is drawn from `opts.seed`; each network's initialisation and batch order
+/// from its own seed. With one seed the samples of each batch are split over the rayon
+/// threads; with several, the networks train in parallel, one thread each.
+///
+/// # Errors
+/// [`LearnError::Option`] for out-of-range options or a set too small to split,
+/// [`LearnError::Diverged`] when a loss becomes NaN or infinite.
+pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, LearnError> {
+    check_options(set, opts)?;
+    let arm = set.basis.arm();
+    let eta = opts.eta.unwrap_or_else(|| arm.eta());
+    let objective = Objective::with_eta(arm, eta);
+    let n = set.len();
+    let n_val = ((n as f64 * opts.validation_fraction).round() as usize).clamp(1, n - 1);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(opts.seed));
+    let (train_idx, val_idx) = order.split_at(n - n_val);
+    let (input_mean, input_std) = feature_scaling(set, train_idx);
+    let template = Model::new(set.basis.clone(), opts.hidden.as_deref(), opts.seed)?;
+    let (output_mean, output_std) = {
+        let (m, s) = template.output_scaling();
+        (m.to_vec(), s.to_vec())
+    };
+    let ctx = Context {
+        set,
+        objective,
+        input_mean: &input_mean,
+        input_std: &input_std,
+        output_mean: &output_mean,
+        output_std: &output_std,
+        scale: 1.0 / (eta * arm.marker_count() as f64),
+    };
+    let noise_floor = noise_floor(&ctx, val_idx);
+    let steps_per_epoch = train_idx.len().div_ceil(opts.batch_size);
+    let total_steps = (opts.seeds * opts.epochs * steps_per_epoch) as u64;
+    let bar = progress_bar(opts.progress, total_steps, "training");
+    let results: Vec<Result<(Mlp<f32>, TrainHistory), LearnError>> = if opts.seeds == 1 {
+        let threads = rayon::current_num_threads().max(1);
+        vec![train_one(
+            &ctx,
+            opts,
+            0,
+            train_idx,
+            val_idx,
+            threads,
+            noise_floor,
+            &bar,
+        )]
+    } else {
+        (0..opts.seeds)
+            .into_par_iter()
+            .map(|k| train_one(&ctx, opts, k, train_idx, val_idx, 1, noise_floor, &bar))
+            .collect()
+    };
+    bar.finish_and_clear();
+    let mut nets = Vec::new();
+    let mut runs = Vec::new();
+    for r in results {
+        let (net, h) = r?;
+        nets.push(net);
+        runs.push(h);
+    }
+    let kept = (0..runs.len())
+        .min_by(|&a, &b| {
+            runs[a]
+                .best_validation_loss()
+                .total_cmp(&runs[b].best_validation_loss())
+        })
+        .expect("at least one network");
+    let h = &runs[kept];
+    let mut model = template;
+    *model.network_mut() = nets.swap_remove(kept);
+    model.set_input_scaling(input_mean.clone(), input_std.clone());
+    let last_epoch = h.train_loss.len().saturating_sub(steps_per_epoch);
+    let last = &h.train_loss[last_epoch..];
+    model.set_training(TrainingSummary {
+        epochs: opts.epochs,
+        batch_size: opts.batch_size,
+        learning_rate: opts.learning_rate,
+        eta,
+        seed: h.seed,
+        seeds: opts.seeds,
+        train_samples: train_idx.len(),
+        validation_samples: val_idx.len(),
+        best_epoch: h.best_epoch,
+        validation_loss: h.best_validation_loss(),
+        train_loss: last.iter().sum::<f64>() / last.len().max(1) as f64,
+        noise_floor,
+        noise: [set.noise.position, set.noise.angle],
+    });
+    Ok(TrainOutcome {
+        model,
+        runs,
+        kept,
+        noise_floor,
+    })
+}
+
+fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnError> {
+    let opt = |option: &'static str, problem: String| Err(LearnError::Option { option, problem });
+    if set.len() < 2 {
+        return opt(
+            "--count",
+            format!(
+                "gave {} samples; training needs at least 2 (a training and a validation sample)",
+                set.len()
+            ),
+        );
+    }
+    if opts.epochs == 0 {
+        return opt("--epochs", "is 0; train for at least one epoch".into());
+    }
+    if opts.batch_size == 0 {
+        return opt("--batch-size", "is 0; use e.g. 128".into());
+    }
+    if opts.seeds == 0 {
+        return opt("--seeds", "is 0; train at least one network".into());
+    }
+    if !(opts.learning_rate.is_finite() && opts.learning_rate > 0.0) {
+        return opt(
+            "--lr",
+            format!(
+                "is {}; give a positive learning rate, e.g. 1e-3",
+                opts.learning_rate
+            ),
+        );
+    }
+    if !(opts.validation_fraction > 0.0 && opts.validation_fraction < 1.0) {
+        return opt(
+            "--validation",
+            format!(
+                "is {}; give a fraction in (0, 1), e.g. 0.2",
+                opts.validation_fraction
+            ),
+        );
+    }
+    if let Some(eta) = opts.eta {
+        if !(eta.is_finite() && eta > 0.0) {
+            return opt(
+                "--eta",
+                format!("is {eta}; give a positive weight, e.g. 1e4"),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Mean and standard deviation of each feature over the training split (a feature that
+/// does not vary gets std 1).
+fn feature_scaling(set: &TrainingSet, idx: &[usize]) -> (Vec<f64>, Vec<f64>) {
+    let d = set.feature_count();
+    let mut mean = vec![0.0; d];
+    for &i in idx {
+        for (m, v) in mean.iter_mut().zip(set.features_of(i)) {
+            *m += v;
+        }
+    }
+    mean.iter_mut().for_each(|m| *m /= idx.len() as f64);
+    let mut var = vec![0.0; d];
+    for &i in idx {
+        for ((s, v), m) in var.iter_mut().zip(set.features_of(i)).zip(&mean) {
+            *s += (v - m) * (v - m);
+        }
+    }
+    let std = var
+        .iter()
+        .map(|v| {
+            let s = (v / idx.len() as f64).sqrt();
+            if s > 1e-9 { s } else { 1.0 }
+        })
+        .collect();
+    (mean, std)
+}
+
+/// Mean `J/(η·N_m)` at the true coefficients.
+fn noise_floor(ctx: &Context<'_>, idx: &[usize]) -> f64 {
+    let arm = ctx.set.basis.arm();
+    let total: f64 = idx
+        .par_chunks(1024)
+        .map(|c| {
+            let mut ws = Workspace::new(arm);
+            c.iter()
+                .map(|&i| {
+                    ctx.objective
+                        .value_coefficients(
+                            arm,
+                            ctx.set.basis.map(),
+                            ctx.set.coefficients_of(i),
+                            &ctx.set.frames[i],
+                            &mut ws,
+                        )
+                        .value
+                        * ctx.scale
+                })
+                .sum::<f64>()
+        })
+        .sum();
+    total / idx.len() as f64
+}
+
+/// Mean validation loss, the samples split over `chunks`.
+fn validation_loss(
+    net: &Mlp<f32>,
+    ctx: &Context<'_>,
+    chunks: &mut [Chunk<f32>],
+    idx: &[usize],
+) -> f64 {
+    let per = idx.len().div_ceil(chunks.len());
+    let total: f64 = if chunks.len() == 1 {
+        chunks[0].loss(net, ctx, idx)
+    } else {
+        chunks
+            .par_iter_mut()
+            .zip(idx.par_chunks(per))
+            .map(|(c, part)| c.loss(net, ctx, part))
+            .sum()
+    };
+    total / idx.len() as f64
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train_one(
+    ctx: &Context<'_>,
+    opts: &TrainOptions,
+    k: usize,
+    train_idx: &[usize],
+    val_idx: &[usize],
+    threads: usize,
+    noise_floor: f64,
+    bar: &indicatif::ProgressBar,
+) -> Result<(Mlp<f32>, TrainHistory), LearnError> {
+    let seed = opts.seed.wrapping_add(k as u64);
+    let mut net = Model::new(ctx.set.basis.clone(), opts.hidden.as_deref(), seed)?
+        .network()
+        .clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    let mut adam = Adam::<f32>::new(net.params().len(), opts.learning_rate);
+    let per = opts.batch_size.div_ceil(threads);
+    let mut chunks: Vec<Chunk<f32>> = (0..threads).map(|_| Chunk::new(&net, ctx, per)).collect();
+    let mut grad = vec![0.0f32; net.params().len()];
+    let mut order = train_idx.to_vec();
+    let steps_per_epoch = train_idx.len().div_ceil(opts.batch_size);
+    let mut history = TrainHistory {
+        seed,
+        train_loss: Vec::with_capacity(opts.epochs * steps_per_epoch),
+        validation_loss: vec![validation_loss(&net, ctx, &mut chunks, val_idx)],
+        best_epoch: 0,
+        steps_per_epoch,
+    };
+    let mut best = net.clone();
+    for epoch in 1..=opts.epochs {
+        order.shuffle(&mut rng);
+        let mut recent = 0.0;
+        for batch in order.chunks(opts.batch_size) {
+            let weight = 1.0 / batch.len() as f64;
+            let part = batch.len().div_ceil(threads);
+            let loss: f64 = if threads == 1 {
+                chunks[0].loss_and_gradient(&net, ctx, batch, weight)
+            } else {
+                chunks
+                    .par_iter_mut()
+                    .zip(batch.par_chunks(part))
+                    .map(|(c, s)| c.loss_and_gradient(&net, ctx, s, weight))
+                    .sum()
+            };
+            let loss = loss / batch.len() as f64;
+            if !loss.is_finite() {
+                return Err(LearnError::Diverged { epoch, loss });
+            }
+            grad.copy_from_slice(&chunks[0].grad);
+            let used = batch.len().div_ceil(part);
+            for c in &chunks[1..used] {
+                for (g, v) in grad.iter_mut().zip(&c.grad) {
+                    *g += *v;
+                }
+            }
+            adam.step(net.params_mut(), &grad);
+            history.train_loss.push(loss);
+            recent = if recent == 0.0 {
+                loss
+            } else {
+                0.98 * recent + 0.02 * loss
+            };
+            bar.inc(1);
+        }
+        let val = validation_loss(&net, ctx, &mut chunks, val_idx);
+        if !val.is_finite() {
+            return Err(LearnError::Diverged { epoch, loss: val });
+        }
+        history.validation_loss.push(val);
+        if val < history.validation_loss[history.best_epoch] {
+            history.best_epoch = epoch;
+            best.params_mut().copy_from_slice(net.params());
+        }
+        bar.set_message(format!(
+            "epoch {epoch}: train {recent:.3e}  val {val:.3e}  floor {noise_floor:.3e}"
+        ));
+    }
+    Ok((best, history))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
+    use crate::{BasisOptions, SampleOptions, StrainBasis, sample};
+    use rand::RngExt;
+
+    /// `Σ_b J_b/(η·N_m)/B` of a small batch through an `f64` network, its gradient by
+    /// the backward pass with the physics gradient upstream, against central differences.
+    fn check(arm_name: &str) {
+        let arm = fastrod_core::Arm::preset(arm_name).unwrap();
+        let ds = if arm_name == "br2" {
+            br2_like(&arm, 8, 10, 1)
+        } else {
+            random_modes(&arm, 40, 4, OCTOPUS_SCALE, 1)
+        };
+        let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
+        let set = sample(
+            &basis,
+            &SampleOptions {
+                count: 6,
+                ..SampleOptions::default()
+            },
+        )
+        .unwrap();
+        let idx: Vec<usize> = (0..6).collect();
+        let (im, is) = feature_scaling(&set, &idx);
+        let model = Model::new(basis.clone(), Some(&[12, 8]), 3).unwrap();
+        let (om, os) = model.output_scaling();
+        let ctx = Context {
+            set: &set,
+            objective: Objective::new(&arm),
+            input_mean: &im,
+            input_std: &is,
+            output_mean: om,
+            output_std: os,
+            scale: 1.0 / (arm.eta() * arm.marker_count() as f64),
+        };
+        let mut net: Mlp<f64> = model.network().cast();
+        // move away from the initialisation so that every layer matters
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for v in net.params_mut() {
+            *v += rng.random_range(-0.2..0.2);
+        }
+        let mut chunk = Chunk::new(&net, &ctx, 6);
+        let w = 1.0 / 6.0;
+        let loss = |n: &Mlp<f64>, c: &mut Chunk<f64>| c.loss(n, &ctx, &idx) * w;
+        let l0 = chunk.loss_and_gradient(&net, &ctx, &idx, w) * w;
+        assert!((l0 - loss(&net, &mut chunk)).abs() < 1e-12 * l0.abs());
+        let g = chunk.grad.clone();
+        let count = net.params().len();
+        let mut worst: f64 = 0.0;
+        let gmax = g.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for _ in 0..40 {
+            let k = rng.random_range(0..count);
+            let h = 1e-5;
+            let mut p = net.clone();
+            p.params_mut()[k] += h;
+            let mut m = net.clone();
+            m.params_mut()[k] -= h;
+            let fd = (loss(&p, &mut chunk) - loss(&m, &mut chunk)) / (2.0 * h);
+            worst = worst.max((fd - g[k]).abs() / gmax);
+        }
+        assert!(
+            worst < 1e-6,
+            "{arm_name}: worst error {worst:e} of max |g| {gmax:e}"
+        );
+    }
+
+    #[test]
+    fn network_gradient_through_the_physics_matches_finite_differences_br2() {
+        check("br2");
+    }
+
+    #[test]
+    fn network_gradient_through_the_physics_matches_finite_differences_octopus() {
+        check("octopus");
+    }
+}

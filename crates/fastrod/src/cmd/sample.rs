@@ -1,0 +1,74 @@
+//! `fastrod sample`: a strain basis → a training set of noisy marker poses.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use fastrod_core::MarkerNoise;
+use fastrod_learn::{Covariance, SampleOptions, StrainBasis, sample};
+
+/// Draw coefficients from the dataset's coefficient distribution, integrate them and read
+/// noisy marker poses.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The basis (.npz, from `fastrod reduce`).
+    basis: PathBuf,
+    /// Number of samples.
+    #[arg(long, default_value_t = 100_000)]
+    count: usize,
+    /// Seed (the set does not depend on the number of threads).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Position noise σ_p as a fraction of the arm's length, per coordinate.
+    #[arg(long, default_value_t = MarkerNoise::REFERENCE.position)]
+    noise_position: f64,
+    /// Orientation noise σ_a in radians per rotation-vector component.
+    #[arg(long, default_value_t = MarkerNoise::REFERENCE.angle)]
+    noise_angle: f64,
+    /// Draw from the full covariance of the coefficients instead of per coefficient.
+    #[arg(long)]
+    full_covariance: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Output training set (.npz).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `fastrod sample`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let basis = StrainBasis::read_npz(&args.basis)
+        .with_context(|| format!("cannot read the basis `{}`", args.basis.display()))?;
+    let opts = SampleOptions {
+        count: args.count,
+        seed: args.seed,
+        noise: MarkerNoise {
+            position: args.noise_position,
+            angle: args.noise_angle,
+        },
+        covariance: if args.full_covariance {
+            Covariance::Full
+        } else {
+            Covariance::Diagonal
+        },
+        progress: !args.quiet,
+    };
+    let start = Instant::now();
+    let set = sample(&basis, &opts).context("cannot sample the training set")?;
+    let took = start.elapsed();
+    set.write_npz(&args.out)
+        .with_context(|| format!("cannot write the training set `{}`", args.out.display()))?;
+    eprintln!(
+        "wrote {} samples on `{}` ({} coefficients, {} covariance, noise σ_p = {} L, σ_a = {} rad) to {} in {:.2} s",
+        set.len(),
+        basis.arm().name(),
+        basis.parameters(),
+        opts.covariance.name(),
+        opts.noise.position,
+        opts.noise.angle,
+        args.out.display(),
+        took.as_secs_f64()
+    );
+    Ok(())
+}
