@@ -56,4 +56,4 @@ pub use error::LearnError;
 pub use model::{Model, Scratch, TrainingSummary};
 pub use network::{Adam, Mlp};
 pub use sample::{Covariance, SampleOptions, TrainingSet, sample};
-pub use train::{TrainHistory, TrainOptions, TrainOutcome, train};
+pub use train::{Setup, TrainHistory, TrainOptions, TrainOutcome, Trainer, train};

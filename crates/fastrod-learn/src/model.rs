@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use crate::LearnError;
 use crate::basis::StrainBasis;
 use crate::features::{FEATURE_ORDER, FEATURES_PER_MARKER, frame_features_into};
-use crate::network::Mlp;
+use crate::network::{InferenceNet, Mlp};
 
 /// The `format` tag of a model file.
 pub const MODEL_FORMAT: &str = "fastrod-model";
@@ -117,6 +117,8 @@ struct FeatureMeta {
 pub struct Model {
     basis: StrainBasis,
     net: Mlp<f32>,
+    /// `net` laid out for batch-1 inference.
+    fast: InferenceNet<f32>,
     input_mean: Vec<f64>,
     input_std: Vec<f64>,
     output_mean: Vec<f64>,
@@ -181,6 +183,7 @@ impl Model {
             .collect();
         Ok(Model {
             basis,
+            fast: InferenceNet::new(&net),
             net,
             input_mean: vec![0.0; inputs],
             input_std: vec![1.0; inputs],
@@ -208,8 +211,9 @@ impl Model {
         &self.net
     }
 
-    pub(crate) fn network_mut(&mut self) -> &mut Mlp<f32> {
-        &mut self.net
+    pub(crate) fn set_network(&mut self, net: Mlp<f32>) {
+        self.fast = InferenceNet::new(&net);
+        self.net = net;
     }
 
     /// Input scaling `(mean, std)` per feature.
@@ -295,8 +299,8 @@ impl Model {
         {
             *u = ((f - m) / s) as f32;
         }
-        self.net
-            .forward_one(&scratch.input, &mut scratch.buffers, &mut scratch.output);
+        self.fast
+            .forward(&scratch.input, &mut scratch.buffers, &mut scratch.output);
         for (((a, y), m), s) in out
             .iter_mut()
             .zip(&scratch.output)
@@ -648,6 +652,7 @@ impl Model {
         }
         Ok(Model {
             basis,
+            fast: InferenceNet::new(&net),
             net,
             input_mean,
             input_std,

@@ -177,10 +177,10 @@ impl TrainOutcome {
 pub(crate) struct Context<'a> {
     pub set: &'a TrainingSet,
     pub objective: Objective,
-    pub input_mean: &'a [f64],
-    pub input_std: &'a [f64],
-    pub output_mean: &'a [f64],
-    pub output_std: &'a [f64],
+    pub input_mean: Vec<f64>,
+    pub input_std: Vec<f64>,
+    pub output_mean: Vec<f64>,
+    pub output_std: Vec<f64>,
     /// `1/(η·N_m)`.
     pub scale: f64,
 }
@@ -295,51 +295,19 @@ impl<T: Real> Chunk<T> {
 /// [`LearnError::Option`] for out-of-range options or a set too small to split,
 /// [`LearnError::Diverged`] when a loss becomes NaN or infinite.
 pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, LearnError> {
-    check_options(set, opts)?;
-    let arm = set.basis.arm();
-    let eta = opts.eta.unwrap_or_else(|| arm.eta());
-    let objective = Objective::with_eta(arm, eta);
-    let n = set.len();
-    let n_val = ((n as f64 * opts.validation_fraction).round() as usize).clamp(1, n - 1);
-    let mut order: Vec<usize> = (0..n).collect();
-    order.shuffle(&mut ChaCha8Rng::seed_from_u64(opts.seed));
-    let (train_idx, val_idx) = order.split_at(n - n_val);
-    let (input_mean, input_std) = feature_scaling(set, train_idx);
-    let template = Model::new(set.basis.clone(), opts.hidden.as_deref(), opts.seed)?;
-    let (output_mean, output_std) = {
-        let (m, s) = template.output_scaling();
-        (m.to_vec(), s.to_vec())
-    };
-    let ctx = Context {
-        set,
-        objective,
-        input_mean: &input_mean,
-        input_std: &input_std,
-        output_mean: &output_mean,
-        output_std: &output_std,
-        scale: 1.0 / (eta * arm.marker_count() as f64),
-    };
-    let noise_floor = noise_floor(&ctx, val_idx);
-    let steps_per_epoch = train_idx.len().div_ceil(opts.batch_size);
+    let setup = Setup::new(set, opts)?;
+    let noise_floor = noise_floor(&setup.ctx, &setup.val_idx);
+    let steps_per_epoch = setup.train_idx.len().div_ceil(opts.batch_size);
     let total_steps = (opts.seeds * opts.epochs * steps_per_epoch) as u64;
     let bar = progress_bar(opts.progress, total_steps, "training");
+    let run = |k: usize, threads: usize| -> Result<(Mlp<f32>, TrainHistory), LearnError> {
+        let mut t = Trainer::with_setup(&setup, opts, k, threads)?;
+        t.run(opts.epochs, noise_floor, &bar)
+    };
     let results: Vec<Result<(Mlp<f32>, TrainHistory), LearnError>> = if opts.seeds == 1 {
-        let threads = rayon::current_num_threads().max(1);
-        vec![train_one(
-            &ctx,
-            opts,
-            0,
-            train_idx,
-            val_idx,
-            threads,
-            noise_floor,
-            &bar,
-        )]
+        vec![run(0, rayon::current_num_threads().max(1))]
     } else {
-        (0..opts.seeds)
-            .into_par_iter()
-            .map(|k| train_one(&ctx, opts, k, train_idx, val_idx, 1, noise_floor, &bar))
-            .collect()
+        (0..opts.seeds).into_par_iter().map(|k| run(k, 1)).collect()
     };
     bar.finish_and_clear();
     let mut nets = Vec::new();
@@ -357,20 +325,20 @@ pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, Lea
         })
         .expect("at least one network");
     let h = &runs[kept];
-    let mut model = template;
-    *model.network_mut() = nets.swap_remove(kept);
-    model.set_input_scaling(input_mean.clone(), input_std.clone());
+    let mut model = setup.template.clone();
+    model.set_network(nets.swap_remove(kept));
+    model.set_input_scaling(setup.ctx.input_mean.clone(), setup.ctx.input_std.clone());
     let last_epoch = h.train_loss.len().saturating_sub(steps_per_epoch);
     let last = &h.train_loss[last_epoch..];
     model.set_training(TrainingSummary {
         epochs: opts.epochs,
         batch_size: opts.batch_size,
         learning_rate: opts.learning_rate,
-        eta,
+        eta: setup.eta,
         seed: h.seed,
         seeds: opts.seeds,
-        train_samples: train_idx.len(),
-        validation_samples: val_idx.len(),
+        train_samples: setup.train_idx.len(),
+        validation_samples: setup.val_idx.len(),
         best_epoch: h.best_epoch,
         validation_loss: h.best_validation_loss(),
         train_loss: last.iter().sum::<f64>() / last.len().max(1) as f64,
@@ -383,6 +351,204 @@ pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, Lea
         kept,
         noise_floor,
     })
+}
+
+/// What all networks of a run share: the split, the scaling, the objective.
+pub struct Setup<'a> {
+    ctx: Context<'a>,
+    train_idx: Vec<usize>,
+    val_idx: Vec<usize>,
+    template: Model,
+    eta: f64,
+}
+
+impl<'a> Setup<'a> {
+    /// Checks the options, draws the split (from `opts.seed`) and fits the input scaling
+    /// on the training split.
+    ///
+    /// # Errors
+    /// As [`train`].
+    pub fn new(set: &'a TrainingSet, opts: &TrainOptions) -> Result<Setup<'a>, LearnError> {
+        check_options(set, opts)?;
+        let arm = set.basis.arm();
+        let eta = opts.eta.unwrap_or_else(|| arm.eta());
+        let n = set.len();
+        let n_val = ((n as f64 * opts.validation_fraction).round() as usize).clamp(1, n - 1);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(opts.seed));
+        let val_idx = order.split_off(n - n_val);
+        let (input_mean, input_std) = feature_scaling(set, &order);
+        let template = Model::new(set.basis.clone(), opts.hidden.as_deref(), opts.seed)?;
+        let (m, s) = template.output_scaling();
+        let ctx = Context {
+            set,
+            objective: Objective::with_eta(arm, eta),
+            input_mean,
+            input_std,
+            output_mean: m.to_vec(),
+            output_std: s.to_vec(),
+            scale: 1.0 / (eta * arm.marker_count() as f64),
+        };
+        Ok(Setup {
+            ctx,
+            train_idx: order,
+            val_idx,
+            template,
+            eta,
+        })
+    }
+
+    /// Training samples.
+    #[must_use]
+    pub fn train_samples(&self) -> usize {
+        self.train_idx.len()
+    }
+}
+
+/// One network in training: its weights, Adam state and per-thread buffers.
+pub struct Trainer<'s, 'a> {
+    setup: &'s Setup<'a>,
+    net: Mlp<f32>,
+    adam: Adam<f32>,
+    chunks: Vec<Chunk<f32>>,
+    grad: Vec<f32>,
+    order: Vec<usize>,
+    rng: ChaCha8Rng,
+    threads: usize,
+    batch_size: usize,
+    seed: u64,
+}
+
+impl<'s, 'a> Trainer<'s, 'a> {
+    /// Network `k` (seed `opts.seed + k`), splitting each batch over `threads` threads of
+    /// the current rayon pool.
+    ///
+    /// # Errors
+    /// [`LearnError::Option`] for a zero hidden width.
+    pub fn with_setup(
+        setup: &'s Setup<'a>,
+        opts: &TrainOptions,
+        k: usize,
+        threads: usize,
+    ) -> Result<Trainer<'s, 'a>, LearnError> {
+        let seed = opts.seed.wrapping_add(k as u64);
+        let net = Model::new(setup.ctx.set.basis.clone(), opts.hidden.as_deref(), seed)?
+            .network()
+            .clone();
+        let threads = threads.max(1);
+        let per = opts.batch_size.div_ceil(threads);
+        let chunks = (0..threads)
+            .map(|_| Chunk::new(&net, &setup.ctx, per))
+            .collect();
+        Ok(Trainer {
+            setup,
+            adam: Adam::new(net.params().len(), opts.learning_rate),
+            grad: vec![0.0; net.params().len()],
+            net,
+            chunks,
+            order: setup.train_idx.clone(),
+            rng: ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15),
+            threads,
+            batch_size: opts.batch_size,
+            seed,
+        })
+    }
+
+    /// The network as trained so far.
+    #[must_use]
+    pub fn network(&self) -> &Mlp<f32> {
+        &self.net
+    }
+
+    /// One pass over the (reshuffled) training split: one Adam step per batch. Appends
+    /// each step's mean loss to `losses`.
+    ///
+    /// # Errors
+    /// [`LearnError::Diverged`] when a loss is not finite.
+    pub fn epoch(
+        &mut self,
+        epoch: usize,
+        losses: &mut Vec<f64>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<(), LearnError> {
+        let ctx = &self.setup.ctx;
+        self.order.shuffle(&mut self.rng);
+        for batch in self.order.chunks(self.batch_size) {
+            let weight = 1.0 / batch.len() as f64;
+            let part = batch.len().div_ceil(self.threads);
+            let net = &self.net;
+            let loss: f64 = if self.threads == 1 {
+                self.chunks[0].loss_and_gradient(net, ctx, batch, weight)
+            } else {
+                self.chunks
+                    .par_iter_mut()
+                    .zip(batch.par_chunks(part))
+                    .map(|(c, s)| c.loss_and_gradient(net, ctx, s, weight))
+                    .sum()
+            };
+            let loss = loss / batch.len() as f64;
+            if !loss.is_finite() {
+                return Err(LearnError::Diverged { epoch, loss });
+            }
+            self.grad.copy_from_slice(&self.chunks[0].grad);
+            let used = batch.len().div_ceil(part);
+            for c in &self.chunks[1..used] {
+                for (g, v) in self.grad.iter_mut().zip(&c.grad) {
+                    *g += *v;
+                }
+            }
+            self.adam.step(self.net.params_mut(), &self.grad);
+            losses.push(loss);
+            bar.inc(1);
+        }
+        Ok(())
+    }
+
+    /// Mean loss over the validation split.
+    pub fn validation_loss(&mut self) -> f64 {
+        validation_loss(
+            &self.net,
+            &self.setup.ctx,
+            &mut self.chunks,
+            &self.setup.val_idx,
+        )
+    }
+
+    fn run(
+        &mut self,
+        epochs: usize,
+        noise_floor: f64,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<(Mlp<f32>, TrainHistory), LearnError> {
+        let steps_per_epoch = self.setup.train_idx.len().div_ceil(self.batch_size);
+        let mut history = TrainHistory {
+            seed: self.seed,
+            train_loss: Vec::with_capacity(epochs * steps_per_epoch),
+            validation_loss: vec![self.validation_loss()],
+            best_epoch: 0,
+            steps_per_epoch,
+        };
+        let mut best = self.net.clone();
+        for epoch in 1..=epochs {
+            let before = history.train_loss.len();
+            self.epoch(epoch, &mut history.train_loss, bar)?;
+            let val = self.validation_loss();
+            if !val.is_finite() {
+                return Err(LearnError::Diverged { epoch, loss: val });
+            }
+            history.validation_loss.push(val);
+            if val < history.validation_loss[history.best_epoch] {
+                history.best_epoch = epoch;
+                best.params_mut().copy_from_slice(self.net.params());
+            }
+            let steps = &history.train_loss[before..];
+            let mean = steps.iter().sum::<f64>() / steps.len().max(1) as f64;
+            bar.set_message(format!(
+                "epoch {epoch}: train {mean:.3e}  val {val:.3e}  floor {noise_floor:.3e}"
+            ));
+        }
+        Ok((best, history))
+    }
 }
 
 fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnError> {
@@ -507,87 +673,6 @@ fn validation_loss(
     total / idx.len() as f64
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train_one(
-    ctx: &Context<'_>,
-    opts: &TrainOptions,
-    k: usize,
-    train_idx: &[usize],
-    val_idx: &[usize],
-    threads: usize,
-    noise_floor: f64,
-    bar: &indicatif::ProgressBar,
-) -> Result<(Mlp<f32>, TrainHistory), LearnError> {
-    let seed = opts.seed.wrapping_add(k as u64);
-    let mut net = Model::new(ctx.set.basis.clone(), opts.hidden.as_deref(), seed)?
-        .network()
-        .clone();
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
-    let mut adam = Adam::<f32>::new(net.params().len(), opts.learning_rate);
-    let per = opts.batch_size.div_ceil(threads);
-    let mut chunks: Vec<Chunk<f32>> = (0..threads).map(|_| Chunk::new(&net, ctx, per)).collect();
-    let mut grad = vec![0.0f32; net.params().len()];
-    let mut order = train_idx.to_vec();
-    let steps_per_epoch = train_idx.len().div_ceil(opts.batch_size);
-    let mut history = TrainHistory {
-        seed,
-        train_loss: Vec::with_capacity(opts.epochs * steps_per_epoch),
-        validation_loss: vec![validation_loss(&net, ctx, &mut chunks, val_idx)],
-        best_epoch: 0,
-        steps_per_epoch,
-    };
-    let mut best = net.clone();
-    for epoch in 1..=opts.epochs {
-        order.shuffle(&mut rng);
-        let mut recent = 0.0;
-        for batch in order.chunks(opts.batch_size) {
-            let weight = 1.0 / batch.len() as f64;
-            let part = batch.len().div_ceil(threads);
-            let loss: f64 = if threads == 1 {
-                chunks[0].loss_and_gradient(&net, ctx, batch, weight)
-            } else {
-                chunks
-                    .par_iter_mut()
-                    .zip(batch.par_chunks(part))
-                    .map(|(c, s)| c.loss_and_gradient(&net, ctx, s, weight))
-                    .sum()
-            };
-            let loss = loss / batch.len() as f64;
-            if !loss.is_finite() {
-                return Err(LearnError::Diverged { epoch, loss });
-            }
-            grad.copy_from_slice(&chunks[0].grad);
-            let used = batch.len().div_ceil(part);
-            for c in &chunks[1..used] {
-                for (g, v) in grad.iter_mut().zip(&c.grad) {
-                    *g += *v;
-                }
-            }
-            adam.step(net.params_mut(), &grad);
-            history.train_loss.push(loss);
-            recent = if recent == 0.0 {
-                loss
-            } else {
-                0.98 * recent + 0.02 * loss
-            };
-            bar.inc(1);
-        }
-        let val = validation_loss(&net, ctx, &mut chunks, val_idx);
-        if !val.is_finite() {
-            return Err(LearnError::Diverged { epoch, loss: val });
-        }
-        history.validation_loss.push(val);
-        if val < history.validation_loss[history.best_epoch] {
-            history.best_epoch = epoch;
-            best.params_mut().copy_from_slice(net.params());
-        }
-        bar.set_message(format!(
-            "epoch {epoch}: train {recent:.3e}  val {val:.3e}  floor {noise_floor:.3e}"
-        ));
-    }
-    Ok((best, history))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -620,10 +705,10 @@ mod tests {
         let ctx = Context {
             set: &set,
             objective: Objective::new(&arm),
-            input_mean: &im,
-            input_std: &is,
-            output_mean: om,
-            output_std: os,
+            input_mean: im,
+            input_std: is,
+            output_mean: om.to_vec(),
+            output_std: os.to_vec(),
             scale: 1.0 / (arm.eta() * arm.marker_count() as f64),
         };
         let mut net: Mlp<f64> = model.network().cast();

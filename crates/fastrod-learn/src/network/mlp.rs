@@ -370,11 +370,7 @@ fn backward_batch_body<T: Real, const F: bool>(
             gb[o] += sb;
             for i in 0..ni {
                 let x = &input[i * cap..i * cap + batch];
-                let mut acc = T::ZERO;
-                for (db, xb) in d.iter().zip(x) {
-                    acc = db.madd::<F>(*xb, acc);
-                }
-                gw[o * ni + i] += acc;
+                gw[o * ni + i] += dot_lanes::<T, F>(d, x);
             }
         }
         if l == 0 {
@@ -399,6 +395,31 @@ fn backward_batch_body<T: Real, const F: bool>(
         }
         std::mem::swap(d_cur, d_prev);
     }
+}
+
+/// `Σ_b d_b·x_b` with eight independent partial sums, so that the reduction vectorises
+/// (a single running sum must be kept in order).
+#[inline(always)]
+fn dot_lanes<T: Real, const F: bool>(d: &[T], x: &[T]) -> T {
+    const L: usize = 8;
+    let mut acc = [T::ZERO; L];
+    let (dc, dr) = d.split_at(d.len() - d.len() % L);
+    let (xc, xr) = x.split_at(dc.len());
+    for (db, xb) in dc.chunks_exact(L).zip(xc.chunks_exact(L)) {
+        for k in 0..L {
+            acc[k] = db[k].madd::<F>(xb[k], acc[k]);
+        }
+    }
+    let mut s = T::ZERO;
+    for (a, b) in dr.iter().zip(xr) {
+        s = a.madd::<F>(*b, s);
+    }
+    let (lo, hi) = acc.split_at(L / 2);
+    let mut half = [T::ZERO; L / 2];
+    for k in 0..L / 2 {
+        half[k] = lo[k] + hi[k];
+    }
+    s + (half[0] + half[2]) + (half[1] + half[3])
 }
 
 #[cfg(test)]
