@@ -87,7 +87,7 @@ fn forward_body<T: Real, const F: bool>(
         }
         if l != last {
             for v in z.iter_mut() {
-                *v = *v / (T::ONE + (-*v).exp());
+                *v = *v / (T::ONE + (-*v).exp_fast());
             }
             std::mem::swap(a, b);
         }

@@ -30,7 +30,7 @@ pub struct Mlp<T> {
 /// `σ(z) = 1/(1 + e^{−z})`.
 #[inline(always)]
 fn sigmoid<T: Real>(z: T) -> T {
-    T::ONE / (T::ONE + (-z).exp())
+    T::ONE / (T::ONE + (-z).exp_fast())
 }
 
 impl<T: Real> Mlp<T> {

@@ -36,6 +36,9 @@ pub trait Real:
     fn to_f64(self) -> f64;
     /// `eˣ`.
     fn exp(self) -> Self;
+    /// `eˣ` in a form that vectorises (f32: range reduction and a degree-6 polynomial,
+    /// relative error ≲ 2e-7; f64: [`exp`](Self::exp)).
+    fn exp_fast(self) -> Self;
     /// `√x`.
     fn sqrt(self) -> Self;
     /// `self·a + b`, fused when `F` (use only inside `avx2,fma` code when `F`).
@@ -47,7 +50,7 @@ pub trait Real:
 }
 
 macro_rules! impl_real {
-    ($t:ty, $name:literal) => {
+    ($t:ty, $name:literal, $fast:path) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -64,6 +67,10 @@ macro_rules! impl_real {
             #[inline(always)]
             fn exp(self) -> Self {
                 <$t>::exp(self)
+            }
+            #[inline(always)]
+            fn exp_fast(self) -> Self {
+                $fast(self)
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
@@ -83,5 +90,42 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f32, "F32");
-impl_real!(f64, "F64");
+impl_real!(f32, "F32", exp_f32);
+impl_real!(f64, "F64", f64::exp);
+
+/// `eˣ = 2ⁿ·e^r`, `n = ⌊x·log2(e) + ½⌋`, `r = x − n·ln 2` (Cody–Waite split of ln 2),
+/// `e^r` by its Taylor polynomial to degree 6 on `|r| ≤ ln2/2` (Cephes `expf`). Every step
+/// is a lane-wise operation, so loops over it vectorise.
+#[inline(always)]
+fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    let x = x.clamp(-87.0, 88.0);
+    let n = (x * LOG2E + 0.5).floor();
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (0.5
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    p * scale
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_exp_is_accurate() {
+        let mut worst: f64 = 0.0;
+        for k in -8700..8800 {
+            let x = k as f32 * 0.01;
+            let want = f64::from(x).exp();
+            let got = f64::from(x.exp_fast());
+            worst = worst.max((got - want).abs() / want);
+        }
+        assert!(worst < 3e-7, "relative error {worst:e}");
+        assert_eq!((-200.0f32).exp_fast(), (-87.0f32).exp_fast());
+    }
+}
