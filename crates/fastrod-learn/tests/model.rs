@@ -111,3 +111,86 @@ fn truncated_corrupted_and_foreign_files_are_refused() {
         .to_string();
     assert!(msg.contains("cannot read"), "{msg}");
 }
+
+#[test]
+fn frames_with_nan_or_another_marker_count_are_refused_before_the_network() {
+    let arm = Arm::preset("br2").unwrap();
+    let (m, s) = model(&arm);
+    let mut frame = MarkerFrame::exact(&arm, &s[2]);
+    m.check_frame(&frame).unwrap();
+    frame.position[1].0[0] = f64::NAN;
+    let msg = m.check_frame(&frame).unwrap_err().to_string();
+    assert!(msg.contains("marker 1") && msg.contains("NaN"), "{msg}");
+    let octopus = Arm::preset("octopus").unwrap();
+    let eight = MarkerFrame::exact(&octopus, octopus.rest_strain());
+    let msg = m.check_frame(&eight).unwrap_err().to_string();
+    assert!(msg.contains("8 markers") && msg.contains("has 3"), "{msg}");
+}
+
+/// An independent reader and forward pass: NumPy parses the safetensors layout by hand
+/// (8-byte header length, JSON header, raw little-endian tensors), checks the metadata,
+/// and runs `Sequential(Linear, SiLU, Linear, SiLU, Linear)` on the scaled features.
+#[test]
+fn numpy_reads_the_model_file_and_reproduces_the_forward_pass() {
+    let has_numpy = std::process::Command::new("python3")
+        .args(["-c", "import numpy"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_numpy {
+        eprintln!("skipped: python3 with numpy is not available");
+        return;
+    }
+    let arm = Arm::preset("octopus").unwrap();
+    let (m, s) = model(&arm);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.fastrod");
+    m.save(&path).unwrap();
+    let frame = MarkerFrame::exact(&arm, &s[5]);
+    let mut f = vec![0.0; 72];
+    fastrod_learn::features::frame_features_into(arm.base().position, &frame, &mut f);
+    let mut alpha = vec![0.0; m.parameters()];
+    m.coefficients_into(&frame, &mut m.scratch(), &mut alpha);
+    let code = r#"
+import json, os, struct, sys
+import numpy as np
+raw = open(os.environ["MODEL"], "rb").read()
+n = struct.unpack("<Q", raw[:8])[0]
+header = json.loads(raw[8:8 + n])
+meta = header.pop("__metadata__")
+assert meta["format"] == "fastrod-model" and meta["format_version"] == "1"
+info = json.loads(meta["fastrod"])
+assert info["features"]["order"] == "marker-major: x−x_base, d1, d3"
+assert info["arm"]["name"] == "octopus"
+data = raw[8 + n:]
+def t(name):
+    h = header[name]
+    a, b = h["data_offsets"]
+    dt = {"F32": "<f4", "F64": "<f8"}[h["dtype"]]
+    return np.frombuffer(data[a:b], dtype=dt).reshape(h["shape"])
+f = np.array(json.loads(os.environ["FEATURES"]))
+u = ((f - t("input_mean")) / t("input_std")).astype(np.float32)
+for l in (0, 2, 4):
+    u = t(f"network.{l}.weight") @ u + t(f"network.{l}.bias")
+    if l != 4:
+        u = u / (1 + np.exp(-u))
+alpha = t("output_mean") + t("output_std") * u.astype(np.float64)
+want = np.array(json.loads(os.environ["ALPHA"]))
+err = np.max(np.abs(alpha - want) / (1 + np.abs(want) + t("output_std")))
+assert err < 1e-5, err
+cols = t("basis.columns_kappa")
+assert cols.shape == (24, 3, 99), cols.shape
+"#;
+    let out = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(code)
+        .env("MODEL", &path)
+        .env("FEATURES", serde_json::to_string(&f).unwrap())
+        .env("ALPHA", serde_json::to_string(&alpha).unwrap())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "NumPy disagrees: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
