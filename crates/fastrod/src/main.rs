@@ -29,6 +29,12 @@ enum Command {
     /// Simulate an arm with its actuators (PyElastica's Cosserat rod) and record a strain
     /// dataset.
     Simulate(cmd::simulate::Args),
+    /// Reduce a strain dataset to a PCA basis per free strain component.
+    Reduce(cmd::reduce::Args),
+    /// Draw a training set of noisy marker poses from a basis.
+    Sample(cmd::sample::Args),
+    /// Train the network on the reconstruction objective J (no labels).
+    Train(cmd::train::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +43,9 @@ fn main() -> ExitCode {
         Command::Arm(c) => cmd::arm::run(c),
         Command::Markers(a) => cmd::markers::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Reduce(a) => cmd::reduce::run(a),
+        Command::Sample(a) => cmd::sample::run(a),
+        Command::Train(a) => cmd::train::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

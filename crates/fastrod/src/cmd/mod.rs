@@ -2,4 +2,7 @@
 
 pub mod arm;
 pub mod markers;
+pub mod reduce;
+pub mod sample;
 pub mod simulate;
+pub mod train;
