@@ -194,3 +194,67 @@ fn simulate_writes_a_dataset_and_refuses_bad_settings() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cannot write"), "{}", stderr(&o));
 }
+
+/// The whole pipeline on a 10-element BR2 arm (the README's main job, scaled down).
+#[test]
+fn demo_runs_end_to_end_on_a_small_arm() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = fastrod(&[
+        "demo",
+        "--elements",
+        "10",
+        "--runs",
+        "2",
+        "--samples",
+        "2000",
+        "--epochs",
+        "3",
+        "--seeds",
+        "1",
+        "--heldout-duration",
+        "0.5",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("centreline error") && stdout.contains("µs per frame"),
+        "{stdout}"
+    );
+    for f in [
+        "dataset.npz",
+        "basis.npz",
+        "training.npz",
+        "model.fastrod",
+        "heldout_recording.npz",
+        "reconstruction.npz",
+        "report.txt",
+        "loss.png",
+        "loss.svg",
+        "strains.png",
+        "strains.svg",
+        "tip.png",
+        "tip.svg",
+        "error.png",
+        "error.svg",
+    ] {
+        assert!(out.join(f).exists(), "the demo did not write {f}");
+    }
+    let rec = fastrod_io::Reconstruction::read_npz(&out.join("reconstruction.npz")).unwrap();
+    assert_eq!(rec.arm.elements(), 10);
+    assert_eq!(rec.frames.len(), 16, "0.5 s at 30 Hz, t = 0 included");
+    assert!(rec.frames.iter().all(|f| f.objective.is_finite()));
+    let o = fastrod(&[
+        "demo",
+        "--samples",
+        "10",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("samples"), "{}", stderr(&o));
+}

@@ -4,4 +4,7 @@
 //! (`fastrod-core`, `fastrod-io`, `fastrod-sim`, `fastrod-learn`, `fastrod-solve`).
 #![deny(missing_docs)]
 
+pub mod demo;
 pub mod figures;
+pub mod progress;
+pub mod reconstruct;

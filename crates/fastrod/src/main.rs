@@ -29,6 +29,9 @@ enum Command {
     /// Simulate an arm with its actuators (PyElastica's Cosserat rod) and record a strain
     /// dataset.
     Simulate(cmd::simulate::Args),
+    /// The built-in BR2 arm end to end: simulate, reduce, sample, train, reconstruct a
+    /// held-out trajectory; files, report and figures in one folder.
+    Demo(cmd::demo::Args),
     /// Reduce a strain dataset to a PCA basis per free strain component.
     Reduce(cmd::reduce::Args),
     /// Draw a training set of noisy marker poses from a basis.
@@ -43,6 +46,7 @@ fn main() -> ExitCode {
         Command::Arm(c) => cmd::arm::run(c),
         Command::Markers(a) => cmd::markers::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Demo(a) => cmd::demo::run(a),
         Command::Reduce(a) => cmd::reduce::run(a),
         Command::Sample(a) => cmd::sample::run(a),
         Command::Train(a) => cmd::train::run(a),

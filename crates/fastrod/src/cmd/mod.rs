@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod arm;
+pub mod demo;
 pub mod markers;
 pub mod reduce;
 pub mod sample;

@@ -1,0 +1,80 @@
+//! `fastrod demo`: the built-in BR2 arm end to end.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use fastrod::demo::{DemoOptions, run as run_demo};
+use fastrod_core::MarkerNoise;
+
+/// Simulate, reduce, sample, train and reconstruct a held-out trajectory on the BR2 arm;
+/// files, report and figures go into one folder.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "fastrod-demo")]
+    out: PathBuf,
+    /// Simulate the full BR2 protocol (46 runs) instead of every second run.
+    #[arg(long)]
+    full_protocol: bool,
+    /// Use only this many runs of the protocol (a quick check).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Elements of the BR2 arm (100; fewer for a quick check).
+    #[arg(long, default_value_t = 100)]
+    elements: usize,
+    /// Training samples.
+    #[arg(long, default_value_t = 100_000)]
+    samples: usize,
+    /// Training epochs.
+    #[arg(long, default_value_t = 100)]
+    epochs: usize,
+    /// Networks trained in parallel (the best is kept).
+    #[arg(long, default_value_t = 2)]
+    seeds: usize,
+    /// Duration of the held-out trajectory [s].
+    #[arg(long, default_value_t = 3.0)]
+    heldout_duration: f64,
+    /// Marker noise: position σ_p as a fraction of L.
+    #[arg(long, default_value_t = 0.02)]
+    noise_position: f64,
+    /// Marker noise: orientation σ_a [rad].
+    #[arg(long, default_value_t = 0.02)]
+    noise_angle: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// No progress output.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Runs `fastrod demo`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let noise = MarkerNoise {
+        position: args.noise_position,
+        angle: args.noise_angle,
+    };
+    anyhow::ensure!(
+        noise.is_valid(),
+        "--noise-position and --noise-angle must be finite and non-negative"
+    );
+    let opts = DemoOptions {
+        out: args.out,
+        full_protocol: args.full_protocol,
+        runs: args.runs,
+        elements: args.elements,
+        samples: args.samples,
+        epochs: args.epochs,
+        seeds: args.seeds,
+        heldout_duration: args.heldout_duration,
+        noise,
+        seed: args.seed,
+        progress: !args.quiet,
+    };
+    let report = run_demo(&opts).context("the demo stopped")?;
+    if args.quiet {
+        print!("{}", report.text);
+    }
+    println!("report and figures in {}", opts.out.display());
+    Ok(())
+}

@@ -1,0 +1,489 @@
+//! The whole pipeline on the built-in BR2 arm, from nothing: simulate the BR2 protocol,
+//! reduce it to a strain basis, sample a training set, train the network on the physics,
+//! then reconstruct a held-out simulated trajectory (a pressure schedule that is not in
+//! the training data) from noisy markers, and write every file, a report and the figures
+//! into one folder.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use fastrod_core::{Arm, MarkerNoise};
+use fastrod_io::{MarkerRecording, Reconstruction, StrainDataset, StrainFrame};
+use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions};
+use fastrod_sim::{Protocol, RunOptions, Schedule, SimulationSetup, simulate_protocol};
+use thiserror::Error;
+
+use crate::figures;
+use crate::reconstruct::{Solver, reconstruct_recording};
+
+/// Why the demo stopped.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum DemoError {
+    /// An option is out of range.
+    #[error("demo option `{option}` {problem}")]
+    Option {
+        /// The option.
+        option: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The output folder cannot be made.
+    #[error("cannot create the output folder `{path}`: {source}")]
+    Folder {
+        /// The folder.
+        path: String,
+        /// The error of the file system.
+        source: std::io::Error,
+    },
+    /// The arm could not be set up.
+    #[error(transparent)]
+    Arm(#[from] fastrod_core::ArmError),
+    /// Simulation failed.
+    #[error("simulation: {0}")]
+    Setup(#[from] fastrod_sim::SetupError),
+    /// A simulated run failed.
+    #[error("simulation: {0}")]
+    Run(#[from] fastrod_sim::SimError),
+    /// Reduction, sampling, training or the model file failed.
+    #[error(transparent)]
+    Learn(#[from] fastrod_learn::LearnError),
+    /// Reconstruction failed.
+    #[error(transparent)]
+    Reconstruct(#[from] crate::reconstruct::ReconstructError),
+    /// A file could not be written.
+    #[error(transparent)]
+    Io(#[from] fastrod_io::IoError),
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] fastrod_io::plot::PlotError),
+    /// The report could not be written.
+    #[error("cannot write `{path}`: {source}")]
+    Report {
+        /// The file.
+        path: String,
+        /// The error of the file system.
+        source: std::io::Error,
+    },
+}
+
+/// Options of [`run`]; the defaults are `fastrod demo` with no arguments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DemoOptions {
+    /// Output folder. (default: `fastrod-demo`)
+    pub out: PathBuf,
+    /// Simulate every run of the BR2 protocol (46 runs, 160 simulated s) instead of every
+    /// second one. (default: `false`)
+    pub full_protocol: bool,
+    /// Use only this many runs of the protocol, spread over it (for quick checks).
+    /// (default: all of the chosen protocol)
+    pub runs: Option<usize>,
+    /// Elements of the arm (the BR2 arm has 100; fewer make a quick check).
+    /// (default: `100`)
+    pub elements: usize,
+    /// Training samples. (default: `100_000`, as the reference publication)
+    pub samples: usize,
+    /// Training epochs. (default: `100`)
+    pub epochs: usize,
+    /// Networks trained in parallel; the best by validation loss is kept. (default: `2`)
+    pub seeds: usize,
+    /// Duration of the held-out trajectory [s]. (default: `3`)
+    pub heldout_duration: f64,
+    /// Marker noise of the training set and of the held-out recording.
+    /// (default: [`MarkerNoise::REFERENCE`], 0.02·L and 0.02 rad)
+    pub noise: MarkerNoise,
+    /// Seed of sampling, training and the recording's noise. (default: `0`)
+    pub seed: u64,
+    /// Show progress bars. (default: `true`)
+    pub progress: bool,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        DemoOptions {
+            out: PathBuf::from("fastrod-demo"),
+            full_protocol: false,
+            runs: None,
+            elements: 100,
+            samples: 100_000,
+            epochs: 100,
+            seeds: 2,
+            heldout_duration: 3.0,
+            noise: MarkerNoise::REFERENCE,
+            seed: 0,
+            progress: true,
+        }
+    }
+}
+
+/// What the demo measured (also written to `report.txt`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DemoReport {
+    /// The report text.
+    pub text: String,
+    /// Frames of the simulated dataset.
+    pub dataset_frames: usize,
+    /// Simulation runs.
+    pub dataset_runs: usize,
+    /// Best validation loss `J/(η·N_m)` of the kept network.
+    pub validation_loss: f64,
+    /// The same loss at the true coefficients of the validation samples.
+    pub noise_floor: f64,
+    /// Mean over frames of the mean centreline error of the held-out reconstruction [m].
+    pub mean_centreline_error: f64,
+    /// Mean over frames of the tip error [m].
+    pub mean_tip_error: f64,
+    /// Median time per reconstructed frame [s].
+    pub median_latency: f64,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// The held-out schedule: smooth, overlapping bending and counter-clockwise twisting with a
+/// partial release — unlike the ramp-and-hold runs of the training protocol.
+fn heldout_schedule() -> Schedule {
+    Schedule::from_keyframes(&[
+        (
+            "bend",
+            vec![(0.0, 0.0), (1.2, 24.0), (2.0, 24.0), (3.0, 8.0)],
+        ),
+        ("twist_cw", vec![(0.0, 0.0)]),
+        (
+            "twist_ccw",
+            vec![(0.0, 0.0), (0.5, 0.0), (1.8, 18.0), (3.0, 18.0)],
+        ),
+    ])
+}
+
+/// The BR2 setup with `elements` elements.
+fn br2_setup(elements: usize) -> Result<SimulationSetup, DemoError> {
+    let preset = SimulationSetup::preset("br2").expect("the br2 setup is built in");
+    if elements == preset.arm.elements() {
+        return Ok(preset);
+    }
+    let mut spec = preset.arm.spec().clone();
+    spec.elements = elements;
+    let arm = Arm::from_spec(spec)?;
+    Ok(SimulationSetup::new(arm, preset.spec)?)
+}
+
+fn dataset_of(setup: &SimulationSetup, outcome: &fastrod_sim::ProtocolOutcome) -> StrainDataset {
+    let frames = outcome
+        .runs
+        .iter()
+        .flat_map(|r| {
+            r.frames.iter().map(move |f| StrainFrame {
+                time: f.time,
+                run: r.index as i64,
+                strain: f.strain.clone(),
+                posture: f.posture.clone(),
+            })
+        })
+        .collect();
+    StrainDataset {
+        arm: setup.arm.clone(),
+        frames,
+    }
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.sort_by(f64::total_cmp);
+    s[s.len() / 2]
+}
+
+fn mean(v: &[f64]) -> f64 {
+    let s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    s.iter().sum::<f64>() / s.len() as f64
+}
+
+/// Runs the demo (see the [module documentation](self)).
+///
+/// # Errors
+/// [`DemoError`] from the stage that failed.
+pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
+    if opts.samples < 100 {
+        return Err(DemoError::Option {
+            option: "samples",
+            problem: format!("= {} is too few; use at least 100", opts.samples),
+        });
+    }
+    if opts.epochs == 0 || opts.seeds == 0 {
+        return Err(DemoError::Option {
+            option: "epochs/seeds",
+            problem: "must be at least 1".into(),
+        });
+    }
+    if !(opts.heldout_duration.is_finite() && opts.heldout_duration > 0.0) {
+        return Err(DemoError::Option {
+            option: "heldout-duration",
+            problem: "must be a positive number of seconds".into(),
+        });
+    }
+    let out = &opts.out;
+    std::fs::create_dir_all(out).map_err(|source| DemoError::Folder {
+        path: out.display().to_string(),
+        source,
+    })?;
+    let mut files = Vec::new();
+    let mut text = String::new();
+    let say = |text: &mut String, line: String| {
+        if opts.progress {
+            eprintln!("{line}");
+        }
+        text.push_str(&line);
+        text.push('\n');
+    };
+    let started = Instant::now();
+    say(
+        &mut text,
+        format!("fastrod demo: the BR2 arm end to end → {}", out.display()),
+    );
+
+    // 1. simulate
+    let setup = br2_setup(opts.elements)?;
+    let mut protocol = Protocol::named("br2", 1.0)?;
+    if !opts.full_protocol {
+        protocol.runs = protocol.runs.into_iter().step_by(2).collect();
+    }
+    if let Some(k) = opts.runs {
+        let k = k.clamp(1, protocol.runs.len());
+        let step = protocol.runs.len() as f64 / k as f64;
+        protocol.runs = (0..k)
+            .map(|i| protocol.runs[(i as f64 * step) as usize].clone())
+            .collect();
+    }
+    let run_opts = RunOptions::default();
+    let t = Instant::now();
+    let bar = crate::progress::steps_bar(
+        opts.progress,
+        protocol
+            .runs
+            .iter()
+            .map(|r| run_opts.steps(r.duration))
+            .sum(),
+    );
+    let progress = |e: fastrod_sim::ProgressEvent| {
+        if let fastrod_sim::ProgressEvent::Steps(s) = e {
+            bar.inc(s);
+        }
+    };
+    let mut outcome = simulate_protocol(&setup, &protocol, &run_opts, Some(&progress))?;
+    bar.finish_and_clear();
+    if !outcome.failures.is_empty() {
+        return Err(DemoError::Run(outcome.failures.remove(0).error));
+    }
+    let dataset = dataset_of(&setup, &outcome);
+    let sim_wall = t.elapsed().as_secs_f64();
+    let path = out.join("dataset.npz");
+    dataset.write_npz(&path)?;
+    files.push(path);
+    say(
+        &mut text,
+        format!(
+            "simulate   {} runs ({}), {} frames, {:.0} simulated s in {sim_wall:.1} s ({:.0} steps/s)",
+            outcome.runs.len(),
+            if opts.full_protocol {
+                "the full BR2 protocol"
+            } else {
+                "every second run of the BR2 protocol"
+            },
+            dataset.len(),
+            outcome.simulated_seconds(),
+            outcome.steps() as f64 / sim_wall
+        ),
+    );
+
+    // 2. reduce
+    let t = Instant::now();
+    let basis = StrainBasis::fit_dataset(&dataset, &BasisOptions::for_arm(&setup.arm))?;
+    let path = out.join("basis.npz");
+    basis.write_npz(&path)?;
+    files.push(path);
+    say(
+        &mut text,
+        format!(
+            "reduce     {} coefficients in {:.2} s",
+            basis.parameters(),
+            t.elapsed().as_secs_f64()
+        ),
+    );
+    for line in basis.variance_table().lines() {
+        say(&mut text, format!("           {line}"));
+    }
+
+    // 3. sample
+    let t = Instant::now();
+    let set = fastrod_learn::sample(
+        &basis,
+        &SampleOptions {
+            count: opts.samples,
+            seed: opts.seed,
+            noise: opts.noise,
+            progress: opts.progress,
+            ..SampleOptions::default()
+        },
+    )?;
+    let path = out.join("training.npz");
+    set.write_npz(&path)?;
+    files.push(path);
+    say(
+        &mut text,
+        format!(
+            "sample     {} samples (noise {} L, {} rad) in {:.2} s",
+            set.len(),
+            opts.noise.position,
+            opts.noise.angle,
+            t.elapsed().as_secs_f64()
+        ),
+    );
+
+    // 4. train
+    let t = Instant::now();
+    let trained = fastrod_learn::train(
+        &set,
+        &TrainOptions {
+            epochs: opts.epochs,
+            seeds: opts.seeds,
+            seed: opts.seed,
+            progress: opts.progress,
+            ..TrainOptions::default()
+        },
+    )?;
+    let train_wall = t.elapsed().as_secs_f64();
+    let model = trained.model.clone();
+    let path = out.join("model.fastrod");
+    model.save(&path)?;
+    files.push(path);
+    files.extend(trained.plot(&out.join("loss"))?);
+    let h = trained.history();
+    say(
+        &mut text,
+        format!(
+            "train      {} network(s) × {} epochs in {train_wall:.1} s; best validation J/(η·N_m) = {:.4e} at epoch {} (noise floor {:.4e}, ratio {:.3})",
+            opts.seeds,
+            opts.epochs,
+            h.best_validation_loss(),
+            h.best_epoch,
+            trained.noise_floor,
+            h.best_validation_loss() / trained.noise_floor
+        ),
+    );
+
+    // 5. the held-out trajectory, its noisy markers, and its reconstruction
+    let heldout = Protocol::single(
+        "held-out: smooth bend + ccw twist with release",
+        heldout_schedule(),
+        opts.heldout_duration,
+    );
+    let mut sim = simulate_protocol(&setup, &heldout, &run_opts, None)?;
+    if !sim.failures.is_empty() {
+        return Err(DemoError::Run(sim.failures.remove(0).error));
+    }
+    let heldout_data = dataset_of(&setup, &sim);
+    let recording = MarkerRecording::from_dataset(
+        &heldout_data,
+        &opts.noise,
+        opts.seed.wrapping_add(1_000_003),
+    );
+    let path = out.join("heldout_recording.npz");
+    recording.write_npz(&path)?;
+    files.push(path);
+    let truth = recording
+        .truth
+        .clone()
+        .expect("a simulated recording carries ground truth");
+
+    let mut summaries = Vec::new();
+    let mut main_rec: Option<Reconstruction> = None;
+    for &solver in Solver::DEMO {
+        let rec = reconstruct_recording(&model, &recording, solver)?;
+        let err = figures::centreline_error(&rec, &truth);
+        let latency: Vec<f64> = rec.frames.iter().map(|f| f.latency_s).collect();
+        summaries.push((
+            solver,
+            mean(&err.mean),
+            mean(&err.tip),
+            median(&latency),
+            mean(&rec.frames.iter().map(|f| f.error).collect::<Vec<_>>()),
+        ));
+        main_rec = Some(rec);
+    }
+    let rec = main_rec.expect("a reconstruction ran");
+    let path = out.join("reconstruction.npz");
+    rec.write_npz(&path)?;
+    files.push(path);
+    let l = setup.arm.length();
+    say(
+        &mut text,
+        format!(
+            "held-out   {} frames of a schedule not in the training data, noisy markers",
+            recording.len()
+        ),
+    );
+    for (solver, m, tip, lat, e) in &summaries {
+        say(
+            &mut text,
+            format!(
+                "  {:<8} centreline error mean {:.2} mm ({:.2} % of L), tip {:.2} mm ({:.2} % of L); marker error e = {:.3e}; {:.2} µs per frame (median)",
+                solver.name(),
+                m * 1e3,
+                100.0 * m / l,
+                tip * 1e3,
+                100.0 * tip / l,
+                e,
+                lat * 1e6
+            ),
+        );
+    }
+
+    // 6. figures
+    let n = rec.frames.len();
+    let instants = [n / 6, n / 2, n - 1];
+    files.extend(figures::strain_profiles(
+        &out.join("strains"),
+        &rec,
+        &truth,
+        &instants,
+    )?);
+    files.extend(figures::tip_trajectory(&out.join("tip"), &rec, &truth)?);
+    files.extend(figures::error_over_time(&out.join("error"), &rec, &truth)?);
+    say(
+        &mut text,
+        format!("total      {:.1} s", started.elapsed().as_secs_f64()),
+    );
+
+    let path = out.join("report.txt");
+    let mut body = text.clone();
+    let _ = writeln!(body, "\nfiles:");
+    for f in &files {
+        let _ = writeln!(body, "  {}", f.display());
+    }
+    std::fs::write(&path, &body).map_err(|source| DemoError::Report {
+        path: path.display().to_string(),
+        source,
+    })?;
+    files.push(path);
+    let refined = summaries.last().expect("a solver ran");
+    Ok(DemoReport {
+        text,
+        dataset_frames: dataset.len(),
+        dataset_runs: outcome.runs.len(),
+        validation_loss: h.best_validation_loss(),
+        noise_floor: trained.noise_floor,
+        mean_centreline_error: refined.1,
+        mean_tip_error: refined.2,
+        median_latency: refined.3,
+        files,
+    })
+}
+
+/// Where [`run`] writes with default options.
+#[must_use]
+pub fn default_folder() -> &'static Path {
+    Path::new("fastrod-demo")
+}
