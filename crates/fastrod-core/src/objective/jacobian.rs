@@ -15,8 +15,11 @@
 //! product per element). Because `‖hat(δφ)R‖²_F = 2|δφ|²`, the rotation rows contribute
 //! `2w_R·J_φᵀJ_φ` to the Gauss–Newton matrix and `J_φᵀ·R(s)·g_R` to the gradient.
 
+use std::ops::Range;
+
 use crate::arm::{Arm, OrientationSource};
-use crate::linalg::{Mat3, Vec3};
+use crate::linalg::Vec3;
+use crate::linalg::fused::{self, madd};
 use crate::linear_map::{EnergyQuadratic, LinearStrainMap, axpy, dot};
 use crate::objective::energy::energy_weights;
 use crate::objective::frame::MarkerFrame;
@@ -70,12 +73,15 @@ impl MarkerJacobian {
 /// `H = AᵀWA + Σ_m (w_x·J_xᵀJ_x + 2w_R·J_φᵀJ_φ)` and `g = ∂J/∂c`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NormalEquations {
-    /// Gauss–Newton matrix, row-major `p × p`.
+    /// Gauss–Newton matrix, row-major `p × p` (symmetric).
     pub hessian: Vec<f64>,
     /// Exact gradient `∂J/∂c`.
     pub gradient: Vec<f64>,
     /// The marker Jacobian it was built from.
     pub jacobian: MarkerJacobian,
+    /// Scratch: the weighted marker rows `√(ω_m w)·J_r`, zero-padded to a multiple of
+    /// [`GRAM_COLUMNS`] columns.
+    rows: Vec<f64>,
 }
 
 impl NormalEquations {
@@ -86,48 +92,22 @@ impl NormalEquations {
             hessian: vec![0.0; parameters * parameters],
             gradient: vec![0.0; parameters],
             jacobian: MarkerJacobian::new(markers, parameters),
+            rows: Vec::new(),
         }
     }
 }
 
-/// `out[a][j] += scale·Σ_b M[a][b]·block[b][j]` for a `3 × p` block whose row `b` is
-/// non-zero only in `spans[b]`.
-#[inline(always)]
-fn mat_times_block(
-    m: &Mat3,
-    block: &[f64],
-    spans: &[std::ops::Range<usize>; 3],
-    p: usize,
-    scale: f64,
-    out: &mut [f64],
-) {
-    for a in 0..3 {
-        let row = &mut out[a * p..(a + 1) * p];
-        for (b, span) in spans.iter().enumerate() {
-            let f = m.0[a][b] * scale;
-            if f != 0.0 && !span.is_empty() {
-                axpy(
-                    &mut row[span.clone()],
-                    f,
-                    &block[b * p + span.start..b * p + span.end],
-                );
-            }
-        }
+/// The smallest column range holding every span (the columns that can change `κ`, i.e.
+/// rotate frames: outside it the rotation Jacobian is zero).
+fn hull(spans: &[Range<usize>; 3]) -> Range<usize> {
+    let mut out: Option<Range<usize>> = None;
+    for s in spans.iter().filter(|s| !s.is_empty()) {
+        out = Some(match out {
+            None => s.clone(),
+            Some(o) => o.start.min(s.start)..o.end.max(s.end),
+        });
     }
-}
-
-/// `out[a][j] += (δφ[·][j] × v)[a]` for a `3 × p` tangent `δφ`.
-#[inline(always)]
-fn add_cross_block(dphi: &[f64], v: Vec3, p: usize, out: &mut [f64]) {
-    let (px, rest) = dphi.split_at(p);
-    let (py, pz) = rest.split_at(p);
-    let (ox, rest) = out.split_at_mut(p);
-    let (oy, oz) = rest.split_at_mut(p);
-    for j in 0..p {
-        ox[j] += py[j] * v[2] - pz[j] * v[1];
-        oy[j] += pz[j] * v[0] - px[j] * v[2];
-        oz[j] += px[j] * v[1] - py[j] * v[0];
-    }
+    out.unwrap_or(0..0)
 }
 
 impl Objective {
@@ -154,7 +134,7 @@ impl Objective {
 
     /// `J`, the exact gradient `∂J/∂c` and the Gauss–Newton matrix at `c`, in one forward
     /// and one tangent sweep. `energy` is the map's [`EnergyQuadratic`] for this arm
-    /// (constant: compute it once). Allocation-free once `ws` has seen this `p`.
+    /// (constant: compute it once). Allocation-free once `ws` and `out` have seen this `p`.
     ///
     /// # Panics
     /// If grids, sizes or marker counts differ.
@@ -169,49 +149,248 @@ impl Objective {
         ws: &mut Workspace,
         out: &mut NormalEquations,
     ) -> ObjectiveTerms {
+        self.normal_equations_weighted(arm, map, energy, coefficients, frame, None, ws, out)
+    }
+
+    /// [`normal_equations`](Self::normal_equations) with a weight `ω_m ≥ 0` per marker on
+    /// its part of the gradient and of the Gauss–Newton matrix (iteratively reweighted
+    /// least squares, e.g. a Huber weight):
+    /// ```text
+    /// g = AᵀW(ε − ε°) + Σ_m ω_m·(J_xᵀ·w_x·Δx_m + J_φᵀ·R(s_m)·g_R,m)
+    /// H = AᵀWA + Σ_m ω_m·(w_x·J_xᵀJ_x + 2w_R·J_φᵀJ_φ)
+    /// ```
+    /// The returned terms are those of the plain (unweighted) `J`. Allocation-free once
+    /// `ws` and `out` have seen this `p`.
+    ///
+    /// # Panics
+    /// If grids, sizes or marker counts differ, or `weights` has another length.
+    #[allow(clippy::too_many_arguments)]
+    pub fn normal_equations_weighted(
+        &self,
+        arm: &Arm,
+        map: &LinearStrainMap,
+        energy: &EnergyQuadratic,
+        coefficients: &[f64],
+        frame: &MarkerFrame,
+        weights: Option<&[f64]>,
+        ws: &mut Workspace,
+        out: &mut NormalEquations,
+    ) -> ObjectiveTerms {
         let p = map.parameters();
+        assert_eq!(energy.linear.len(), p, "energy quadratic of another map");
+        assert_eq!(
+            out.gradient.len(),
+            p,
+            "normal-equation buffer for another p"
+        );
+        if let Some(w) = weights {
+            assert_eq!(w.len(), frame.len(), "one weight per marker");
+        }
         let mut strain = std::mem::take(&mut ws.strain);
         map.apply_into(coefficients, &mut strain);
         forward(arm, &strain, ws, true);
         let terms = self.terms(arm, &strain, frame, ws, true);
         tangent_sweep(arm, map, ws, &mut out.jacobian);
         ws.strain = strain;
-
-        // energy part: constant Hessian, affine gradient
-        out.hessian.copy_from_slice(&energy.hessian);
-        for j in 0..p {
-            out.gradient[j] =
-                energy.linear[j] + dot(&energy.hessian[j * p..(j + 1) * p], coefficients);
-        }
-        let wx = self.position_weight();
-        let wr2 = 2.0 * self.rotation_weight();
-        let jac = &out.jacobian;
-        for m in 0..frame.len() {
-            if !frame.valid[m] {
-                continue;
-            }
-            let gx = ws.grad_position[m];
-            let gs = ws.marker_pose[m].lab_from_material * ws.grad_rotation[m];
-            for a in 0..3 {
-                let jx = jac.position_row(m, a);
-                let jr = jac.rotation_row(m, a);
-                axpy(&mut out.gradient, gx[a], jx);
-                axpy(&mut out.gradient, gs[a], jr);
-                for j in 0..p {
-                    let (xj, rj) = (wx * jx[j], wr2 * jr[j]);
-                    let row = &mut out.hessian[j * p..(j + 1) * p];
-                    for l in 0..p {
-                        row[l] += xj * jx[l] + rj * jr[l];
-                    }
-                }
-            }
-        }
+        let rotating = hull(&[0, 1, 2].map(|a| map.span(StrainComponent::ALL[a])));
+        let input = Assembly {
+            objective: self,
+            energy,
+            coefficients,
+            frame,
+            weights,
+            rotating,
+        };
+        assemble(&input, ws, out);
         terms
     }
 }
 
-fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut MarkerJacobian) {
+/// What the Gauss–Newton assembly reads besides the workspace.
+struct Assembly<'a> {
+    objective: &'a Objective,
+    energy: &'a EnergyQuadratic,
+    coefficients: &'a [f64],
+    frame: &'a MarkerFrame,
+    weights: Option<&'a [f64]>,
+    /// The columns that rotate frames.
+    rotating: Range<usize>,
+}
+
+crate::dispatch_fma!(
+    assemble,
+    assemble_body,
+    (input: &Assembly<'_>, ws: &Workspace, out: &mut NormalEquations) -> ()
+);
+
+/// Columns per block of the Gram kernel (two AVX registers).
+const GRAM_COLUMNS: usize = 8;
+/// Rows of `H` per block of the Gram kernel.
+const GRAM_ROWS: usize = 4;
+
+/// `H[j][l] += Σ_r G[r][j]·G[r][l]` for one `GRAM_ROWS × GRAM_COLUMNS` block of `H`
+/// (`j0..`, `l0..`), over the rows `rows` of `G` (row stride `stride`): eight independent
+/// accumulators, each entry of `H` written once.
+#[inline(always)]
+fn gram_block<const F: bool>(
+    g: &[f64],
+    stride: usize,
+    rows: Range<usize>,
+    j0: usize,
+    l0: usize,
+    acc: &mut [[f64; GRAM_COLUMNS]; GRAM_ROWS],
+) {
+    for r in rows {
+        let row = &g[r * stride..(r + 1) * stride];
+        let cols: &[f64; GRAM_COLUMNS] = row[l0..l0 + GRAM_COLUMNS].try_into().expect("padded row");
+        let left: &[f64; GRAM_ROWS] = row[j0..j0 + GRAM_ROWS].try_into().expect("padded row");
+        for (a, out) in acc.iter_mut().enumerate() {
+            let f = left[a];
+            for i in 0..GRAM_COLUMNS {
+                out[i] = madd::<F>(f, cols[i], out[i]);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn assemble_body<const F: bool>(input: &Assembly<'_>, ws: &Workspace, out: &mut NormalEquations) {
+    let Assembly {
+        objective,
+        energy,
+        coefficients,
+        frame,
+        weights,
+        ref rotating,
+    } = *input;
+    let p = out.gradient.len();
+    // energy part: constant Hessian, affine gradient
+    out.hessian.copy_from_slice(&energy.hessian);
+    for j in 0..p {
+        out.gradient[j] = energy.linear[j] + dot(&energy.hessian[j * p..(j + 1) * p], coefficients);
+    }
+    // G: per marker with ω_m > 0, three position rows √(ω w_x)·J_x, then (in a second
+    // group) three rotation rows √(2ω w_R)·J_φ; the gradient rows ρ with Gᵀρ = the
+    // marker part of ∂J/∂c
+    let wx = objective.position_weight();
+    let wr2 = 2.0 * objective.rotation_weight();
+    let stride = p.div_ceil(GRAM_COLUMNS) * GRAM_COLUMNS;
+    let used = (0..frame.len())
+        .filter(|&m| frame.valid[m] && weights.is_none_or(|w| w[m] > 0.0))
+        .count();
+    let nrows = 6 * used;
+    out.rows.resize(nrows * stride, 0.0);
+    let jac = &out.jacobian;
+    let mut v = 0;
+    for m in 0..frame.len() {
+        let w = weights.map_or(1.0, |w| w[m]);
+        if !frame.valid[m] || w <= 0.0 {
+            continue;
+        }
+        let gx = ws.grad_position[m] * w;
+        let gs = ws.marker_pose[m].lab_from_material * ws.grad_rotation[m] * w;
+        let (sx, sr) = ((w * wx).sqrt(), (w * wr2).sqrt());
+        for a in 0..3 {
+            let rp = 3 * v + a;
+            let rr = 3 * used + 3 * v + a;
+            let (jx, jr) = (jac.position_row(m, a), jac.rotation_row(m, a));
+            for (o, x) in out.rows[rp * stride..rp * stride + p].iter_mut().zip(jx) {
+                *o = sx * x;
+            }
+            for (o, x) in out.rows[rr * stride..rr * stride + p].iter_mut().zip(jr) {
+                *o = sr * x;
+            }
+            axpy(&mut out.gradient, gx[a], jx);
+            axpy(
+                &mut out.gradient[rotating.clone()],
+                gs[a],
+                &jr[rotating.clone()],
+            );
+        }
+        v += 1;
+    }
+    // H += GᵀG block by block over the upper triangle (the rotation rows only where both
+    // columns rotate), then mirror
+    let g = &out.rows;
+    let position_rows = 0..3 * used;
+    let all_rows = 0..nrows;
+    let mut j0 = 0;
+    while j0 < p {
+        let mut l0 = j0 - j0 % GRAM_COLUMNS;
+        while l0 < p {
+            let with_rotation = j0 < rotating.end
+                && rotating.start < j0 + GRAM_ROWS
+                && l0 < rotating.end
+                && rotating.start < l0 + GRAM_COLUMNS;
+            let rows = if with_rotation {
+                all_rows.clone()
+            } else {
+                position_rows.clone()
+            };
+            let mut acc = [[0.0; GRAM_COLUMNS]; GRAM_ROWS];
+            gram_block::<F>(g, stride, rows, j0, l0, &mut acc);
+            for (a, row) in acc.iter().enumerate().take(p - j0) {
+                let j = j0 + a;
+                let hi = (l0 + GRAM_COLUMNS).min(p);
+                for (h, add) in out.hessian[j * p + l0..j * p + hi].iter_mut().zip(row) {
+                    *h += add;
+                }
+            }
+            l0 += GRAM_COLUMNS;
+        }
+        j0 += GRAM_ROWS;
+    }
+    for j in 0..p {
+        for l in j + 1..p {
+            out.hessian[l * p + j] = out.hessian[j * p + l];
+        }
+    }
+}
+
+/// Doubles per element in the sweep's scratch: `W_k` (9), `N_k` (9), `Δx_k` (3).
+const PER_ELEMENT: usize = 21;
+
+crate::dispatch_fma!(
+    prepare_elements,
+    prepare_elements_body,
+    (arm: &Arm, kappa_active: bool, nu_active: bool, ws: &mut Workspace) -> ()
+);
+
+/// The per-element matrices of the tangent sweep, once for all chunks of columns:
+/// ```text
+/// W_k = D0_k·R_{k+1}·Jr(D0_k κ_k)      (δκ_k → spatial rotation of frames k+1…)
+/// N_k = l0_k·R_k                        (δν_k → displacement of nodes k+1…)
+/// Δx_k = x_{k+1} − x_k
+/// ```
+#[inline(always)]
+fn prepare_elements_body<const F: bool>(
+    arm: &Arm,
+    kappa_active: bool,
+    nu_active: bool,
+    ws: &mut Workspace,
+) {
     let n = arm.elements();
+    let l0 = arm.rest_lengths();
+    let d0 = arm.rest_voronoi_lengths();
+    ws.tangent.resize(n * PER_ELEMENT, 0.0);
+    let posture = &ws.posture;
+    for (k, e) in ws.tangent.chunks_exact_mut(PER_ELEMENT).enumerate() {
+        if kappa_active && k + 1 < n {
+            let w = fused::mat_mul::<F>(&posture.lab_from_material[k + 1], &ws.step_jacobian[k])
+                * d0[k];
+            e[..9].copy_from_slice(w.0.as_flattened());
+        }
+        if nu_active {
+            let m = posture.lab_from_material[k] * l0[k];
+            e[9..18].copy_from_slice(m.0.as_flattened());
+        }
+        e[18..].copy_from_slice(&(posture.position[k + 1] - posture.position[k]).0);
+    }
+}
+
+/// The forward (tangent) sweep, chunk by chunk of at most [`CHUNK`] columns: the running
+/// tangents `δφ`, `δx` of a chunk stay in registers over the whole arm.
+fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut MarkerJacobian) {
     let p = map.parameters();
     assert_eq!(
         jac.parameters, p,
@@ -226,69 +405,324 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
     let (kappa_active, nu_active) = map.changes();
     let kappa_spans = [0, 1, 2].map(|a| map.span(StrainComponent::ALL[a]));
     let nu_spans = [3, 4, 5].map(|a| map.span(StrainComponent::ALL[a]));
-    ws.tangent.resize(9 * p, 0.0);
-    let (dphi, rest) = ws.tangent.split_at_mut(3 * p);
-    let (dx, tmp) = rest.split_at_mut(3 * p);
-    dphi.fill(0.0);
-    dx.fill(0.0);
-    let l0 = arm.rest_lengths();
-    let d0 = arm.rest_voronoi_lengths();
+    // only the κ columns rotate frames (δφ is zero outside `rotating`); only the ν columns
+    // stretch and shear
+    let rotating = if kappa_active {
+        hull(&kappa_spans)
+    } else {
+        0..0
+    };
+    let stretching = if nu_active { hull(&nu_spans) } else { 0..0 };
+    prepare_elements(arm, kappa_active, nu_active, ws);
+    jac.position.fill(0.0);
+    jac.rotation.fill(0.0);
+    let overlap = rotating.start < stretching.end && stretching.start < rotating.end;
+    let segments = if overlap {
+        [
+            rotating.start.min(stretching.start)..rotating.end.max(stretching.end),
+            0..0,
+        ]
+    } else {
+        [rotating, stretching]
+    };
+    let fma = has_fma();
+    let ws = &*ws;
+    for seg in segments {
+        let mut j0 = seg.start;
+        while j0 < seg.end {
+            let width = (seg.end - j0).min(CHUNK);
+            let cols = j0..j0 + width;
+            let touches = |spans: &[Range<usize>; 3]| {
+                spans
+                    .clone()
+                    .map(|s| s.start < cols.end && cols.start < s.end)
+            };
+            let chunk = Chunk {
+                start: j0,
+                kappa_axes: if kappa_active {
+                    touches(&kappa_spans)
+                } else {
+                    [false; 3]
+                },
+                nu_axes: if nu_active {
+                    touches(&nu_spans)
+                } else {
+                    [false; 3]
+                },
+            };
+            match width {
+                8 => sweep_chunk_dispatch::<8>(fma, arm, map, ws, &chunk, jac),
+                7 => sweep_chunk_dispatch::<7>(fma, arm, map, ws, &chunk, jac),
+                6 => sweep_chunk_dispatch::<6>(fma, arm, map, ws, &chunk, jac),
+                5 => sweep_chunk_dispatch::<5>(fma, arm, map, ws, &chunk, jac),
+                4 => sweep_chunk_dispatch::<4>(fma, arm, map, ws, &chunk, jac),
+                3 => sweep_chunk_dispatch::<3>(fma, arm, map, ws, &chunk, jac),
+                2 => sweep_chunk_dispatch::<2>(fma, arm, map, ws, &chunk, jac),
+                _ => sweep_chunk_dispatch::<1>(fma, arm, map, ws, &chunk, jac),
+            }
+            j0 += width;
+        }
+    }
+}
+
+/// Whether the CPU has AVX2 and FMA (cached by the standard library).
+fn has_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`sweep_chunk`] compiled for AVX2 + FMA when `fma`, each chunk width in its own function
+/// (the vectoriser handles one width at a time well).
+#[inline]
+fn sweep_chunk_dispatch<const W: usize>(
+    fma: bool,
+    arm: &Arm,
+    map: &LinearStrainMap,
+    ws: &Workspace,
+    chunk: &Chunk,
+    jac: &mut MarkerJacobian,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn fused<const W: usize>(
+            arm: &Arm,
+            map: &LinearStrainMap,
+            ws: &Workspace,
+            chunk: &Chunk,
+            jac: &mut MarkerJacobian,
+        ) {
+            sweep_chunk::<true, W>(arm, map, ws, chunk, jac);
+        }
+        if fma {
+            // SAFETY: `fma` says the CPU has the features `fused` is compiled for.
+            return unsafe { fused::<W>(arm, map, ws, chunk, jac) };
+        }
+    }
+    let _ = fma;
+    sweep_chunk::<false, W>(arm, map, ws, chunk, jac);
+}
+
+/// Columns per chunk of the sweep (two AVX registers per row).
+const CHUNK: usize = 8;
+
+/// A chunk of columns `start..start + W` and the strain axes its columns change.
+struct Chunk {
+    start: usize,
+    kappa_axes: [bool; 3],
+    nu_axes: [bool; 3],
+}
+
+/// Rows `b` of a `3 × p` map block at the chunk's columns.
+#[inline(always)]
+fn block_rows<const W: usize>(block: &[f64], p: usize, j0: usize) -> [&[f64; W]; 3] {
+    [0, 1, 2].map(|b| {
+        block[b * p + j0..b * p + j0 + W]
+            .try_into()
+            .expect("chunk inside the row")
+    })
+}
+
+/// `acc[a] += Σ_b M[a][b]·rows[b]` over the axes `b` the chunk has.
+#[inline(always)]
+fn add_mat_rows<const F: bool, const W: usize>(
+    acc: &mut [[f64; W]; 3],
+    m: &[f64],
+    rows: [&[f64; W]; 3],
+    axes: &[usize],
+) {
+    for &b in axes {
+        let r = rows[b];
+        for a in 0..3 {
+            let f = m[3 * a + b];
+            for i in 0..W {
+                acc[a][i] = madd::<F>(f, r[i], acc[a][i]);
+            }
+        }
+    }
+}
+
+/// `acc += t × v` column by column.
+#[inline(always)]
+fn add_cross_rows<const F: bool, const W: usize>(
+    acc: &mut [[f64; W]; 3],
+    t: &[[f64; W]; 3],
+    v: Vec3,
+) {
+    let [v0, v1, v2] = v.0;
+    for i in 0..W {
+        acc[0][i] = madd::<F>(t[1][i], v2, madd::<F>(-t[2][i], v1, acc[0][i]));
+        acc[1][i] = madd::<F>(t[2][i], v0, madd::<F>(-t[0][i], v2, acc[1][i]));
+        acc[2][i] = madd::<F>(t[0][i], v1, madd::<F>(-t[1][i], v0, acc[2][i]));
+    }
+}
+
+/// Writes a chunk of the three rows of a marker block.
+#[inline(always)]
+fn store_rows<const W: usize>(out: &mut [f64], p: usize, j0: usize, rows: &[[f64; W]; 3]) {
+    for (a, r) in rows.iter().enumerate() {
+        out[a * p + j0..a * p + j0 + W].copy_from_slice(r);
+    }
+}
+
+/// The running tangents of a chunk: `δφ_k`, `δx_k` at the current element.
+struct Tangents<const W: usize> {
+    dphi: [[f64; W]; 3],
+    dx: [[f64; W]; 3],
+}
+
+/// The axes of `flags` that are set, as a list.
+fn active_axes(flags: [bool; 3]) -> ([usize; 3], usize) {
+    let mut out = [0; 3];
+    let mut count = 0;
+    for (a, f) in flags.iter().enumerate() {
+        if *f {
+            out[count] = a;
+            count += 1;
+        }
+    }
+    (out, count)
+}
+
+#[inline(always)]
+fn sweep_chunk<const F: bool, const W: usize>(
+    arm: &Arm,
+    map: &LinearStrainMap,
+    ws: &Workspace,
+    chunk: &Chunk,
+    jac: &mut MarkerJacobian,
+) {
+    let rotates = chunk.kappa_axes.contains(&true);
+    let stretches = chunk.nu_axes.contains(&true);
+    match (rotates, stretches) {
+        (true, false) => sweep_chunk_kind::<F, W, true, false>(arm, map, ws, chunk, jac),
+        (false, true) => sweep_chunk_kind::<F, W, false, true>(arm, map, ws, chunk, jac),
+        (true, true) => sweep_chunk_kind::<F, W, true, true>(arm, map, ws, chunk, jac),
+        // columns that change nothing have a zero Jacobian (already filled)
+        (false, false) => {}
+    }
+}
+
+/// The element where marker `m`'s orientation attaches (its span, or the tip frame).
+fn orientation_element(arm: &Arm, m: usize) -> usize {
+    match arm.markers()[m].orientation {
+        OrientationSource::Between { voronoi, .. } => voronoi,
+        OrientationSource::Tip | OrientationSource::Base => arm.elements() - 1,
+    }
+}
+
+/// One chunk over the whole arm: tight, branch-free runs of elements between the marker
+/// events (`ROT`: the chunk has κ columns, `STR`: ν columns).
+#[inline(always)]
+fn sweep_chunk_kind<const F: bool, const W: usize, const ROT: bool, const STR: bool>(
+    arm: &Arm,
+    map: &LinearStrainMap,
+    ws: &Workspace,
+    chunk: &Chunk,
+    jac: &mut MarkerJacobian,
+) {
+    let n = arm.elements();
+    let p = map.parameters();
+    let j0 = chunk.start;
+    let (kappa_list, kappa_count) = active_axes(chunk.kappa_axes);
+    let (nu_list, nu_count) = active_axes(chunk.nu_axes);
+    let (kappa_axes, nu_axes) = (&kappa_list[..kappa_count], &nu_list[..nu_count]);
     let markers = arm.markers();
     let posture = &ws.posture;
+    let mut t = Tangents::<W> {
+        dphi: [[0.0; W]; 3],
+        dx: [[0.0; W]; 3],
+    };
     let mut pos_cursor = 0;
-    let mut rot_cursor = 0;
-    // markers that see the fixed base frame have a zero rotation Jacobian
-    while rot_cursor < markers.len() && markers[rot_cursor].orientation == OrientationSource::Base {
-        jac.rotation[rot_cursor * 3 * p..(rot_cursor + 1) * 3 * p].fill(0.0);
-        rot_cursor += 1;
-    }
-    for k in 0..n {
-        let rk = &posture.lab_from_material[k];
-        let xk = posture.position[k];
-        // position markers in element k
+    // markers that see the fixed base frame keep a zero rotation Jacobian
+    let mut rot_cursor = markers
+        .iter()
+        .take_while(|m| m.orientation == OrientationSource::Base)
+        .count();
+    let mut k = 0;
+    loop {
+        let next_pos = markers.get(pos_cursor).map_or(n, |m| m.element);
+        let next_rot = if rot_cursor < markers.len() {
+            orientation_element(arm, rot_cursor)
+        } else {
+            n
+        };
+        let event = next_pos.min(next_rot);
+        advance::<F, W, ROT, STR>(&mut t, map, ws, j0, k..event, kappa_axes, nu_axes);
+        if event == n {
+            break;
+        }
+        k = event;
+        // position markers in element k: δx(s) = δx_k + δφ_k × (x(s) − x_k) + a·R_k·δν_k
         while pos_cursor < markers.len() && markers[pos_cursor].element == k {
             let m = pos_cursor;
             pos_cursor += 1;
-            let out = &mut jac.position[m * 3 * p..(m + 1) * 3 * p];
-            out.copy_from_slice(dx);
-            add_cross_block(dphi, ws.marker_pose[m].position - xk, p, out);
-            if nu_active {
-                mat_times_block(rk, map.nu_block(k), &nu_spans, p, markers[m].offset, out);
+            let mut out = t.dx;
+            if ROT {
+                let lever = ws.marker_pose[m].position - posture.position[k];
+                add_cross_rows::<F, W>(&mut out, &t.dphi, lever);
             }
+            if STR {
+                let rk = posture.lab_from_material[k] * markers[m].offset;
+                let rows = block_rows::<W>(map.nu_block(k), p, j0);
+                add_mat_rows::<F, W>(&mut out, rk.0.as_flattened(), rows, nu_axes);
+            }
+            store_rows(&mut jac.position[m * 3 * p..(m + 1) * 3 * p], p, j0, &out);
         }
-        // orientation markers on frame k (span k, or the tip frame)
-        while rot_cursor < markers.len() {
+        // orientation markers on frame k: δφ(s) = δφ_k + R(s)·Jr(h κ_k)·h·δκ_k between
+        // centres, δφ_{n−1} past the last one
+        while rot_cursor < markers.len() && orientation_element(arm, rot_cursor) == k {
             let m = rot_cursor;
-            match markers[m].orientation {
-                OrientationSource::Tip if k == n - 1 => {
-                    jac.rotation[m * 3 * p..(m + 1) * 3 * p].copy_from_slice(dphi);
-                }
-                OrientationSource::Between { voronoi, h } if voronoi == k => {
-                    let out = &mut jac.rotation[m * 3 * p..(m + 1) * 3 * p];
-                    out.copy_from_slice(dphi);
-                    if kappa_active {
-                        let w = ws.marker_pose[m].lab_from_material * ws.marker_step[m].1;
-                        mat_times_block(&w, map.kappa_block(k), &kappa_spans, p, h, out);
-                    }
-                }
-                _ => break,
-            }
             rot_cursor += 1;
-        }
-        // advance the chain to node k+1 and frame k+1
-        add_cross_block(dphi, posture.position[k + 1] - xk, p, dx);
-        if nu_active {
-            mat_times_block(rk, map.nu_block(k), &nu_spans, p, l0[k], dx);
-        }
-        if k + 1 < n && kappa_active {
-            let w = posture.lab_from_material[k + 1] * ws.step_jacobian[k];
-            tmp.fill(0.0);
-            mat_times_block(&w, map.kappa_block(k), &kappa_spans, p, d0[k], tmp);
-            for (a, b) in dphi.iter_mut().zip(tmp.iter()) {
-                *a += *b;
+            let mut out = t.dphi;
+            if let OrientationSource::Between { h, .. } = markers[m].orientation {
+                if ROT {
+                    let w = ws.marker_pose[m].lab_from_material * ws.marker_step[m].1 * h;
+                    let rows = block_rows::<W>(map.kappa_block(k), p, j0);
+                    add_mat_rows::<F, W>(&mut out, w.0.as_flattened(), rows, kappa_axes);
+                }
             }
+            store_rows(&mut jac.rotation[m * 3 * p..(m + 1) * 3 * p], p, j0, &out);
         }
     }
+}
+
+/// Advances a chunk's tangents over the elements `ks`:
+/// `δx_{k+1} = δx_k + δφ_k × Δx_k + N_k·δν_k`, `δφ_{k+1} = δφ_k + W_k·δκ_k`.
+#[inline(always)]
+fn advance<const F: bool, const W: usize, const ROT: bool, const STR: bool>(
+    t: &mut Tangents<W>,
+    map: &LinearStrainMap,
+    ws: &Workspace,
+    j0: usize,
+    ks: Range<usize>,
+    kappa_axes: &[usize],
+    nu_axes: &[usize],
+) {
+    let p = map.parameters();
+    let last = ws.posture.elements() - 1;
+    let (mut dphi, mut dx) = (t.dphi, t.dx);
+    for k in ks {
+        let e = &ws.tangent[k * PER_ELEMENT..(k + 1) * PER_ELEMENT];
+        if ROT {
+            add_cross_rows::<F, W>(&mut dx, &dphi, Vec3::new(e[18], e[19], e[20]));
+        }
+        if STR {
+            let rows = block_rows::<W>(map.nu_block(k), p, j0);
+            add_mat_rows::<F, W>(&mut dx, &e[9..18], rows, nu_axes);
+        }
+        if ROT && k < last {
+            let rows = block_rows::<W>(map.kappa_block(k), p, j0);
+            add_mat_rows::<F, W>(&mut dphi, &e[..9], rows, kappa_axes);
+        }
+    }
+    (t.dphi, t.dx) = (dphi, dx);
 }
 
 /// The full residual vector `r` with `J = ½|r|²` (`reference/adjoint/README.md` §4):
@@ -375,4 +809,164 @@ pub fn marker_residual_jacobian(
         out.extend(rows);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::so3;
+    use crate::strain::StrainMask;
+
+    /// A 14-element arm with all strains free and markers before the first centre,
+    /// between centres and at the tip.
+    fn arm() -> Arm {
+        let mut spec = crate::arm::presets::octopus();
+        spec.elements = 14;
+        spec.cross_section.node_radius = None;
+        spec.cross_section.radius = Some(0.01);
+        spec.free_strains = StrainMask::ALL;
+        let l = spec.length;
+        spec.markers.arc_lengths = vec![0.02 * l, 0.31 * l, 0.5 * l, 0.77 * l, l];
+        Arm::from_spec(spec).unwrap()
+    }
+
+    /// A dense map: every column changes every free component (spans overlap), with
+    /// `p` columns (so chunks of 8 and a tail).
+    fn dense_map(arm: &Arm, p: usize) -> LinearStrainMap {
+        let n = arm.elements();
+        let cols: Vec<Strain> = (0..p)
+            .map(|j| {
+                let mut s = Strain::zeros(n);
+                for i in 0..n - 1 {
+                    let x = i as f64 / n as f64;
+                    s.kappa[i] = Vec3::new(
+                        3.0 * (1.3 * x * (j + 1) as f64).sin(),
+                        2.0 * (0.7 * x + j as f64).cos(),
+                        (x * j as f64).sin(),
+                    );
+                }
+                for k in 0..n {
+                    let x = k as f64 / n as f64;
+                    s.nu[k] = Vec3::new(
+                        0.01 * (x + j as f64).sin(),
+                        0.01 * (2.0 * x * j as f64).cos(),
+                        0.02 * (x - 0.3 * j as f64).sin(),
+                    );
+                }
+                s
+            })
+            .collect();
+        LinearStrainMap::new(arm.rest_strain().clone(), &cols).unwrap()
+    }
+
+    fn frame(arm: &Arm, strain: &Strain) -> MarkerFrame {
+        let mut other = strain.clone();
+        for (i, v) in other.kappa.iter_mut().enumerate() {
+            *v += Vec3::new(1.5, -1.0, 0.5) * (i as f64 * 0.3).cos();
+        }
+        let mut f = MarkerFrame::exact(arm, &other);
+        for (m, r) in f.lab_from_material.iter_mut().enumerate() {
+            *r = *r * so3::exp(Vec3::new(0.02, -0.01, 0.03) * (m as f64 + 1.0));
+        }
+        f
+    }
+
+    /// `J_ω = U + Σ_m ω_m·(marker part)` from the plain residual form.
+    fn weighted_value(obj: &Objective, arm: &Arm, s: &Strain, f: &MarkerFrame, w: &[f64]) -> f64 {
+        let r = residuals(obj, arm, s, f);
+        let energy_rows = 3 * (arm.elements() - 1) + 3 * arm.elements();
+        let mut total = 0.5 * r[..energy_rows].iter().map(|v| v * v).sum::<f64>();
+        let mut offset = energy_rows;
+        for (m, wm) in w.iter().enumerate() {
+            if !f.valid[m] {
+                continue;
+            }
+            total += wm * 0.5 * r[offset..offset + 12].iter().map(|v| v * v).sum::<f64>();
+            offset += 12;
+        }
+        total
+    }
+
+    #[test]
+    fn dense_weighted_normal_equations_match_finite_differences() {
+        let arm = arm();
+        let obj = Objective::new(&arm);
+        for p in [5, 11, 19] {
+            let map = dense_map(&arm, p);
+            let quad = map.energy_quadratic(&arm);
+            let c: Vec<f64> = (0..p).map(|j| 0.3 * ((j as f64) * 0.7).sin()).collect();
+            let strain = map.apply(&c);
+            let mut f = frame(&arm, &strain);
+            f.valid[2] = false;
+            let weights = [1.0, 0.4, 1.0, 0.0, 0.7];
+            let mut ws = Workspace::new(&arm);
+            let mut ne = NormalEquations::new(arm.marker_count(), p);
+            obj.normal_equations_weighted(
+                &arm,
+                &map,
+                &quad,
+                &c,
+                &f,
+                Some(&weights),
+                &mut ws,
+                &mut ne,
+            );
+            // gradient of the weighted objective
+            let h = 1e-6;
+            for j in 0..p {
+                let mut cp = c.clone();
+                cp[j] += h;
+                let jp = weighted_value(&obj, &arm, &map.apply(&cp), &f, &weights);
+                cp[j] -= 2.0 * h;
+                let jm = weighted_value(&obj, &arm, &map.apply(&cp), &f, &weights);
+                let fd = (jp - jm) / (2.0 * h);
+                let scale = ne.gradient.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+                assert!(
+                    (ne.gradient[j] - fd).abs() < 1e-6 * scale,
+                    "p = {p}, ∂J/∂c_{j}: {} vs {fd}",
+                    ne.gradient[j]
+                );
+            }
+            // Gauss–Newton matrix: energy + weighted JᵀJ of the FD marker rows
+            let mut jac = MarkerJacobian::new(arm.marker_count(), p);
+            obj.marker_jacobian(&arm, &map, &c, &mut ws, &mut jac);
+            let rows = marker_residual_jacobian(&obj, &jac, &ws.marker_pose, &f);
+            let mut expected = quad.hessian.clone();
+            let valid: Vec<usize> = (0..arm.marker_count()).filter(|&m| f.valid[m]).collect();
+            for (v, m) in valid.iter().enumerate() {
+                for r in 0..12 {
+                    let row = &rows[(12 * v + r) * p..(12 * v + r + 1) * p];
+                    for a in 0..p {
+                        for b in 0..p {
+                            expected[a * p + b] += weights[*m] * row[a] * row[b];
+                        }
+                    }
+                }
+            }
+            let scale = expected.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            let err = ne
+                .hessian
+                .iter()
+                .zip(&expected)
+                .fold(0.0_f64, |a, (x, y)| a.max((x - y).abs()));
+            assert!(err < 1e-12 * scale, "p = {p}: H error {err:e} of {scale:e}");
+            // and the marker rows themselves against central differences
+            let energy_rows = 3 * (arm.elements() - 1) + 3 * arm.elements();
+            for j in 0..p {
+                let mut cp = c.clone();
+                cp[j] += h;
+                let rp = residuals(&obj, &arm, &map.apply(&cp), &f);
+                cp[j] -= 2.0 * h;
+                let rm = residuals(&obj, &arm, &map.apply(&cp), &f);
+                for i in 0..rows.len() / p {
+                    let fd = (rp[energy_rows + i] - rm[energy_rows + i]) / (2.0 * h);
+                    assert!(
+                        (rows[i * p + j] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                        "p = {p}, row {i}, column {j}: {} vs {fd}",
+                        rows[i * p + j]
+                    );
+                }
+            }
+        }
+    }
 }
