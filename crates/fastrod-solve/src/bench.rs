@@ -1,0 +1,518 @@
+//! The solver comparison of the reference publication's Fig. 3a on a recording: per
+//! solver the time per frame (median, p99) and the normalised loss (median, spread), and
+//! the centreline error against ground truth when present; as a table, a CSV file and a
+//! figure.
+//!
+//! Every solver runs on one thread, frames in order, after a short warm-up (a few frames
+//! solved and discarded), so the times are one core's.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use fastrod_core::{MarkerFrame, Posture, Strain};
+use fastrod_io::plot::{BoxPlot, Figure, Panel};
+use fastrod_io::{GroundTruth, MarkerRecording, ReconstructedFrame, Reconstruction};
+
+use crate::error::{SolveError, check_option};
+use crate::fb::FbOptions;
+use crate::lm::LmOptions;
+use crate::pipeline::{
+    FrameSolver, Inputs, ReconstructOptions, Setup, SolverKind, at_frame, check_recording,
+    resolve_basis,
+};
+use crate::stats::{Summary, format_seconds};
+
+/// A solver as the benchmark runs it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BenchSolver {
+    /// The network alone.
+    Nn,
+    /// The network with its refinement.
+    NnLm,
+    /// Levenberg–Marquardt in the basis, warm-started.
+    Lm,
+    /// Levenberg–Marquardt on the full strain, warm-started.
+    LmFull,
+    /// The FB baseline from the rest strain on every frame.
+    FbCold,
+    /// The FB baseline warm-started from the previous frame.
+    FbWarm,
+}
+
+impl BenchSolver {
+    /// All of them, in table order.
+    pub const ALL: [BenchSolver; 6] = [
+        BenchSolver::Nn,
+        BenchSolver::NnLm,
+        BenchSolver::Lm,
+        BenchSolver::LmFull,
+        BenchSolver::FbCold,
+        BenchSolver::FbWarm,
+    ];
+
+    /// The label in tables and figures.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            BenchSolver::Nn => "nn",
+            BenchSolver::NnLm => "nn+lm",
+            BenchSolver::Lm => "lm (warm)",
+            BenchSolver::LmFull => "lm-full (warm)",
+            BenchSolver::FbCold => "fb (cold)",
+            BenchSolver::FbWarm => "fb (warm)",
+        }
+    }
+
+    /// The command-line name: `nn`, `nn+lm`, `lm`, `lm-full`, `fb-cold`, `fb-warm`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            BenchSolver::Nn => "nn",
+            BenchSolver::NnLm => "nn+lm",
+            BenchSolver::Lm => "lm",
+            BenchSolver::LmFull => "lm-full",
+            BenchSolver::FbCold => "fb-cold",
+            BenchSolver::FbWarm => "fb-warm",
+        }
+    }
+
+    /// Parses a [`name`](Self::name).
+    ///
+    /// # Errors
+    /// A message listing the names.
+    pub fn parse(s: &str) -> Result<BenchSolver, String> {
+        BenchSolver::ALL
+            .into_iter()
+            .find(|b| b.name() == s)
+            .ok_or_else(|| {
+                format!("unknown solver `{s}`: use nn, nn+lm, lm, lm-full, fb-cold, fb-warm")
+            })
+    }
+
+    fn kind(self) -> SolverKind {
+        match self {
+            BenchSolver::Nn => SolverKind::Nn,
+            BenchSolver::NnLm => SolverKind::NnLm,
+            BenchSolver::Lm => SolverKind::Lm,
+            BenchSolver::LmFull => SolverKind::LmFull,
+            BenchSolver::FbCold | BenchSolver::FbWarm => SolverKind::Fb,
+        }
+    }
+
+    fn warm(self) -> bool {
+        self != BenchSolver::FbCold
+    }
+}
+
+/// Settings of the benchmark.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BenchOptions {
+    /// The solvers (`--solvers`; default: every one the inputs allow).
+    pub solvers: Option<Vec<BenchSolver>>,
+    /// Use the first this many frames (`--frames`; default: all).
+    pub max_frames: Option<usize>,
+    /// `fb (cold)` runs on this many frames spread evenly over the recording
+    /// (`--fb-cold-frames`; default `10`: a cold FB frame takes thousands of iterations).
+    pub fb_cold_frames: usize,
+    /// Frames solved and discarded before timing each solver (default `3`).
+    pub warmup: usize,
+    /// `lm`, `lm-full` settings.
+    pub lm: LmOptions,
+    /// `nn+lm`'s refinement.
+    pub refine: LmOptions,
+    /// FB settings.
+    pub fb: FbOptions,
+}
+
+impl Default for BenchOptions {
+    fn default() -> BenchOptions {
+        BenchOptions {
+            solvers: None,
+            max_frames: None,
+            fb_cold_frames: 10,
+            warmup: 3,
+            lm: LmOptions::default(),
+            refine: LmOptions::refinement(),
+            fb: FbOptions::default(),
+        }
+    }
+}
+
+/// One solver's results.
+#[derive(Clone, Debug)]
+pub struct BenchRow {
+    /// The solver.
+    pub solver: BenchSolver,
+    /// The recording's frames it ran on.
+    pub frames: Vec<usize>,
+    /// Its statistics.
+    pub summary: Summary,
+    /// Time per frame [s] (flagged frames included).
+    pub latency: Vec<f64>,
+    /// Normalised loss per reconstructed frame.
+    pub normalized_loss: Vec<f64>,
+}
+
+/// The comparison.
+#[derive(Clone, Debug)]
+pub struct BenchReport {
+    /// The arm's name.
+    pub arm: String,
+    /// Frames of the recording used.
+    pub frames: usize,
+    /// Markers of the arm.
+    pub markers: usize,
+    /// Coefficients of the basis (0 without one).
+    pub parameters: usize,
+    /// One row per solver.
+    pub rows: Vec<BenchRow>,
+}
+
+/// Runs the comparison (see the [module docs](self)).
+///
+/// # Errors
+/// [`SolveError::InvalidOption`], [`SolveError::MissingInput`] when a requested solver
+/// lacks its model or basis, the recording's checks, and solver errors.
+pub fn bench_reconstruct(
+    inputs: &Inputs<'_>,
+    recording: &MarkerRecording,
+    options: &BenchOptions,
+) -> Result<BenchReport, SolveError> {
+    check_option(
+        options.fb_cold_frames >= 1,
+        "BenchOptions::fb_cold_frames (--fb-cold-frames)",
+        options.fb_cold_frames,
+        "at least 1",
+    )?;
+    check_option(
+        options.max_frames != Some(0),
+        "BenchOptions::max_frames (--frames)",
+        0,
+        "at least 1 (leave it out for every frame)",
+    )?;
+    let arm = inputs.arm;
+    check_recording(arm, recording)?;
+    let total = options
+        .max_frames
+        .map_or(recording.len(), |m| m.min(recording.len()));
+    check_option(
+        total >= 1,
+        "the recording",
+        "0 frames",
+        "a recording with at least one frame",
+    )?;
+    let solvers: Vec<BenchSolver> = match &options.solvers {
+        Some(s) => s.clone(),
+        None => BenchSolver::ALL
+            .into_iter()
+            .filter(|s| {
+                let k = s.kind();
+                (!k.needs_model() || inputs.guess.is_some())
+                    && (!k.needs_basis() || inputs.guess.is_some() || inputs.basis.is_some())
+            })
+            .collect(),
+    };
+    let mut rows = Vec::new();
+    let mut parameters = 0;
+    for solver in solvers {
+        let frames: Vec<usize> = if solver == BenchSolver::FbCold {
+            let k = options.fb_cold_frames.min(total);
+            (0..k).map(|i| i * total / k).collect()
+        } else {
+            (0..total).collect()
+        };
+        let reconstruct_options = ReconstructOptions {
+            solver: solver.kind(),
+            lm: options.lm,
+            refine: options.refine,
+            fb: options.fb,
+            warm_start: solver.warm(),
+            chunk: 0,
+            parallel: false,
+        };
+        reconstruct_options.validate()?;
+        let mut owned = None;
+        let basis = resolve_basis(inputs, solver.kind(), &mut owned)?;
+        let setup = Setup {
+            arm,
+            basis,
+            guess: inputs.guess,
+            options: &reconstruct_options,
+        };
+        parameters = parameters.max(setup.parameters());
+        let row = run_solver(&setup, solver, recording, &frames, options.warmup)?;
+        rows.push(row);
+    }
+    Ok(BenchReport {
+        arm: arm.name().to_string(),
+        frames: total,
+        markers: arm.marker_count(),
+        parameters,
+        rows,
+    })
+}
+
+fn run_solver(
+    setup: &Setup<'_>,
+    solver: BenchSolver,
+    recording: &MarkerRecording,
+    frames: &[usize],
+    warmup: usize,
+) -> Result<BenchRow, SolveError> {
+    let arm = setup.arm;
+    let n = arm.elements();
+    let p = setup.parameters();
+    let blank = || ReconstructedFrame {
+        posture: Posture::new(n),
+        strain: Strain::straight(n),
+        coefficients: vec![0.0; p],
+        objective: f64::NAN,
+        error: f64::NAN,
+        latency_s: 0.0,
+        iterations: 0,
+        flagged: false,
+    };
+    let mut engine = FrameSolver::new(setup)?;
+    let mut scratch = blank();
+    let mut covariance = vec![0.0; if setup.covariance() { p * p } else { 0 }];
+    for &t in frames.iter().take(warmup) {
+        engine
+            .solve(&recording.frames[t], &mut scratch, &mut covariance)
+            .map_err(|e| at_frame(e, t))?;
+    }
+    engine.reset();
+    let mut out: Vec<ReconstructedFrame> = frames.iter().map(|_| blank()).collect();
+    for (o, &t) in out.iter_mut().zip(frames) {
+        engine
+            .solve(&recording.frames[t], o, &mut covariance)
+            .map_err(|e| at_frame(e, t))?;
+    }
+    let reconstruction = Reconstruction {
+        arm: arm.clone(),
+        time: frames.iter().map(|&t| recording.time[t]).collect(),
+        frames: out,
+        solver: solver.label().to_string(),
+    };
+    let valid: Vec<usize> = frames
+        .iter()
+        .map(|&t| MarkerFrame::valid_count(&recording.frames[t]))
+        .collect();
+    let truth: Option<Vec<GroundTruth>> = recording
+        .truth
+        .as_ref()
+        .map(|tr| frames.iter().map(|&t| tr[t].clone()).collect());
+    let summary = Summary::of(&reconstruction, &valid, truth.as_deref());
+    let eta = arm.eta();
+    Ok(BenchRow {
+        solver,
+        frames: frames.to_vec(),
+        latency: reconstruction.frames.iter().map(|f| f.latency_s).collect(),
+        normalized_loss: reconstruction
+            .frames
+            .iter()
+            .zip(&valid)
+            .filter(|(f, _)| !f.flagged)
+            .map(|(f, m)| f.objective / (eta * *m as f64))
+            .collect(),
+        summary,
+    })
+}
+
+/// A ratio of median times per frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ratio {
+    /// The slower solver.
+    pub numerator: BenchSolver,
+    /// The faster one.
+    pub denominator: BenchSolver,
+    /// `median(numerator) / median(denominator)`.
+    pub value: f64,
+}
+
+impl BenchReport {
+    /// The row of `solver`, when it ran.
+    #[must_use]
+    pub fn row(&self, solver: BenchSolver) -> Option<&BenchRow> {
+        self.rows.iter().find(|r| r.solver == solver)
+    }
+
+    /// The speed-ups of interest: `fb (cold)` and `fb (warm)` over `nn`, `nn+lm` and
+    /// `lm (warm)`, where both ran.
+    #[must_use]
+    pub fn ratios(&self) -> Vec<Ratio> {
+        let mut out = Vec::new();
+        for num in [BenchSolver::FbCold, BenchSolver::FbWarm] {
+            for den in [BenchSolver::Nn, BenchSolver::NnLm, BenchSolver::Lm] {
+                if let (Some(a), Some(b)) = (self.row(num), self.row(den)) {
+                    out.push(Ratio {
+                        numerator: num,
+                        denominator: den,
+                        value: a.summary.latency.median / b.summary.latency.median,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// The table printed by `fastrod bench reconstruct`.
+    #[must_use]
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "{} frames on `{}` ({} markers, p = {}), one thread\n",
+            self.frames, self.arm, self.markers, self.parameters
+        );
+        let _ = writeln!(
+            s,
+            "{:<15} {:>6} {:>11} {:>11} {:>7} {:>10} {:>11} {:>23} {:>17} {:>10}",
+            "solver",
+            "frames",
+            "time med",
+            "time p99",
+            "iters",
+            "t/iter",
+            "loss med",
+            "loss [p5, p95]",
+            "centreline",
+            "tip"
+        );
+        for r in &self.rows {
+            let m = &r.summary;
+            let (centre, tip) = match &m.truth {
+                Some(t) => (
+                    format!(
+                        "{:.2} mm {:.2}%L",
+                        t.centreline.mean * 1e3,
+                        100.0 * t.centreline.mean / t.length
+                    ),
+                    format!("{:.2} mm", t.tip.mean * 1e3),
+                ),
+                None => ("–".into(), "–".into()),
+            };
+            let _ = writeln!(
+                s,
+                "{:<15} {:>6} {:>11} {:>11} {:>7} {:>10} {:>11.4e} {:>23} {:>17} {:>10}",
+                r.solver.label(),
+                m.frames,
+                format_seconds(m.latency.median),
+                format_seconds(m.latency.p99),
+                format!("{:.0}", m.iterations.median),
+                m.time_per_iteration.map_or("–".into(), format_seconds),
+                m.normalized_loss.median,
+                format!(
+                    "[{:.3e}, {:.3e}]",
+                    m.normalized_loss.p5, m.normalized_loss.p95
+                ),
+                centre,
+                tip
+            );
+        }
+        for ratio in self.ratios() {
+            let _ = writeln!(
+                s,
+                "{} / {}: {:.3e}× (median time per frame)",
+                ratio.numerator.label(),
+                ratio.denominator.label(),
+                ratio.value
+            );
+        }
+        s
+    }
+
+    /// The table as CSV (one row per solver; times in seconds, errors in metres).
+    #[must_use]
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "solver,frames,flagged,time_median_s,time_p99_s,time_mean_s,iterations_median,time_per_iteration_s,loss_median,loss_p5,loss_p25,loss_p75,loss_p95,error_median,centreline_mean_m,centreline_mean_pct_L,tip_mean_m,kappa_rms,nu_rms\n",
+        );
+        for r in &self.rows {
+            let m = &r.summary;
+            let (c, cp, tip, k, nu) =
+                m.truth
+                    .as_ref()
+                    .map_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN), |t| {
+                        (
+                            t.centreline.mean,
+                            100.0 * t.centreline.mean / t.length,
+                            t.tip.mean,
+                            t.kappa_rms,
+                            t.nu_rms,
+                        )
+                    });
+            let _ = writeln!(
+                s,
+                "{},{},{},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+                r.solver.label(),
+                m.frames,
+                m.flagged,
+                m.latency.median,
+                m.latency.p99,
+                m.latency.mean,
+                m.iterations.median,
+                m.time_per_iteration.unwrap_or(f64::NAN),
+                m.normalized_loss.median,
+                m.normalized_loss.p5,
+                m.normalized_loss.p25,
+                m.normalized_loss.p75,
+                m.normalized_loss.p95,
+                m.error.median,
+                c,
+                cp,
+                tip,
+                k,
+                nu
+            );
+        }
+        s
+    }
+
+    /// Writes [`csv`](Self::csv) to `path`.
+    ///
+    /// # Errors
+    /// [`SolveError::Io`].
+    pub fn write_csv(&self, path: &Path) -> Result<(), SolveError> {
+        std::fs::write(path, self.csv()).map_err(|source| SolveError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    /// The figure: time per frame on a log axis and the normalised loss, one box per
+    /// solver.
+    #[must_use]
+    pub fn figure(&self) -> Figure {
+        let times = BoxPlot {
+            title: format!("time per frame ({}, one core)", self.arm),
+            y_label: "time per frame [s]".into(),
+            log_y: true,
+            groups: self
+                .rows
+                .iter()
+                .map(|r| (r.solver.label().to_string(), r.latency.clone()))
+                .collect(),
+        };
+        let losses = BoxPlot {
+            title: "normalised loss J/(η·N_m)".into(),
+            y_label: "J/(η·N_m)".into(),
+            log_y: true,
+            groups: self
+                .rows
+                .iter()
+                .map(|r| (r.solver.label().to_string(), r.normalized_loss.clone()))
+                .collect(),
+        };
+        Figure {
+            panels: vec![Panel::Boxes(times), Panel::Boxes(losses)],
+            columns: 2,
+            panel_size: (760, 520),
+        }
+    }
+
+    /// Draws [`figure`](Self::figure) into `<stem>.png` and `<stem>.svg`.
+    ///
+    /// # Errors
+    /// [`SolveError::Plot`].
+    pub fn write_figure(&self, stem: &Path) -> Result<[PathBuf; 2], SolveError> {
+        Ok(self.figure().save(stem)?)
+    }
+}

@@ -1,0 +1,583 @@
+//! Levenberg–Marquardt on the full strain field: every free component of every grid point
+//! is a variable (`N` of them: 297 for BR2, 597 for the octopus arm).
+//!
+//! The marker rows of the Jacobian have a closed form (the "geometric Jacobian" of a
+//! serial chain, `reference/adjoint/README.md` §4): a change `δκ_i` turns everything
+//! beyond frame `i+1` about node `x_{i+1}` by the spatial vector `ω = W_i·δκ_i`,
+//! `W_i = D0_i·R_{i+1}·Jr(D0_i κ_i)`; a change `δν_k` moves every later node by
+//! `l0_k·R_k·δν_k`:
+//! ```text
+//! ∂φ(s_m)/∂κ_i = W_i               (frames past the marker's span; h·R(s)·Jr(hκ_i) on it)
+//! ∂x(s_m)/∂κ_i = W_i × (x(s_m) − x_{i+1})   as columns: −hat(x(s_m) − x_{i+1})·W_i
+//! ∂x(s_m)/∂ν_k = l0_k·R_k          (a_m·R_k in the marker's own element)
+//! ```
+//! With the `m = 6·N_m` weighted rows `U` (3 position rows `√(ω w_x)·J_x`, 3 rotation
+//! rows `√(2ω w_R)·J_φ` per marker) and the diagonal energy Hessian `W`, the damped
+//! system `(D + UᵀU)·δ = −g`, `D = W + λ·diag(W + UᵀU)`, is solved by Woodbury through the
+//! `m × m` capacitance matrix:
+//! ```text
+//! δ = −(D⁻¹g − D⁻¹Uᵀ·S⁻¹·U·D⁻¹g),    S = I + U·D⁻¹·Uᵀ
+//! ```
+//! Marker `m`'s rows vanish beyond its place on the arm, so `S` costs
+//! `Σ_ab min(e_a, e_b)` (about `n·m²/3`) and one iteration stays `O(n·m²)`.
+
+use fastrod_core::arm::OrientationSource;
+use fastrod_core::objective::energy_weights;
+use fastrod_core::{
+    Arm, MarkerFrame, Mat3, Objective, Strain, StrainComponent, Vec3, Workspace, so3,
+};
+
+use crate::cholesky;
+use crate::error::SolveError;
+use crate::lm::{LmOptions, LmReport, MAX_DAMPING, StopReason, accept_damping, robust_value};
+
+/// One variable: component `axis` of `κ` or `ν` at a grid point.
+#[derive(Clone, Copy, Debug)]
+struct Var {
+    nu: bool,
+    grid: usize,
+    axis: usize,
+}
+
+impl Var {
+    fn get(&self, s: &Strain) -> f64 {
+        if self.nu {
+            s.nu[self.grid].0[self.axis]
+        } else {
+            s.kappa[self.grid].0[self.axis]
+        }
+    }
+
+    fn get_mut<'s>(&self, s: &'s mut Strain) -> &'s mut f64 {
+        if self.nu {
+            &mut s.nu[self.grid].0[self.axis]
+        } else {
+            &mut s.kappa[self.grid].0[self.axis]
+        }
+    }
+}
+
+/// Levenberg–Marquardt on all free strains, with its scratch space: one per thread,
+/// [`solve`](Self::solve) per frame (allocation-free).
+#[derive(Clone, Debug)]
+pub struct FullLm<'a> {
+    arm: &'a Arm,
+    objective: Objective,
+    options: LmOptions,
+    vars: Vec<Var>,
+    /// Per grid point `g`, the number of variables at grid points `≤ g`.
+    grid_end: Vec<usize>,
+    /// Energy weight and rest value per variable.
+    energy: Vec<f64>,
+    rest: Vec<f64>,
+    ws: Workspace,
+    trial: Strain,
+    /// `W_i` per Voronoi point.
+    rotation_columns: Vec<Mat3>,
+    /// `U` (rows × N), `U∘D⁻¹`, the extent of each row, the row residuals `ρ` (`Uᵀρ` is
+    /// the marker part of the gradient).
+    rows: Vec<f64>,
+    scaled: Vec<f64>,
+    extent: Vec<usize>,
+    rho: Vec<f64>,
+    gradient: Vec<f64>,
+    column_sum: Vec<f64>,
+    dinv: Vec<f64>,
+    step: Vec<f64>,
+    t: Vec<f64>,
+    capacitance: Vec<f64>,
+    z: Vec<f64>,
+    weights: Vec<f64>,
+    trial_weights: Vec<f64>,
+    used_rows: usize,
+}
+
+impl<'a> FullLm<'a> {
+    /// A solver for `arm` with `options` (`covariance` is ignored: the full posterior is
+    /// `N × N`).
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidOption`] for settings out of range.
+    pub fn new(arm: &'a Arm, options: LmOptions) -> Result<FullLm<'a>, SolveError> {
+        options.validate()?;
+        let n = arm.elements();
+        let free = arm.free_strains();
+        let w = energy_weights(arm);
+        let rest = arm.rest_strain();
+        let mut vars = Vec::new();
+        let mut grid_end = Vec::with_capacity(n);
+        for g in 0..n {
+            for c in free.components() {
+                let var = Var {
+                    nu: !c.is_curvature(),
+                    grid: g,
+                    axis: c.axis(),
+                };
+                if c.is_curvature() && g + 1 >= n {
+                    continue;
+                }
+                vars.push(var);
+            }
+            grid_end.push(vars.len());
+        }
+        // κ before ν at each grid point (the order does not matter, the prefix does)
+        let energy: Vec<f64> = vars.iter().map(|v| v.get(&w)).collect();
+        let rest_values: Vec<f64> = vars.iter().map(|v| v.get(rest)).collect();
+        let big_n = vars.len();
+        let m = arm.marker_count();
+        let rows = 6 * m;
+        Ok(FullLm {
+            arm,
+            objective: Objective::new(arm),
+            options,
+            vars,
+            grid_end,
+            energy,
+            rest: rest_values,
+            ws: Workspace::new(arm),
+            trial: Strain::straight(n),
+            rotation_columns: vec![Mat3::ZERO; n.saturating_sub(1)],
+            rows: vec![0.0; rows * big_n],
+            scaled: vec![0.0; rows * big_n],
+            extent: vec![0; rows],
+            rho: vec![0.0; rows],
+            gradient: vec![0.0; big_n],
+            column_sum: vec![0.0; big_n],
+            dinv: vec![0.0; big_n],
+            step: vec![0.0; big_n],
+            t: vec![0.0; big_n],
+            capacitance: vec![0.0; rows * rows],
+            z: vec![0.0; rows],
+            weights: vec![1.0; m],
+            trial_weights: vec![1.0; m],
+            used_rows: 0,
+        })
+    }
+
+    /// Number of variables `N`.
+    #[must_use]
+    pub fn variables(&self) -> usize {
+        self.vars.len()
+    }
+
+    /// The settings.
+    #[must_use]
+    pub fn options(&self) -> &LmOptions {
+        &self.options
+    }
+
+    /// The evaluation at the last answer (posture, marker poses).
+    #[must_use]
+    pub fn workspace(&self) -> &Workspace {
+        &self.ws
+    }
+
+    /// The marker rows `U` of the Jacobian at the last linearisation, row-major
+    /// `rows × N` (`6` rows per valid marker: `√(ω w_x)·∂x/∂z`, then `√(2ω w_R)·∂φ/∂z`),
+    /// and the order of the variables (`(component, grid point)`).
+    #[must_use]
+    pub fn jacobian_rows(&self) -> (&[f64], Vec<(StrainComponent, usize)>) {
+        let order = self
+            .vars
+            .iter()
+            .map(|v| {
+                let c = StrainComponent::ALL[v.axis + if v.nu { 3 } else { 0 }];
+                (c, v.grid)
+            })
+            .collect();
+        (&self.rows[..self.used_rows * self.vars.len()], order)
+    }
+
+    /// Minimises `J` over every free strain from the start `strain`, overwritten with the
+    /// answer (its fixed components are set to the arm's rest values).
+    ///
+    /// # Errors
+    /// [`SolveError::Frame`], [`SolveError::NoValidMarkers`], [`SolveError::Size`] for a
+    /// strain on another grid, [`SolveError::NotConverged`] when convergence is required.
+    pub fn solve(
+        &mut self,
+        frame: &MarkerFrame,
+        strain: &mut Strain,
+    ) -> Result<LmReport, SolveError> {
+        let arm = self.arm;
+        let n = arm.elements();
+        if strain.elements() != n || strain.kappa.len() + 1 != n {
+            return Err(SolveError::Size {
+                what: "the strain field",
+                expected: n,
+                got: strain.elements(),
+            });
+        }
+        frame
+            .check_for(arm)
+            .map_err(|source| SolveError::Frame { frame: 0, source })?;
+        if frame.valid_count() == 0 {
+            return Err(SolveError::NoValidMarkers { frame: 0 });
+        }
+        if !strain.is_finite() {
+            return Err(SolveError::Diverged {
+                solver: "lm-full",
+                iteration: 0,
+                objective: f64::NAN,
+                start: f64::NAN,
+                advice: "the starting strains hold NaN or infinity; check the initial guess",
+            });
+        }
+        // fixed components at rest
+        let free = arm.free_strains();
+        for c in StrainComponent::ALL {
+            if !free.contains(c) {
+                for i in 0..c.grid_len(n) {
+                    *strain.get_mut(c, i) = arm.rest_strain().get(c, i);
+                }
+            }
+        }
+        let opts = self.options;
+        let obj = self.objective;
+        let length = arm.length();
+        let big_n = self.vars.len();
+
+        let mut terms = obj.value(arm, strain, frame, &mut self.ws);
+        let mut value = robust_value(
+            &obj,
+            length,
+            &terms,
+            frame,
+            &self.ws,
+            opts.huber,
+            &mut self.weights,
+        );
+        if !value.is_finite() {
+            return Err(SolveError::Diverged {
+                solver: "lm-full",
+                iteration: 0,
+                objective: value,
+                start: value,
+                advice: "J is not finite at the starting strains; check the initial guess",
+            });
+        }
+        self.linearise(frame, strain);
+        let start_objective = terms.value;
+        let mut jacobian_evaluations = 1;
+        let mut iterations = 0;
+        let mut lambda = opts.damping;
+        let mut nu = 2.0;
+        let mut ws_at_z = true;
+        let floor = self.energy.iter().fold(0.0_f64, |a, v| a.max(*v)) * 1e-12 + f64::MIN_POSITIVE;
+        let stop = 'outer: loop {
+            let scaled = (0..big_n)
+                .map(|j| {
+                    self.gradient[j].abs() / (self.energy[j] + self.column_sum[j]).max(floor).sqrt()
+                })
+                .fold(0.0, f64::max);
+            if scaled <= opts.gradient_tolerance * value.max(f64::MIN_POSITIVE).sqrt() {
+                break StopReason::Gradient;
+            }
+            let (relative, small) = loop {
+                if iterations >= opts.max_iterations {
+                    break 'outer StopReason::IterationCap;
+                }
+                if !self.damped_step(lambda, floor) {
+                    lambda *= nu;
+                    nu *= 2.0;
+                    if lambda > MAX_DAMPING {
+                        break 'outer StopReason::Damping;
+                    }
+                    continue;
+                }
+                self.trial.clone_from(strain);
+                for (v, d) in self.vars.iter().zip(&self.step) {
+                    *v.get_mut(&mut self.trial) += d;
+                }
+                let t_terms = obj.value(arm, &self.trial, frame, &mut self.ws);
+                ws_at_z = false;
+                let t_value = robust_value(
+                    &obj,
+                    length,
+                    &t_terms,
+                    frame,
+                    &self.ws,
+                    opts.huber,
+                    &mut self.trial_weights,
+                );
+                iterations += 1;
+                let predicted = self.predicted_decrease();
+                let actual = value - t_value;
+                let step_norm = self.step.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let z_norm = self
+                    .vars
+                    .iter()
+                    .map(|v| v.get(strain).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let small = step_norm <= opts.step_tolerance * (z_norm + opts.step_tolerance);
+                if actual > 0.0 && t_value.is_finite() {
+                    let rho = if predicted > 0.0 {
+                        actual / predicted
+                    } else {
+                        1.0
+                    };
+                    lambda = accept_damping(lambda, rho);
+                    nu = 2.0;
+                    strain.clone_from(&self.trial);
+                    std::mem::swap(&mut self.weights, &mut self.trial_weights);
+                    ws_at_z = true;
+                    let relative = actual / value;
+                    value = t_value;
+                    terms = t_terms;
+                    break (relative, small);
+                }
+                lambda *= nu;
+                nu *= 2.0;
+                if lambda > MAX_DAMPING {
+                    break 'outer StopReason::Damping;
+                }
+                if small {
+                    break 'outer StopReason::Step;
+                }
+            };
+            if relative < opts.tolerance {
+                break StopReason::RelativeDecrease;
+            }
+            if small {
+                break StopReason::Step;
+            }
+            if iterations >= opts.max_iterations {
+                break StopReason::IterationCap;
+            }
+            self.linearise(frame, strain);
+            jacobian_evaluations += 1;
+        };
+        if !ws_at_z {
+            terms = obj.value(arm, strain, frame, &mut self.ws);
+        }
+        if opts.require_convergence && !stop.converged() {
+            return Err(SolveError::NotConverged {
+                solver: "lm-full",
+                iterations,
+                objective: terms.value,
+                best: Box::new(strain.clone()),
+                coefficients: Vec::new(),
+            });
+        }
+        Ok(LmReport {
+            terms,
+            robust_value: value,
+            iterations,
+            jacobian_evaluations,
+            stop,
+            damping: lambda,
+            start_objective,
+        })
+    }
+
+    /// The rows `U`, the exact gradient `g = W∘(z − z°) + Uᵀρ` and `diag(UᵀU)` at the
+    /// evaluation in `self.ws` (which must be that of `strain`).
+    fn linearise(&mut self, frame: &MarkerFrame, strain: &Strain) {
+        let arm = self.arm;
+        let n = arm.elements();
+        let big_n = self.vars.len();
+        let posture = &self.ws.posture;
+        let d0 = arm.rest_voronoi_lengths();
+        let l0 = arm.rest_lengths();
+        for (i, w) in self.rotation_columns.iter_mut().enumerate() {
+            *w = posture.lab_from_material[i + 1]
+                * so3::right_jacobian(strain.kappa[i] * d0[i])
+                * d0[i];
+        }
+        let wx = self.objective.position_weight();
+        let wr = self.objective.rotation_weight();
+        let mut r = 0;
+        for (m, loc) in arm.markers().iter().enumerate() {
+            let omega = self.weights[m];
+            if !frame.valid[m] || omega <= 0.0 {
+                continue;
+            }
+            let pose = &self.ws.marker_pose[m];
+            let (sx, sr) = ((omega * wx).sqrt(), (omega * 2.0 * wr).sqrt());
+            let k_m = loc.element;
+            // the last grid point any of the marker's rows depends on
+            let (span, partial) = match loc.orientation {
+                OrientationSource::Base => (0, None),
+                OrientationSource::Tip => (n - 1, None),
+                OrientationSource::Between { voronoi, h } => (voronoi, Some((voronoi, h))),
+            };
+            let last = k_m.max(span.min(n.saturating_sub(2)));
+            let extent = self.grid_end[last];
+            let partial_rotation = partial.map(|(j, h)| {
+                pose.lab_from_material * so3::right_jacobian(strain.kappa[j] * h) * h
+            });
+            let (head, tail) = self.rows.split_at_mut((r + 3) * big_n);
+            let pos_rows = &mut head[r * big_n..];
+            let rot_rows = &mut tail[..3 * big_n];
+            for (j, var) in self.vars[..extent].iter().enumerate() {
+                let (dx, dphi) = if var.nu {
+                    let k = var.grid;
+                    let a = if k < k_m {
+                        l0[k]
+                    } else if k == k_m {
+                        loc.offset
+                    } else {
+                        0.0
+                    };
+                    (
+                        posture.lab_from_material[k].column(var.axis) * a,
+                        Vec3::ZERO,
+                    )
+                } else {
+                    let i = var.grid;
+                    let w = self.rotation_columns[i].column(var.axis);
+                    let dphi = match loc.orientation {
+                        OrientationSource::Base => Vec3::ZERO,
+                        OrientationSource::Tip => w,
+                        OrientationSource::Between { voronoi, .. } => {
+                            if i < voronoi {
+                                w
+                            } else if i == voronoi {
+                                partial_rotation.expect("between centres").column(var.axis)
+                            } else {
+                                Vec3::ZERO
+                            }
+                        }
+                    };
+                    let dx = if i < k_m {
+                        w.cross(pose.position - posture.position[i + 1])
+                    } else {
+                        Vec3::ZERO
+                    };
+                    (dx, dphi)
+                };
+                for a in 0..3 {
+                    pos_rows[a * big_n + j] = sx * dx.0[a];
+                    rot_rows[a * big_n + j] = sr * dphi.0[a];
+                }
+            }
+            for row in 0..6 {
+                let base = (r + row) * big_n;
+                self.rows[base + extent..base + big_n].fill(0.0);
+                self.extent[r + row] = extent;
+            }
+            // ρ: Uᵀρ is the marker part of ∂J_H/∂z
+            let dx = pose.position - frame.position[m];
+            let body = so3::vee_antisymmetric(
+                &frame.lab_from_material[m].transpose_mul(&pose.lab_from_material),
+            ) * wr;
+            let spatial = pose.lab_from_material * body;
+            for a in 0..3 {
+                self.rho[r + a] = sx * dx.0[a];
+                self.rho[r + 3 + a] = omega * spatial.0[a] / sr;
+            }
+            r += 6;
+        }
+        self.used_rows = r;
+        // gradient and diag(UᵀU)
+        for (j, var) in self.vars.iter().enumerate() {
+            self.gradient[j] = self.energy[j] * (var.get(strain) - self.rest[j]);
+        }
+        self.column_sum.fill(0.0);
+        for row in 0..r {
+            let e = self.extent[row];
+            let u = &self.rows[row * big_n..row * big_n + e];
+            let rho = self.rho[row];
+            for ((g, c), x) in self.gradient[..e]
+                .iter_mut()
+                .zip(&mut self.column_sum[..e])
+                .zip(u)
+            {
+                *g += rho * x;
+                *c += x * x;
+            }
+        }
+    }
+
+    /// The damped Gauss–Newton step into `self.step` by Woodbury; `false` when the
+    /// capacitance matrix is not positive definite (raise the damping).
+    fn damped_step(&mut self, lambda: f64, floor: f64) -> bool {
+        let big_n = self.vars.len();
+        let r = self.used_rows;
+        for j in 0..big_n {
+            let diag = (self.energy[j] + self.column_sum[j]).max(floor);
+            self.dinv[j] = 1.0 / (self.energy[j] + lambda * diag).max(floor);
+            self.t[j] = self.dinv[j] * self.gradient[j];
+        }
+        for row in 0..r {
+            let e = self.extent[row];
+            let (u, y) = (
+                &self.rows[row * big_n..row * big_n + e],
+                &mut self.scaled[row * big_n..row * big_n + e],
+            );
+            for ((y, u), d) in y.iter_mut().zip(u).zip(&self.dinv[..e]) {
+                *y = u * d;
+            }
+        }
+        // S = I + U D⁻¹ Uᵀ (rows of a marker vanish past its extent)
+        for a in 0..r {
+            for b in a..r {
+                let e = self.extent[a].min(self.extent[b]);
+                let s = dot(
+                    &self.scaled[a * big_n..a * big_n + e],
+                    &self.rows[b * big_n..b * big_n + e],
+                );
+                let v = s + if a == b { 1.0 } else { 0.0 };
+                self.capacitance[a * r + b] = v;
+                self.capacitance[b * r + a] = v;
+            }
+            let e = self.extent[a];
+            self.z[a] = dot(&self.rows[a * big_n..a * big_n + e], &self.t[..e]);
+        }
+        let s = &mut self.capacitance[..r * r];
+        if cholesky::factor_in_place(s, r).is_err() {
+            return false;
+        }
+        cholesky::solve_in_place(s, r, &mut self.z[..r]);
+        // δ = −(t − D⁻¹ Uᵀ z)
+        self.step.fill(0.0);
+        for row in 0..r {
+            let e = self.extent[row];
+            let z = self.z[row];
+            for (s, u) in self.step[..e]
+                .iter_mut()
+                .zip(&self.rows[row * big_n..row * big_n + e])
+            {
+                *s += z * u;
+            }
+        }
+        for j in 0..big_n {
+            self.step[j] = -(self.t[j] - self.dinv[j] * self.step[j]);
+        }
+        self.step.iter().all(|v| v.is_finite())
+    }
+
+    /// `−gᵀδ − ½(δᵀWδ + |Uδ|²)`.
+    fn predicted_decrease(&self) -> f64 {
+        let big_n = self.vars.len();
+        let mut quad = 0.0;
+        let mut lin = 0.0;
+        for j in 0..big_n {
+            lin += self.gradient[j] * self.step[j];
+            quad += self.energy[j] * self.step[j] * self.step[j];
+        }
+        for row in 0..self.used_rows {
+            let e = self.extent[row];
+            let ud = dot(&self.rows[row * big_n..row * big_n + e], &self.step[..e]);
+            quad += ud * ud;
+        }
+        -lin - 0.5 * quad
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
