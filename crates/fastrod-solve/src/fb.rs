@@ -32,8 +32,11 @@
 //! bounded with lever arms by arc lengths and `‖Jr‖ ≤ 1`). For the scaled iteration
 //! matrix, `λ_max(D·H) ≤ tr(D^½·H·D^½) ≤ Σ_c α_c·T_c = step`, so any `step < 2` is stable
 //! for the Gauss–Newton part of the curvature on every arm; the default `1` leaves a
-//! factor 2 for the residual curvature of large misfits (measured: `1.9` still converges
-//! on both presets from the straight rod).
+//! factor 2 for the residual curvature of large misfits. Measured from the straight rod on
+//! noisy frames of both presets: `4` still converges, `8` diverges (the trace bound is
+//! about 3–4× the largest eigenvalue); a divergence is caught (`J` rises above its start,
+//! which a stable gradient step never does, or turns NaN) and reported with the advice to
+//! lower the step.
 
 use fastrod_core::arm::OrientationSource;
 use fastrod_core::objective::energy_weights;
@@ -46,7 +49,8 @@ use crate::error::{SolveError, check_option};
 /// Settings of the FB baseline.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FbOptions {
-    /// Normalised gradient step (see the [module docs](self)): stable below `2`
+    /// Normalised gradient step (see the [module docs](self)): guaranteed stable below
+    /// `2`, measured stable up to `4` on both presets and divergent at `8`
     /// (`--fb-step`; default `1`).
     pub step: f64,
     /// Stop when `|J_k − J_{k−1}|/J_k` falls below this (`--fb-tolerance`; default `1e-5`,
@@ -81,10 +85,10 @@ impl FbOptions {
     /// [`SolveError::InvalidOption`] naming the setting.
     pub fn validate(&self) -> Result<(), SolveError> {
         check_option(
-            self.step.is_finite() && self.step > 0.0 && self.step < 2.0,
+            self.step.is_finite() && self.step > 0.0,
             "FbOptions::step (--fb-step)",
             self.step,
-            "in (0, 2): the normalised step is stable below 2 (default 1)",
+            "a positive normalised step: guaranteed stable below 2 (default 1)",
         )?;
         check_option(
             self.tolerance.is_finite() && self.tolerance >= 0.0 && self.tolerance < 1.0,
@@ -192,8 +196,8 @@ impl<'a> ForwardBackward<'a> {
     ///
     /// # Errors
     /// [`SolveError::Frame`], [`SolveError::NoValidMarkers`], [`SolveError::Size`],
-    /// [`SolveError::Diverged`] when `J` grows a hundredfold or turns NaN (lower
-    /// `--fb-step`), and [`SolveError::NotConverged`] when convergence is required.
+    /// [`SolveError::Diverged`] when `J` rises above its starting value or turns NaN
+    /// (lower `--fb-step`), and [`SolveError::NotConverged`] when convergence is required.
     pub fn solve(
         &mut self,
         frame: &MarkerFrame,
@@ -250,7 +254,9 @@ impl<'a> ForwardBackward<'a> {
             );
             iterations += 1;
             let j = terms.value;
-            if !j.is_finite() || j > 100.0 * start.max(f64::MIN_POSITIVE) {
+            // with a stable step every iteration lowers J (the descent lemma): rising above
+            // the start means the step is too large for this problem
+            if !j.is_finite() || j > start * (1.0 + 1e-6) {
                 return Err(SolveError::Diverged {
                     solver: "fb",
                     iteration: iterations,

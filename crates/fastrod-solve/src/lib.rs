@@ -13,7 +13,8 @@
 //! Kim et al. (ICRA 2022). An [`InitialGuess`] (a trained network) gives a [`Refiner`] its
 //! start, which 1–3 LM steps bring to the optimum. [`reconstruct`] runs one of them over a
 //! [`MarkerRecording`](fastrod_io::MarkerRecording) into a
-//! [`Reconstruction`](fastrod_io::Reconstruction) with a [`Summary`];
+//! [`Reconstruction`](fastrod_io::Reconstruction) with a [`Summary`]
+//! ([`reconstruct_with_model`] for a trained `fastrod_learn::Model`);
 //! [`bench_reconstruct`] compares them frame by frame. Each solver owns its scratch space:
 //! one per thread, and the per-frame path does not allocate.
 //!
@@ -47,6 +48,7 @@ pub mod cholesky;
 mod error;
 mod fb;
 mod lm;
+mod model;
 mod pipeline;
 mod refine;
 mod stats;
@@ -55,6 +57,7 @@ pub use bench::{BenchOptions, BenchReport, BenchRow, BenchSolver, Ratio, bench_r
 pub use error::SolveError;
 pub use fb::{FbOptions, FbReport, ForwardBackward};
 pub use lm::{Basis, BasisLm, FullLm, LmOptions, LmReport, StopReason};
+pub use model::{reconstruct_with_basis, reconstruct_with_model};
 pub use pipeline::{
     Inputs, ReconstructOptions, ReconstructionOutput, SolverKind, check_recording, reconstruct,
 };

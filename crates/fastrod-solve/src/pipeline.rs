@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use crate::error::SolveError;
 use crate::fb::{FbOptions, ForwardBackward};
-use crate::lm::{Basis, BasisLm, FullLm, LmOptions};
+use crate::lm::{Basis, BasisLm, FullLm, LmOptions, copy_posture, copy_strain};
 use crate::refine::{InitialGuess, Refiner};
 use crate::stats::Summary;
 
@@ -527,8 +527,8 @@ impl<'a> FrameSolver<'a> {
         let start = Instant::now();
         let valid = frame.valid_count();
         if valid == 0 || (self.kind == SolverKind::Nn && valid < frame.len()) {
-            out.posture.clone_from(&self.rest_posture);
-            out.strain.clone_from(self.arm.rest_strain());
+            copy_posture(&mut out.posture, &self.rest_posture);
+            copy_strain(&mut out.strain, self.arm.rest_strain());
             out.coefficients.fill(f64::NAN);
             out.objective = f64::NAN;
             out.error = f64::NAN;
@@ -543,8 +543,8 @@ impl<'a> FrameSolver<'a> {
             Engine::Network(r) => {
                 let report = r.reconstruct(frame, &mut out.coefficients)?;
                 let ws = r.workspace();
-                out.strain.clone_from(&ws.strain);
-                out.posture.clone_from(&ws.posture);
+                copy_strain(&mut out.strain, &ws.strain);
+                copy_posture(&mut out.posture, &ws.posture);
                 if let Some(c) = r.covariance() {
                     covariance.copy_from_slice(c);
                 }
@@ -559,8 +559,8 @@ impl<'a> FrameSolver<'a> {
                 let report = lm.solve(frame, &mut out.coefficients)?;
                 previous.copy_from_slice(&out.coefficients);
                 let ws = lm.workspace();
-                out.strain.clone_from(&ws.strain);
-                out.posture.clone_from(&ws.posture);
+                copy_strain(&mut out.strain, &ws.strain);
+                copy_posture(&mut out.posture, &ws.posture);
                 if let Some(c) = lm.covariance() {
                     covariance.copy_from_slice(c);
                 }
@@ -568,24 +568,24 @@ impl<'a> FrameSolver<'a> {
             }
             Engine::Full { lm, previous } => {
                 if warm {
-                    out.strain.clone_from(previous);
+                    copy_strain(&mut out.strain, previous);
                 } else {
-                    out.strain.clone_from(self.arm.rest_strain());
+                    copy_strain(&mut out.strain, self.arm.rest_strain());
                 }
                 let report = lm.solve(frame, &mut out.strain)?;
-                previous.clone_from(&out.strain);
-                out.posture.clone_from(&lm.workspace().posture);
+                copy_strain(previous, &out.strain);
+                copy_posture(&mut out.posture, &lm.workspace().posture);
                 (report.terms, report.iterations)
             }
             Engine::Fb { fb, previous } => {
                 if warm {
-                    out.strain.clone_from(previous);
+                    copy_strain(&mut out.strain, previous);
                 } else {
-                    out.strain.clone_from(self.arm.rest_strain());
+                    copy_strain(&mut out.strain, self.arm.rest_strain());
                 }
                 let report = fb.solve(frame, &mut out.strain)?;
-                previous.clone_from(&out.strain);
-                out.posture.clone_from(&fb.workspace().posture);
+                copy_strain(previous, &out.strain);
+                copy_posture(&mut out.posture, &fb.workspace().posture);
                 (report.terms, report.iterations)
             }
         };

@@ -13,12 +13,17 @@
 //! ```
 //! With the `m = 6·N_m` weighted rows `U` (3 position rows `√(ω w_x)·J_x`, 3 rotation
 //! rows `√(2ω w_R)·J_φ` per marker) and the diagonal energy Hessian `W`, the damped
-//! system `(D + UᵀU)·δ = −g`, `D = W + λ·diag(W + UᵀU)`, is solved by Woodbury through the
-//! `m × m` capacitance matrix:
+//! system `(D + UᵀU)·δ = −g`, `D = (1 + λ)·W`, is solved by Woodbury through the `m × m`
+//! capacitance matrix. (The Marquardt scale here is the constant energy part of `diag H`:
+//! the marker part `diag UᵀU` is large along the arm's rigid motions and, added to the
+//! damping, stalls the directions only the energy constrains; measured, scaling by `W`
+//! converges in 7–26 iterations from the straight rod where `diag H` took 17–44.)
 //! ```text
 //! δ = −(D⁻¹g − D⁻¹Uᵀ·S⁻¹·U·D⁻¹g),    S = I + U·D⁻¹·Uᵀ
 //! ```
-//! Marker `m`'s rows vanish beyond its place on the arm, so `S` costs
+//! A step that would turn an element by more than 0.5 rad is rejected like one that
+//! raises `J` (a trust bound in strain units). Marker `m`'s rows vanish beyond its place
+//! on the arm, so `S` costs
 //! `Σ_ab min(e_a, e_b)` (about `n·m²/3`) and one iteration stays `O(n·m²)`.
 
 use fastrod_core::arm::OrientationSource;
@@ -29,7 +34,12 @@ use fastrod_core::{
 
 use crate::cholesky;
 use crate::error::SolveError;
-use crate::lm::{LmOptions, LmReport, MAX_DAMPING, StopReason, accept_damping, robust_value};
+use crate::lm::{
+    LmOptions, LmReport, MAX_DAMPING, StopReason, accept_damping, copy_strain, robust_value,
+};
+
+/// The largest change of an element's rotation [rad] or of a shear/stretch in one step.
+const MAX_STEP: f64 = 0.5;
 
 /// One variable: component `axis` of `κ` or `ν` at a grid point.
 #[derive(Clone, Copy, Debug)]
@@ -188,6 +198,13 @@ impl<'a> FullLm<'a> {
         (&self.rows[..self.used_rows * self.vars.len()], order)
     }
 
+    /// The exact gradient `∂J_H/∂z` at the last linearisation, in the order of
+    /// [`jacobian_rows`](Self::jacobian_rows).
+    #[must_use]
+    pub fn gradient(&self) -> &[f64] {
+        &self.gradient
+    }
+
     /// Minimises `J` over every free strain from the start `strain`, overwritten with the
     /// answer (its fixed components are set to the arm's rest values).
     ///
@@ -277,7 +294,7 @@ impl<'a> FullLm<'a> {
                 if iterations >= opts.max_iterations {
                     break 'outer StopReason::IterationCap;
                 }
-                if !self.damped_step(lambda, floor) {
+                if !self.damped_step(lambda, floor) || self.step_too_large() {
                     lambda *= nu;
                     nu *= 2.0;
                     if lambda > MAX_DAMPING {
@@ -285,7 +302,7 @@ impl<'a> FullLm<'a> {
                     }
                     continue;
                 }
-                self.trial.clone_from(strain);
+                copy_strain(&mut self.trial, strain);
                 for (v, d) in self.vars.iter().zip(&self.step) {
                     *v.get_mut(&mut self.trial) += d;
                 }
@@ -319,7 +336,7 @@ impl<'a> FullLm<'a> {
                     };
                     lambda = accept_damping(lambda, rho);
                     nu = 2.0;
-                    strain.clone_from(&self.trial);
+                    copy_strain(strain, &self.trial);
                     std::mem::swap(&mut self.weights, &mut self.trial_weights);
                     ws_at_z = true;
                     let relative = actual / value;
@@ -496,8 +513,7 @@ impl<'a> FullLm<'a> {
         let big_n = self.vars.len();
         let r = self.used_rows;
         for j in 0..big_n {
-            let diag = (self.energy[j] + self.column_sum[j]).max(floor);
-            self.dinv[j] = 1.0 / (self.energy[j] + lambda * diag).max(floor);
+            self.dinv[j] = 1.0 / (self.energy[j] + lambda * self.energy[j].max(floor)).max(floor);
             self.t[j] = self.dinv[j] * self.gradient[j];
         }
         for row in 0..r {
@@ -546,6 +562,33 @@ impl<'a> FullLm<'a> {
             self.step[j] = -(self.t[j] - self.dinv[j] * self.step[j]);
         }
         self.step.iter().all(|v| v.is_finite())
+    }
+
+    /// Whether the step turns an element by more than [`MAX_STEP`] rad (`D0_i·|δκ_i|`) or
+    /// changes a shear or stretch by more than [`MAX_STEP`]: such a step leaves the region
+    /// where the linearisation means anything (from a poor start, undamped steps can coil
+    /// the rod into a spurious minimum), and counts as rejected.
+    fn step_too_large(&self) -> bool {
+        let d0 = self.arm.rest_voronoi_lengths();
+        let mut angle = [0.0_f64; 3];
+        let mut grid = usize::MAX;
+        for (v, d) in self.vars.iter().zip(&self.step) {
+            if v.nu {
+                if d.abs() > MAX_STEP {
+                    return true;
+                }
+                continue;
+            }
+            if v.grid != grid {
+                grid = v.grid;
+                angle = [0.0; 3];
+            }
+            angle[v.axis] = d * d0[v.grid];
+            if (angle[0] * angle[0] + angle[1] * angle[1] + angle[2] * angle[2]).sqrt() > MAX_STEP {
+                return true;
+            }
+        }
+        false
     }
 
     /// `−gᵀδ − ½(δᵀWδ + |Uδ|²)`.

@@ -214,3 +214,17 @@ pub(crate) fn accept_damping(lambda: f64, rho: f64) -> f64 {
     let t = 2.0 * rho - 1.0;
     (lambda * (1.0 - t * t * t).max(1.0 / 3.0)).max(1e-15)
 }
+
+/// `dst = src` for strain fields on one grid, without allocating (the derived
+/// `clone_from` of [`Strain`] reallocates).
+pub(crate) fn copy_strain(dst: &mut fastrod_core::Strain, src: &fastrod_core::Strain) {
+    dst.kappa.copy_from_slice(&src.kappa);
+    dst.nu.copy_from_slice(&src.nu);
+}
+
+/// `dst = src` for postures on one grid, without allocating.
+pub(crate) fn copy_posture(dst: &mut fastrod_core::Posture, src: &fastrod_core::Posture) {
+    dst.position.copy_from_slice(&src.position);
+    dst.lab_from_material
+        .copy_from_slice(&src.lab_from_material);
+}

@@ -237,3 +237,57 @@ impl GuessSession for LinearSession<'_> {
         }
     }
 }
+
+/// A small BR2 model trained in well under a second (4000 samples, 10 epochs) on the
+/// `br2_like` family of `fastrod-learn`, with its basis (3 PCA functions per curvature).
+pub fn br2_model() -> fastrod_learn::Model {
+    use fastrod_learn::synthetic::br2_like;
+    use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions, sample, train};
+    let arm = Arm::preset("br2").unwrap();
+    let ds = br2_like(&arm, 24, 46, 1);
+    let basis = StrainBasis::fit_dataset(
+        &ds,
+        &BasisOptions {
+            frame_stride: 2,
+            ..BasisOptions::for_arm(&arm)
+        },
+    )
+    .unwrap();
+    let set = sample(
+        &basis,
+        &SampleOptions {
+            count: 4000,
+            seed: 1,
+            noise: MarkerNoise {
+                position: 0.005,
+                angle: 0.01,
+            },
+            ..SampleOptions::default()
+        },
+    )
+    .unwrap();
+    train(
+        &set,
+        &TrainOptions {
+            epochs: 10,
+            learning_rate: 3e-3,
+            ..TrainOptions::default()
+        },
+    )
+    .unwrap()
+    .model
+}
+
+/// Held-out BR2 frames: runs of the `br2_like` family with another seed, noisy markers.
+pub fn br2_held_out(runs: usize, frames_per_run: usize, seed: u64) -> MarkerRecording {
+    let arm = Arm::preset("br2").unwrap();
+    let ds = fastrod_learn::synthetic::br2_like(&arm, runs, frames_per_run, seed);
+    MarkerRecording::from_dataset(
+        &ds,
+        &MarkerNoise {
+            position: 0.005,
+            angle: 0.01,
+        },
+        seed,
+    )
+}

@@ -1,0 +1,334 @@
+//! The reconstruction of a recording with every solver: the output schema round trip,
+//! ground-truth errors, parallel runs equal to sequential ones, chunked warm runs, and bad
+//! input (options out of range, a basis or model for another arm, a recording for another
+//! arm, NaN frames).
+
+mod common;
+
+use common::*;
+use fastrod_core::Arm;
+use fastrod_io::{MarkerRecording, Reconstruction};
+use fastrod_solve::{
+    Basis, FbOptions, Inputs, LmOptions, ReconstructOptions, SolveError, SolverKind,
+    check_recording, reconstruct,
+};
+
+fn br2_recording(frames: usize) -> (Arm, MarkerRecording) {
+    let arm = Arm::preset("br2").unwrap();
+    let strains = trajectory(&arm, frames, 11);
+    let rec = recording(&arm, &strains, (0.002, 0.01), 12);
+    (arm, rec)
+}
+
+fn fast_fb() -> FbOptions {
+    FbOptions {
+        max_iterations: 300,
+        ..FbOptions::default()
+    }
+}
+
+#[test]
+fn every_solver_writes_the_reconstruction_schema() {
+    let (arm, rec) = br2_recording(6);
+    let map = cosine_basis(&arm, 3);
+    let basis = Basis::new(&arm, &map).unwrap();
+    let guess = LinearGuess::fit(&arm, &map, 400, 1);
+    let inputs = Inputs {
+        arm: &arm,
+        basis: Some(&basis),
+        guess: Some(&guess),
+    };
+    let dir = tempfile::tempdir().unwrap();
+    for solver in SolverKind::ALL {
+        let o = ReconstructOptions {
+            solver,
+            fb: fast_fb(),
+            ..ReconstructOptions::default()
+        };
+        let out = reconstruct(&inputs, &rec, &o).unwrap();
+        eprintln!("{}", out.summary.report());
+        let r = &out.reconstruction;
+        assert_eq!(r.frames.len(), 6);
+        assert_eq!(r.solver, solver.name());
+        let p = if solver.needs_basis() { 9 } else { 0 };
+        assert!(
+            r.frames
+                .iter()
+                .all(|f| f.coefficients.len() == p && !f.flagged)
+        );
+        assert!(
+            r.frames
+                .iter()
+                .all(|f| f.objective.is_finite() && f.latency_s > 0.0)
+        );
+        if solver != SolverKind::Nn {
+            assert!(r.frames.iter().all(|f| f.iterations > 0));
+        }
+        let t = out.summary.truth.expect("ground truth");
+        assert!(t.centreline.mean.is_finite() && t.kappa_rms.is_finite() && t.nu_rms.is_nan());
+        let path = dir.path().join(format!("{}.npz", solver.name()));
+        r.write_npz(&path).unwrap();
+        let back = Reconstruction::read_npz(&path).unwrap();
+        assert_eq!(back.frames.len(), 6);
+        assert_eq!(back.solver, solver.name());
+        for (a, b) in back.frames.iter().zip(&r.frames) {
+            assert_eq!(a.objective, b.objective);
+            assert_eq!(a.iterations, b.iterations);
+        }
+    }
+}
+
+#[test]
+fn parallel_and_chunked_runs_match_the_sequential_one() {
+    let (arm, rec) = br2_recording(10);
+    let map = cosine_basis(&arm, 3);
+    let basis = Basis::new(&arm, &map).unwrap();
+    let inputs = Inputs {
+        arm: &arm,
+        basis: Some(&basis),
+        guess: None,
+    };
+    // cold solvers: frames are independent
+    for solver in [SolverKind::Lm, SolverKind::Fb] {
+        let o = ReconstructOptions {
+            solver,
+            warm_start: false,
+            fb: fast_fb(),
+            ..ReconstructOptions::default()
+        };
+        let par = reconstruct(&inputs, &rec, &o).unwrap();
+        let seq = reconstruct(
+            &inputs,
+            &rec,
+            &ReconstructOptions {
+                parallel: false,
+                ..o
+            },
+        )
+        .unwrap();
+        for (a, b) in par
+            .reconstruction
+            .frames
+            .iter()
+            .zip(&seq.reconstruction.frames)
+        {
+            assert_eq!(a.objective, b.objective, "{solver}");
+            assert_eq!(a.strain, b.strain, "{solver}");
+        }
+    }
+    // warm: in order by default; chunks of 5 start cold at frames 0 and 5
+    let o = ReconstructOptions {
+        solver: SolverKind::Lm,
+        ..ReconstructOptions::default()
+    };
+    let seq = reconstruct(&inputs, &rec, &o).unwrap();
+    let chunked = reconstruct(&inputs, &rec, &ReconstructOptions { chunk: 5, ..o }).unwrap();
+    let cold = reconstruct(
+        &inputs,
+        &rec,
+        &ReconstructOptions {
+            warm_start: false,
+            ..o
+        },
+    )
+    .unwrap();
+    let (s, c, k) = (
+        &seq.reconstruction.frames,
+        &chunked.reconstruction.frames,
+        &cold.reconstruction.frames,
+    );
+    assert_eq!(c[5].iterations, k[5].iterations);
+    assert_eq!(c[3].iterations, s[3].iterations);
+    let warm_iterations: u32 = s[1..].iter().map(|f| f.iterations).sum();
+    let cold_iterations: u32 = k[1..].iter().map(|f| f.iterations).sum();
+    assert!(warm_iterations < cold_iterations);
+    // the same optimum either way
+    for t in 0..10 {
+        assert!((s[t].objective / c[t].objective - 1.0).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn bad_input_is_refused_with_a_clear_error() {
+    let (arm, rec) = br2_recording(4);
+    let map = cosine_basis(&arm, 3);
+    let basis = Basis::new(&arm, &map).unwrap();
+    let inputs = Inputs {
+        arm: &arm,
+        basis: Some(&basis),
+        guess: None,
+    };
+    let lm = ReconstructOptions {
+        solver: SolverKind::Lm,
+        ..ReconstructOptions::default()
+    };
+    // settings out of range
+    for (o, needle) in [
+        (
+            ReconstructOptions {
+                lm: LmOptions {
+                    max_iterations: 0,
+                    ..LmOptions::default()
+                },
+                ..lm
+            },
+            "--lm-iterations",
+        ),
+        (
+            ReconstructOptions {
+                refine: LmOptions {
+                    tolerance: 2.0,
+                    ..LmOptions::refinement()
+                },
+                ..lm
+            },
+            "--lm-tolerance",
+        ),
+        (
+            ReconstructOptions {
+                fb: FbOptions {
+                    step: -0.5,
+                    ..FbOptions::default()
+                },
+                ..lm
+            },
+            "--fb-step",
+        ),
+    ] {
+        let e = reconstruct(&inputs, &rec, &o).unwrap_err();
+        assert!(
+            matches!(e, SolveError::InvalidOption { .. }) && e.to_string().contains(needle),
+            "{e}"
+        );
+    }
+    // lm without a basis
+    let e = reconstruct(
+        &Inputs {
+            basis: None,
+            ..inputs
+        },
+        &rec,
+        &lm,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, SolveError::MissingInput { .. }) && e.to_string().contains("--basis"),
+        "{e}"
+    );
+    // a basis made for another arm
+    let octopus = Arm::preset("octopus").unwrap();
+    let other = Basis::new(&octopus, &cosine_basis(&octopus, 2)).unwrap();
+    let e = reconstruct(
+        &Inputs {
+            basis: Some(&other),
+            ..inputs
+        },
+        &rec,
+        &lm,
+    )
+    .unwrap_err();
+    assert!(matches!(e, SolveError::BasisMismatch { .. }), "{e}");
+    // a network made for another arm
+    let guess = LinearGuess::fit(&octopus, &cosine_basis(&octopus, 2), 100, 1);
+    let nn = ReconstructOptions {
+        solver: SolverKind::Nn,
+        ..lm
+    };
+    let e = reconstruct(
+        &Inputs {
+            guess: Some(&guess),
+            ..inputs
+        },
+        &rec,
+        &nn,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, SolveError::BasisMismatch { .. }) && e.to_string().contains("octopus"),
+        "{e}"
+    );
+    // a recording for another arm (marker layout)
+    let e = reconstruct(
+        &Inputs {
+            arm: &octopus,
+            basis: None,
+            guess: None,
+        },
+        &rec,
+        &ReconstructOptions {
+            solver: SolverKind::LmFull,
+            ..lm
+        },
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, SolveError::RecordingMismatch { .. }) && e.to_string().contains("markers"),
+        "{e}"
+    );
+    // a NaN in a valid marker, named by frame
+    let mut bad = rec.clone();
+    bad.frames[2].lab_from_material[1].0[0][0] = f64::NAN;
+    let e = check_recording(&arm, &bad).unwrap_err();
+    assert!(matches!(e, SolveError::Frame { frame: 2, .. }), "{e}");
+    let e = reconstruct(&inputs, &bad, &lm).unwrap_err();
+    assert!(
+        e.to_string().starts_with("frame 2:") && e.to_string().contains("NaN"),
+        "{e}"
+    );
+    // FB diverging on a frame is reported with its frame
+    let wild = ReconstructOptions {
+        solver: SolverKind::Fb,
+        fb: FbOptions {
+            step: 64.0,
+            ..fast_fb()
+        },
+        ..lm
+    };
+    let e = reconstruct(&inputs, &rec, &wild).unwrap_err();
+    assert!(e.to_string().contains("--fb-step"), "{e}");
+    // the solver names parse and refuse
+    assert_eq!("nn+lm".parse::<SolverKind>().unwrap(), SolverKind::NnLm);
+    assert!(
+        "lbfgs"
+            .parse::<SolverKind>()
+            .unwrap_err()
+            .contains("lm-full")
+    );
+}
+
+#[test]
+fn covariance_per_frame_when_asked() {
+    let (arm, rec) = br2_recording(3);
+    let map = cosine_basis(&arm, 3);
+    let basis = Basis::new(&arm, &map).unwrap();
+    let inputs = Inputs {
+        arm: &arm,
+        basis: Some(&basis),
+        guess: None,
+    };
+    let o = ReconstructOptions {
+        solver: SolverKind::Lm,
+        lm: LmOptions {
+            covariance: true,
+            ..LmOptions::default()
+        },
+        ..ReconstructOptions::default()
+    };
+    let out = reconstruct(&inputs, &rec, &o).unwrap();
+    let cov = out.covariance.expect("covariances");
+    assert_eq!(cov.len(), 3);
+    assert!(
+        cov.iter()
+            .all(|c| c.len() == 81 && c[0] > 0.0 && c.iter().all(|v| v.is_finite()))
+    );
+    let none = reconstruct(
+        &inputs,
+        &rec,
+        &ReconstructOptions {
+            lm: LmOptions::default(),
+            ..o
+        },
+    )
+    .unwrap();
+    assert!(none.covariance.is_none());
+}
