@@ -114,6 +114,9 @@ pub struct BenchOptions {
     /// `fb (cold)` runs on this many frames spread evenly over the recording
     /// (`--fb-cold-frames`; default `10`: a cold FB frame takes thousands of iterations).
     pub fb_cold_frames: usize,
+    /// `fb (warm)` runs on the first this many frames (in order; `--fb-warm-frames`;
+    /// default `20`: a warm FB frame still takes up to tens of thousands of iterations).
+    pub fb_warm_frames: usize,
     /// Frames solved and discarded before timing each solver (default `3`).
     pub warmup: usize,
     /// `lm`, `lm-full` settings.
@@ -130,6 +133,7 @@ impl Default for BenchOptions {
             solvers: None,
             max_frames: None,
             fb_cold_frames: 10,
+            fb_warm_frames: 20,
             warmup: 3,
             lm: LmOptions::default(),
             refine: LmOptions::refinement(),
@@ -185,6 +189,12 @@ pub fn bench_reconstruct(
         "at least 1",
     )?;
     check_option(
+        options.fb_warm_frames >= 1,
+        "BenchOptions::fb_warm_frames (--fb-warm-frames)",
+        options.fb_warm_frames,
+        "at least 1",
+    )?;
+    check_option(
         options.max_frames != Some(0),
         "BenchOptions::max_frames (--frames)",
         0,
@@ -215,11 +225,13 @@ pub fn bench_reconstruct(
     let mut rows = Vec::new();
     let mut parameters = 0;
     for solver in solvers {
-        let frames: Vec<usize> = if solver == BenchSolver::FbCold {
-            let k = options.fb_cold_frames.min(total);
-            (0..k).map(|i| i * total / k).collect()
-        } else {
-            (0..total).collect()
+        let frames: Vec<usize> = match solver {
+            BenchSolver::FbCold => {
+                let k = options.fb_cold_frames.min(total);
+                (0..k).map(|i| i * total / k).collect()
+            }
+            BenchSolver::FbWarm => (0..options.fb_warm_frames.min(total)).collect(),
+            _ => (0..total).collect(),
         };
         let reconstruct_options = ReconstructOptions {
             solver: solver.kind(),

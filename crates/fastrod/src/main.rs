@@ -32,6 +32,13 @@ enum Command {
     Sample(cmd::sample::Args),
     /// Train the network on the reconstruction objective J (no labels).
     Train(cmd::train::Args),
+    /// Reconstruct a marker recording: network (nn), network + refinement (nn+lm),
+    /// Levenberg–Marquardt in a basis (lm) or on the full strain (lm-full), or the
+    /// forward–backward baseline (fb).
+    Reconstruct(cmd::reconstruct::Args),
+    /// Benchmarks: `fastrod bench reconstruct` compares the solvers on a recording.
+    #[command(subcommand)]
+    Bench(cmd::bench::BenchCommand),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +49,8 @@ fn main() -> ExitCode {
         Command::Reduce(a) => cmd::reduce::run(a),
         Command::Sample(a) => cmd::sample::run(a),
         Command::Train(a) => cmd::train::run(a),
+        Command::Reconstruct(a) => cmd::reconstruct::run(a),
+        Command::Bench(c) => cmd::bench::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,7 +1,9 @@
 //! One module per subcommand.
 
 pub mod arm;
+pub mod bench;
 pub mod markers;
+pub mod reconstruct;
 pub mod reduce;
 pub mod sample;
 pub mod train;

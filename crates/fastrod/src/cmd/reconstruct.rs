@@ -1,0 +1,285 @@
+//! `fastrod reconstruct`: a marker recording → a reconstruction, with the solver of
+//! choice (`nn`, `nn+lm`, `lm`, `lm-full`, `fb`).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use fastrod_core::Arm;
+use fastrod_io::MarkerRecording;
+use fastrod_io::npz::NpzOut;
+use fastrod_learn::{Model, StrainBasis};
+use fastrod_solve::{
+    Basis, FbOptions, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
+};
+
+/// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
+/// `lm` a basis or a model, `lm-full` and `fb` only an arm).
+#[derive(clap::Args, Clone, Debug)]
+pub struct InputArgs {
+    /// A trained model (from `fastrod train`): its network, basis and arm.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// A PCA basis file (from `fastrod reduce`) for `lm`, when there is no model.
+    #[arg(long)]
+    pub basis: Option<PathBuf>,
+    /// The arm (a preset or an arm file) for `lm-full` and `fb`; default: the model's,
+    /// the basis', or the one the recording names.
+    #[arg(long)]
+    pub arm: Option<String>,
+}
+
+/// Settings of the solvers.
+#[derive(clap::Args, Clone, Debug)]
+pub struct SolverArgs {
+    /// Levenberg–Marquardt (`lm`, `lm-full`): cap on trial steps.
+    #[arg(long, default_value_t = LmOptions::default().max_iterations)]
+    pub lm_iterations: u32,
+    /// Levenberg–Marquardt: stop when a step lowers J by less than this fraction.
+    #[arg(long, default_value_t = LmOptions::default().tolerance)]
+    pub lm_tolerance: f64,
+    /// Levenberg–Marquardt: stop when the scaled gradient is below this times √J.
+    #[arg(long, default_value_t = LmOptions::default().gradient_tolerance)]
+    pub lm_gradient_tolerance: f64,
+    /// Levenberg–Marquardt: stop when the step is below this relative to the estimate.
+    #[arg(long, default_value_t = LmOptions::default().step_tolerance)]
+    pub lm_step_tolerance: f64,
+    /// Levenberg–Marquardt: initial damping λ of (H + λ·diag H)·δ = −g.
+    #[arg(long, default_value_t = LmOptions::default().damping)]
+    pub lm_damping: f64,
+    /// `nn+lm`: refinement steps after the network (1–3 is the intent).
+    #[arg(long, default_value_t = LmOptions::refinement().max_iterations)]
+    pub refine_iterations: u32,
+    /// `nn+lm`: stop refining when a step lowers J by less than this fraction.
+    #[arg(long, default_value_t = LmOptions::refinement().tolerance)]
+    pub refine_tolerance: f64,
+    /// Huber threshold on a marker's misfit √Φ_m (e.g. 0.02): robust marker weights for
+    /// `lm`, `lm-full` and the refinement. Default: plain least squares.
+    #[arg(long)]
+    pub huber: Option<f64>,
+    /// FB: normalised gradient step (guaranteed stable below 2).
+    #[arg(long, default_value_t = FbOptions::default().step)]
+    pub fb_step: f64,
+    /// FB: stop when the relative change of J falls below this (the prior work's 1e-5).
+    #[arg(long, default_value_t = FbOptions::default().tolerance)]
+    pub fb_tolerance: f64,
+    /// FB: iteration cap.
+    #[arg(long, default_value_t = FbOptions::default().max_iterations)]
+    pub fb_iterations: u32,
+    /// FB: make the base strain a variable too (the prior work holds it fixed).
+    #[arg(long)]
+    pub fb_free_base: bool,
+}
+
+impl SolverArgs {
+    /// The LM, refinement and FB options.
+    pub fn options(&self) -> (LmOptions, LmOptions, FbOptions) {
+        let lm = LmOptions {
+            max_iterations: self.lm_iterations,
+            tolerance: self.lm_tolerance,
+            gradient_tolerance: self.lm_gradient_tolerance,
+            step_tolerance: self.lm_step_tolerance,
+            damping: self.lm_damping,
+            huber: self.huber,
+            ..LmOptions::default()
+        };
+        let refine = LmOptions {
+            max_iterations: self.refine_iterations,
+            tolerance: self.refine_tolerance,
+            huber: self.huber,
+            ..LmOptions::refinement()
+        };
+        let fb = FbOptions {
+            step: self.fb_step,
+            tolerance: self.fb_tolerance,
+            max_iterations: self.fb_iterations,
+            fixed_base: !self.fb_free_base,
+            ..FbOptions::default()
+        };
+        (lm, refine, fb)
+    }
+}
+
+/// Reconstruct a marker recording: network, refinement, Levenberg–Marquardt or the FB
+/// baseline; writes the reconstruction (.npz) and prints J, losses, timing and, with
+/// ground truth, the errors.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The marker recording (.npz).
+    recording: PathBuf,
+    /// Output reconstruction (.npz, conventions §6).
+    #[arg(long, default_value = "reconstruction.npz")]
+    out: PathBuf,
+    /// The solver: nn, nn+lm, lm, lm-full or fb.
+    #[arg(long, default_value = "nn+lm")]
+    solver: SolverKind,
+    #[command(flatten)]
+    inputs: InputArgs,
+    #[command(flatten)]
+    settings: SolverArgs,
+    /// Start `lm`, `lm-full` and `fb` from the basis offset / rest strain on every frame
+    /// instead of the previous frame's answer (then frames run in parallel).
+    #[arg(long)]
+    cold: bool,
+    /// Warm solvers and `nn+lm` run in order; with `--chunk K` in parallel chunks of K
+    /// frames, each starting afresh.
+    #[arg(long, default_value_t = 0)]
+    chunk: usize,
+    /// Worker threads for frames run in parallel (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also write the posterior covariance of the coefficients per frame (`lm`,
+    /// `nn+lm`) to this .npz (`covariance (T, P, P)`, `time (T)`).
+    #[arg(long)]
+    covariance: Option<PathBuf>,
+}
+
+/// The arm, model and basis a command works with.
+pub struct Loaded {
+    /// The arm.
+    pub arm: Arm,
+    /// The model, when given.
+    pub model: Option<Model>,
+    /// The basis (the basis file's), when given.
+    pub basis: Option<Basis>,
+}
+
+impl Loaded {
+    /// The solvers' inputs.
+    pub fn inputs(&self) -> Inputs<'_> {
+        Inputs {
+            arm: &self.arm,
+            basis: self.basis.as_ref(),
+            guess: self
+                .model
+                .as_ref()
+                .map(|m| m as &dyn fastrod_solve::InitialGuess),
+        }
+    }
+}
+
+/// Loads the model, basis and arm named by `args` (the arm from the recording when
+/// nothing else names one).
+pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loaded> {
+    let model = args
+        .model
+        .as_deref()
+        .map(|p| Model::load(p).with_context(|| format!("cannot load the model `{}`", p.display())))
+        .transpose()?;
+    let basis_file = args
+        .basis
+        .as_deref()
+        .map(|p| {
+            StrainBasis::read_npz(p)
+                .with_context(|| format!("cannot read the basis `{}`", p.display()))
+        })
+        .transpose()?;
+    let named = args
+        .arm
+        .as_deref()
+        .map(Arm::resolve)
+        .transpose()
+        .context("cannot load the arm")?;
+    let arm = match (&model, &basis_file, named) {
+        (Some(m), _, Some(a)) => {
+            if let Some(d) = a.difference(m.arm()) {
+                bail!(
+                    "--arm `{}` is not the arm the model was trained for (`{}`): {d}",
+                    a.name(),
+                    m.arm().name()
+                );
+            }
+            a
+        }
+        (Some(m), _, None) => m.arm().clone(),
+        (None, Some(b), Some(a)) => {
+            if let Some(d) = a.difference(b.arm()) {
+                bail!(
+                    "--arm `{}` is not the arm of the basis (`{}`): {d}",
+                    a.name(),
+                    b.arm().name()
+                );
+            }
+            a
+        }
+        (None, Some(b), None) => b.arm().clone(),
+        (None, None, Some(a)) => a,
+        (None, None, None) => match &recording.arm {
+            Some(a) => a.clone(),
+            None => bail!(
+                "the recording does not say which arm it is for: pass --model, --basis or --arm <preset|file>"
+            ),
+        },
+    };
+    let basis = basis_file
+        .map(|b| Basis::new(b.arm(), b.map()))
+        .transpose()
+        .context("the basis file is unusable")?;
+    Ok(Loaded { arm, model, basis })
+}
+
+/// Runs `fastrod reconstruct`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(n) = args.threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("cannot start the worker threads")?;
+    }
+    let recording = MarkerRecording::read_npz(&args.recording)
+        .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
+    let loaded = load(&args.inputs, &recording)?;
+    let (lm, mut refine, fb) = args.settings.options();
+    refine.covariance = args.covariance.is_some();
+    let options = ReconstructOptions {
+        solver: args.solver,
+        lm: LmOptions {
+            covariance: args.covariance.is_some(),
+            ..lm
+        },
+        refine,
+        fb,
+        warm_start: !args.cold,
+        chunk: args.chunk,
+        parallel: true,
+    };
+    let out = reconstruct(&loaded.inputs(), &recording, &options)
+        .with_context(|| format!("cannot reconstruct `{}`", args.recording.display()))?;
+    out.reconstruction
+        .write_npz(&args.out)
+        .with_context(|| format!("cannot write `{}`", args.out.display()))?;
+    eprintln!("{}", out.summary.report());
+    eprintln!(
+        "wrote {} frames reconstructed with {} on `{}` to {}",
+        out.reconstruction.frames.len(),
+        args.solver,
+        loaded.arm.name(),
+        args.out.display()
+    );
+    if let Some(path) = &args.covariance {
+        let Some(cov) = &out.covariance else {
+            bail!(
+                "--covariance needs a solver in a basis (lm or nn+lm), not {}",
+                args.solver
+            );
+        };
+        let t = cov.len();
+        let p = out
+            .reconstruction
+            .frames
+            .first()
+            .map_or(0, |f| f.coefficients.len());
+        let mut npz = NpzOut::create(path, false)?;
+        npz.f64("time", &[t], recording.time.clone())?;
+        npz.f64("covariance", &[t, p, p], cov.concat())?;
+        npz.finish()
+            .with_context(|| format!("cannot write `{}`", path.display()))?;
+        eprintln!(
+            "wrote the coefficients' posterior covariance to {}",
+            path.display()
+        );
+    }
+    Ok(())
+}
