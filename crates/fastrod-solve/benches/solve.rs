@@ -1,1 +1,215 @@
-fn main() {}
+//! Criterion benchmark `solve`: time per frame of `nn`, `nn+lm`, `lm` (warm), `lm-full`
+//! (warm), FB (cold and warm) and the time of 100 FB iterations, for both presets, with
+//! small models trained here on `fastrod-learn`'s synthetic families (BR2: 3 markers,
+//! p = 9; octopus: 8 markers, p = 24) and held-out noisy frames. One thread.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use fastrod_core::{Arm, MarkerNoise};
+use fastrod_io::{MarkerRecording, StrainDataset};
+use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
+use fastrod_learn::{BasisOptions, Model, SampleOptions, StrainBasis, TrainOptions, sample, train};
+use fastrod_solve::{Basis, BasisLm, FbOptions, ForwardBackward, FullLm, LmOptions, Refiner};
+
+struct Case {
+    name: String,
+    model: Model,
+    basis: Basis,
+    recording: MarkerRecording,
+}
+
+fn model(basis: &StrainBasis, count: usize, epochs: usize) -> Model {
+    let set = sample(
+        basis,
+        &SampleOptions {
+            count,
+            seed: 1,
+            noise: MarkerNoise {
+                position: 0.005,
+                angle: 0.01,
+            },
+            ..SampleOptions::default()
+        },
+    )
+    .unwrap();
+    train(
+        &set,
+        &TrainOptions {
+            epochs,
+            learning_rate: 3e-3,
+            ..TrainOptions::default()
+        },
+    )
+    .unwrap()
+    .model
+}
+
+fn case(name: &str, data: StrainDataset, held: StrainDataset, count: usize, epochs: usize) -> Case {
+    let arm = data.arm.clone();
+    let basis = StrainBasis::fit_dataset(&data, &BasisOptions::for_arm(&arm)).unwrap();
+    let model = model(&basis, count, epochs);
+    let recording = MarkerRecording::from_dataset(
+        &held,
+        &MarkerNoise {
+            position: 0.005,
+            angle: 0.01,
+        },
+        7,
+    );
+    Case {
+        name: format!("{name}_p{}", basis.parameters()),
+        basis: Basis::new(&arm, basis.map()).unwrap(),
+        model,
+        recording,
+    }
+}
+
+fn cases() -> Vec<Case> {
+    let br2 = Arm::preset("br2").unwrap();
+    let octopus = Arm::preset("octopus").unwrap();
+    vec![
+        case(
+            "br2",
+            br2_like(&br2, 24, 46, 1),
+            br2_like(&br2, 2, 30, 99),
+            4000,
+            10,
+        ),
+        case(
+            "octopus",
+            random_modes(&octopus, 400, 4, OCTOPUS_SCALE, 1),
+            // a slow sequence for the warm solvers: consecutive frames of one smooth motion
+            slow_modes(&octopus, 60, 98),
+            8000,
+            15,
+        ),
+    ]
+}
+
+/// A slow motion through two random shapes of the octopus family.
+fn slow_modes(arm: &Arm, frames: usize, seed: u64) -> StrainDataset {
+    let keys = random_modes(arm, 2, 4, OCTOPUS_SCALE, seed);
+    let mut ds = StrainDataset::new(arm.clone());
+    for t in 0..frames {
+        let a = t as f64 / (frames - 1) as f64;
+        let mut s = keys.frames[0].strain.clone();
+        for (v, w) in s.kappa.iter_mut().zip(&keys.frames[1].strain.kappa) {
+            *v = *v * (1.0 - a) + *w * a;
+        }
+        for (v, w) in s.nu.iter_mut().zip(&keys.frames[1].strain.nu) {
+            *v = *v * (1.0 - a) + *w * a;
+        }
+        ds.push_strain(t as f64 / 100.0, 0, s);
+    }
+    ds
+}
+
+fn bench(c: &mut Criterion) {
+    for case in cases() {
+        let arm = case.basis.arm().clone();
+        let frames = &case.recording.frames;
+        let p = case.basis.parameters();
+        let tag = &case.name;
+
+        let mut nn = Refiner::new(&case.model, &case.basis, None).unwrap();
+        let mut coefficients = vec![0.0; p];
+        let mut k = 0;
+        c.bench_function(&format!("nn/{tag}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % frames.len();
+                nn.reconstruct(black_box(&frames[k]), &mut coefficients)
+                    .unwrap()
+                    .terms
+                    .value
+            })
+        });
+
+        let mut refined =
+            Refiner::new(&case.model, &case.basis, Some(LmOptions::refinement())).unwrap();
+        c.bench_function(&format!("nn+lm/{tag}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % frames.len();
+                refined
+                    .reconstruct(black_box(&frames[k]), &mut coefficients)
+                    .unwrap()
+                    .terms
+                    .value
+            })
+        });
+
+        // warm solvers walk the recording in order (a jump back at its end)
+        let mut lm = BasisLm::new(&case.basis, LmOptions::default()).unwrap();
+        let mut warm = vec![0.0; p];
+        c.bench_function(&format!("lm_warm/{tag}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % frames.len();
+                lm.solve(black_box(&frames[k]), &mut warm)
+                    .unwrap()
+                    .terms
+                    .value
+            })
+        });
+
+        let mut full = FullLm::new(&arm, LmOptions::default()).unwrap();
+        let mut strain = arm.rest_strain().clone();
+        full.solve(&frames[0], &mut strain).unwrap();
+        c.bench_function(&format!("lm_full_warm/{tag}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % frames.len();
+                full.solve(black_box(&frames[k]), &mut strain)
+                    .unwrap()
+                    .terms
+                    .value
+            })
+        });
+
+        let mut fb100 = ForwardBackward::new(
+            &arm,
+            FbOptions {
+                max_iterations: 100,
+                tolerance: 0.0,
+                ..FbOptions::default()
+            },
+        )
+        .unwrap();
+        c.bench_function(&format!("fb_100_iterations/{tag}"), |b| {
+            b.iter_batched_ref(
+                || arm.rest_strain().clone(),
+                |s| fb100.solve(black_box(&frames[3]), s).unwrap().terms.value,
+                BatchSize::SmallInput,
+            )
+        });
+
+        let mut group = c.benchmark_group("fb");
+        group
+            .sample_size(10)
+            .measurement_time(Duration::from_secs(8));
+        let mut fb = ForwardBackward::new(&arm, FbOptions::default()).unwrap();
+        group.bench_function(format!("cold/{tag}"), |b| {
+            b.iter_batched_ref(
+                || arm.rest_strain().clone(),
+                |s| fb.solve(black_box(&frames[5]), s).unwrap().iterations,
+                BatchSize::SmallInput,
+            )
+        });
+        let mut previous = arm.rest_strain().clone();
+        fb.solve(&frames[5], &mut previous).unwrap();
+        group.bench_function(format!("warm/{tag}"), |b| {
+            b.iter_batched_ref(
+                || previous.clone(),
+                |s| fb.solve(black_box(&frames[6]), s).unwrap().iterations,
+                BatchSize::SmallInput,
+            )
+        });
+        group.finish();
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+    targets = bench
+}
+criterion_main!(benches);

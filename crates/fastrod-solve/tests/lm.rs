@@ -42,7 +42,7 @@ fn noise_free_frames_in_the_basis_reach_the_true_strains_objective() {
                 r.terms.value, r.iterations, r.stop
             );
             assert!(r.stop.converged(), "{name}: {:?}", r.stop);
-            assert!(r.iterations <= 12, "{name}: {} iterations", r.iterations);
+            assert!(r.iterations <= 15, "{name}: {} iterations", r.iterations);
             // the optimum is at most J(truth) (Φ = 0 there) and within 0.1 % of it
             assert!(r.terms.value <= j_true * (1.0 + 1e-9));
             assert!(
@@ -428,4 +428,38 @@ fn full_strain_warm_start_from_a_distant_frame_does_not_coil() {
     );
     assert!(worst < 50.0, "coiled: max |κ| = {worst}");
     assert!(warm.terms.value < 1.5 * cold.terms.value);
+}
+
+/// Regression: in a PCA basis (unnormalised columns, coefficients of order 100), a warm
+/// start from a distant frame (the end of one run to the start of the next) used to take
+/// one undamped step into a coiled rod (`|c| ≈ 1200`, `J` 1700× the cold optimum's), and
+/// the warm chain stayed there.
+#[test]
+fn basis_warm_start_from_a_distant_frame_does_not_coil() {
+    use fastrod_core::MarkerNoise;
+    use fastrod_learn::synthetic::br2_like;
+    use fastrod_learn::{BasisOptions, StrainBasis};
+    let arm = Arm::preset("br2").unwrap();
+    let pca =
+        StrainBasis::fit_dataset(&br2_like(&arm, 24, 46, 1), &BasisOptions::for_arm(&arm)).unwrap();
+    let basis = Basis::new(&arm, pca.map()).unwrap();
+    let rec = fastrod_io::MarkerRecording::from_dataset(
+        &br2_like(&arm, 2, 30, 99),
+        &MarkerNoise {
+            position: 0.005,
+            angle: 0.01,
+        },
+        7,
+    );
+    let mut lm = BasisLm::new(&basis, LmOptions::default()).unwrap();
+    let mut warm = vec![0.0; basis.parameters()];
+    lm.solve(&rec.frames[59], &mut warm).unwrap();
+    let r = lm.solve(&rec.frames[0], &mut warm).unwrap();
+    let mut cold = vec![0.0; basis.parameters()];
+    let c = lm.solve(&rec.frames[0], &mut cold).unwrap();
+    eprintln!(
+        "warm J {:.4e} ({} iterations), cold J {:.4e}",
+        r.terms.value, r.iterations, c.terms.value
+    );
+    assert!((r.terms.value / c.terms.value - 1.0).abs() < 1e-6);
 }

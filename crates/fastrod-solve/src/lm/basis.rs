@@ -8,7 +8,11 @@
 //! (H + λ·diag H)·δ = −g,    H = AᵀWA + Σ_m ω_m (w_x J_xᵀJ_x + 2w_R J_φᵀJ_φ),   g = ∂J_H/∂c
 //! ```
 //! and accepts `c + δ` when it lowers `J_H` (Nielsen's `λ` update on the gain ratio
-//! `ρ = ΔJ / (−gᵀδ − ½δᵀHδ)`), else raises `λ` and solves again.
+//! `ρ = ΔJ / (−gᵀδ − ½δᵀHδ)`), else raises `λ` and solves again. A step that would turn
+//! an element by more than 0.5 rad raises `λ` in proportion and is solved again (a trust
+//! bound in strain units: from a distant start an undamped Gauss–Newton step can coil the
+//! rod into a spurious minimum; shortening it along its direction does not avoid that,
+//! turning it toward the gradient does).
 
 use fastrod_core::{
     Arm, EnergyQuadratic, LinearStrainMap, MarkerFrame, NormalEquations, Objective,
@@ -26,6 +30,10 @@ pub struct Basis {
     map: LinearStrainMap,
     energy: EnergyQuadratic,
     objective: Objective,
+    /// Per column `j`: `max_i D0_i·|A_κ,i[·][j]|` (rotation of an element per unit
+    /// coefficient) and `max_k |A_ν,k[·][j]|`.
+    rotation_scale: Vec<f64>,
+    stretch_scale: Vec<f64>,
 }
 
 impl Basis {
@@ -71,11 +79,29 @@ impl Basis {
                 )));
             }
         }
+        let p = map.parameters();
+        let d0 = arm.rest_voronoi_lengths();
+        let mut rotation_scale = vec![0.0_f64; p];
+        let mut stretch_scale = vec![0.0_f64; p];
+        for j in 0..p {
+            for (i, d) in d0.iter().enumerate() {
+                let b = map.kappa_block(i);
+                let v = (b[j] * b[j] + b[p + j] * b[p + j] + b[2 * p + j] * b[2 * p + j]).sqrt();
+                rotation_scale[j] = rotation_scale[j].max(d * v);
+            }
+            for k in 0..arm.elements() {
+                let b = map.nu_block(k);
+                let v = (b[j] * b[j] + b[p + j] * b[p + j] + b[2 * p + j] * b[2 * p + j]).sqrt();
+                stretch_scale[j] = stretch_scale[j].max(v);
+            }
+        }
         Ok(Basis {
             arm: arm.clone(),
             map: map.clone(),
             energy: map.energy_quadratic(arm),
             objective: Objective::new(arm),
+            rotation_scale,
+            stretch_scale,
         })
     }
 
@@ -126,6 +152,8 @@ pub struct BasisLm<'b> {
     trial_weights: Vec<f64>,
     covariance: Vec<f64>,
     has_covariance: bool,
+    /// `A·δ` of a step, for the step bound.
+    step_strain: fastrod_core::Strain,
 }
 
 impl<'b> BasisLm<'b> {
@@ -150,6 +178,7 @@ impl<'b> BasisLm<'b> {
             trial_weights: vec![1.0; m],
             covariance: vec![0.0; p * p],
             has_covariance: false,
+            step_strain: fastrod_core::Strain::zeros(basis.arm.elements()),
         })
     }
 
@@ -307,6 +336,15 @@ impl<'b> BasisLm<'b> {
                     *s = -g;
                 }
                 cholesky::solve_in_place(&self.factor, p, &mut self.step);
+                // a step beyond the trust bound: damp more (in proportion), solve again
+                let shrink = self.step_bound();
+                if shrink < 1.0 {
+                    lambda *= (1.0 / shrink).max(2.0);
+                    if lambda > MAX_DAMPING {
+                        break 'outer StopReason::Damping;
+                    }
+                    continue;
+                }
                 for ((t, c), s) in self
                     .trial
                     .iter_mut()
@@ -426,6 +464,52 @@ impl<'b> BasisLm<'b> {
             damping: lambda,
             start_objective,
         })
+    }
+
+    /// The factor (`≤ 1`) that brings the step within the trust bound: no element turned
+    /// by more than [`MAX_STEP`](crate::lm::MAX_STEP) rad, no shear or stretch changed by
+    /// more than it. A longer step leaves the region where the linearisation means
+    /// anything (from a distant warm start an undamped step can coil the rod into a
+    /// spurious minimum): the damping is raised by the factor's inverse and the step solved
+    /// again. A per-column bound clears most steps in `O(p)`; only the others are applied
+    /// to the grid.
+    fn step_bound(&mut self) -> f64 {
+        use crate::lm::MAX_STEP;
+        let b = self.basis;
+        let rot: f64 = self
+            .step
+            .iter()
+            .zip(&b.rotation_scale)
+            .map(|(d, s)| d.abs() * s)
+            .sum();
+        let stretch: f64 = self
+            .step
+            .iter()
+            .zip(&b.stretch_scale)
+            .map(|(d, s)| d.abs() * s)
+            .sum();
+        if rot <= MAX_STEP && stretch <= MAX_STEP {
+            return 1.0;
+        }
+        b.map.apply_into(&self.step, &mut self.step_strain);
+        let offset = b.map.offset();
+        let d0 = b.arm.rest_voronoi_lengths();
+        let turn = self
+            .step_strain
+            .kappa
+            .iter()
+            .zip(&offset.kappa)
+            .zip(d0)
+            .map(|((k, o), d)| (*k - *o).norm() * d)
+            .fold(0.0, f64::max);
+        let change = self
+            .step_strain
+            .nu
+            .iter()
+            .zip(&offset.nu)
+            .map(|(v, o)| (*v - *o).max_abs())
+            .fold(0.0, f64::max);
+        (MAX_STEP / turn.max(change)).min(1.0)
     }
 
     /// A floor for the Marquardt scaling of columns that carry (almost) no curvature.

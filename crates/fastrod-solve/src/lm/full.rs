@@ -21,8 +21,8 @@
 //! ```text
 //! δ = −(D⁻¹g − D⁻¹Uᵀ·S⁻¹·U·D⁻¹g),    S = I + U·D⁻¹·Uᵀ
 //! ```
-//! A step that would turn an element by more than 0.5 rad is rejected like one that
-//! raises `J` (a trust bound in strain units). Marker `m`'s rows vanish beyond its place
+//! A step that would turn an element by more than 0.5 rad raises `λ` in proportion and is
+//! solved again (a trust bound in strain units). Marker `m`'s rows vanish beyond its place
 //! on the arm, so `S` costs
 //! `Σ_ab min(e_a, e_b)` (about `n·m²/3`) and one iteration stays `O(n·m²)`.
 
@@ -35,11 +35,9 @@ use fastrod_core::{
 use crate::cholesky;
 use crate::error::SolveError;
 use crate::lm::{
-    LmOptions, LmReport, MAX_DAMPING, StopReason, accept_damping, copy_strain, robust_value,
+    LmOptions, LmReport, MAX_DAMPING, MAX_STEP, StopReason, accept_damping, copy_strain,
+    robust_value,
 };
-
-/// The largest change of an element's rotation [rad] or of a shear/stretch in one step.
-const MAX_STEP: f64 = 0.5;
 
 /// One variable: component `axis` of `κ` or `ν` at a grid point.
 #[derive(Clone, Copy, Debug)]
@@ -294,9 +292,18 @@ impl<'a> FullLm<'a> {
                 if iterations >= opts.max_iterations {
                     break 'outer StopReason::IterationCap;
                 }
-                if !self.damped_step(lambda, floor) || self.step_too_large() {
+                if !self.damped_step(lambda, floor) {
                     lambda *= nu;
                     nu *= 2.0;
+                    if lambda > MAX_DAMPING {
+                        break 'outer StopReason::Damping;
+                    }
+                    continue;
+                }
+                // a step beyond the trust bound: damp more (in proportion), solve again
+                let shrink = self.step_bound();
+                if shrink < 1.0 {
+                    lambda *= (1.0 / shrink).max(2.0);
                     if lambda > MAX_DAMPING {
                         break 'outer StopReason::Damping;
                     }
@@ -564,19 +571,19 @@ impl<'a> FullLm<'a> {
         self.step.iter().all(|v| v.is_finite())
     }
 
-    /// Whether the step turns an element by more than [`MAX_STEP`] rad (`D0_i·|δκ_i|`) or
-    /// changes a shear or stretch by more than [`MAX_STEP`]: such a step leaves the region
-    /// where the linearisation means anything (from a poor start, undamped steps can coil
-    /// the rod into a spurious minimum), and counts as rejected.
-    fn step_too_large(&self) -> bool {
+    /// The factor (`≤ 1`) that brings the step within the trust bound: no element turned
+    /// by more than [`MAX_STEP`] rad (`D0_i·|δκ_i|`), no shear or stretch changed by more
+    /// than [`MAX_STEP`]. A longer step leaves the region where the linearisation means
+    /// anything (from a poor start, undamped steps can coil the rod into a spurious
+    /// minimum): the damping is raised by the factor's inverse and the step solved again.
+    fn step_bound(&self) -> f64 {
         let d0 = self.arm.rest_voronoi_lengths();
+        let mut largest = 0.0_f64;
         let mut angle = [0.0_f64; 3];
         let mut grid = usize::MAX;
         for (v, d) in self.vars.iter().zip(&self.step) {
             if v.nu {
-                if d.abs() > MAX_STEP {
-                    return true;
-                }
+                largest = largest.max(d.abs());
                 continue;
             }
             if v.grid != grid {
@@ -584,11 +591,10 @@ impl<'a> FullLm<'a> {
                 angle = [0.0; 3];
             }
             angle[v.axis] = d * d0[v.grid];
-            if (angle[0] * angle[0] + angle[1] * angle[1] + angle[2] * angle[2]).sqrt() > MAX_STEP {
-                return true;
-            }
+            largest = largest
+                .max((angle[0] * angle[0] + angle[1] * angle[1] + angle[2] * angle[2]).sqrt());
         }
-        false
+        (MAX_STEP / largest).min(1.0)
     }
 
     /// `−gᵀδ − ½(δᵀWδ + |Uδ|²)`.

@@ -160,6 +160,10 @@ pub struct LmReport {
     pub start_objective: f64,
 }
 
+/// The largest change of an element's rotation [rad] (`D0_i·|δκ_i|`) or of a shear or
+/// stretch in one Levenberg–Marquardt step: larger steps count as rejected.
+pub(crate) const MAX_STEP: f64 = 0.5;
+
 /// Largest damping before a solve gives up on finding a decrease.
 pub(crate) const MAX_DAMPING: f64 = 1e16;
 
