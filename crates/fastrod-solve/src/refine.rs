@@ -8,6 +8,7 @@
 //! valid marker has nothing to fit: the pipeline flags it.
 
 use fastrod_core::kinematics::marker_poses_into;
+use fastrod_core::objective::apply_map_into;
 use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, ObjectiveTerms, Pose, Workspace};
 
 use crate::error::SolveError;
@@ -184,7 +185,10 @@ impl<'b> Refiner<'b> {
                 (report.terms, report.start_objective, Some(report))
             }
             None => {
-                let t = obj.value_coefficients(arm, map, coefficients, frame, &mut self.ws);
+                let mut strain = std::mem::take(&mut self.ws.strain);
+                apply_map_into(map, coefficients, &mut strain);
+                let t = obj.value(arm, &strain, frame, &mut self.ws);
+                self.ws.strain = strain;
                 (t, t.value, None)
             }
         };

@@ -126,7 +126,7 @@ impl Objective {
         jacobian: &mut MarkerJacobian,
     ) {
         let mut strain = std::mem::take(&mut ws.strain);
-        map.apply_into(coefficients, &mut strain);
+        apply_map_into(map, coefficients, &mut strain);
         forward(arm, &strain, ws, true);
         tangent_sweep(arm, map, ws, jacobian);
         ws.strain = strain;
@@ -187,7 +187,7 @@ impl Objective {
             assert_eq!(w.len(), frame.len(), "one weight per marker");
         }
         let mut strain = std::mem::take(&mut ws.strain);
-        map.apply_into(coefficients, &mut strain);
+        apply_map_into(map, coefficients, &mut strain);
         forward(arm, &strain, ws, true);
         let terms = self.terms(arm, &strain, frame, ws, true);
         tangent_sweep(arm, map, ws, &mut out.jacobian);
@@ -203,6 +203,158 @@ impl Objective {
         };
         assemble(&input, ws, out);
         terms
+    }
+}
+
+impl Objective {
+    /// `J(ε̄ + A·c)` evaluated so that [`normal_equations_prepared`](Self::normal_equations_prepared)
+    /// can follow at the same point without a second forward pass (the forward pass also
+    /// keeps the rotation steps' right Jacobians, a little dearer than
+    /// [`value_coefficients`](Self::value_coefficients)). Leaves the strains, posture and
+    /// marker poses in `ws`. Allocation-free.
+    ///
+    /// # Panics
+    /// If grids, marker counts or the coefficient count differ.
+    pub fn value_coefficients_prepared(
+        &self,
+        arm: &Arm,
+        map: &LinearStrainMap,
+        coefficients: &[f64],
+        frame: &MarkerFrame,
+        ws: &mut Workspace,
+    ) -> ObjectiveTerms {
+        let mut strain = std::mem::take(&mut ws.strain);
+        apply_map_into(map, coefficients, &mut strain);
+        forward(arm, &strain, ws, true);
+        let terms = self.terms(arm, &strain, frame, ws, true);
+        ws.strain = strain;
+        terms
+    }
+
+    /// [`normal_equations_weighted`](Self::normal_equations_weighted) at the point of the
+    /// last [`value_coefficients_prepared`](Self::value_coefficients_prepared) on `ws`
+    /// (the tangent sweep and the assembly only: the forward pass is reused).
+    ///
+    /// **Contract:** `ws` holds that evaluation, at these `coefficients` and this `frame`,
+    /// untouched since; otherwise the result is meaningless (not unsafe).
+    ///
+    /// # Panics
+    /// If grids, sizes or marker counts differ.
+    #[allow(clippy::too_many_arguments)]
+    pub fn normal_equations_prepared(
+        &self,
+        arm: &Arm,
+        map: &LinearStrainMap,
+        energy: &EnergyQuadratic,
+        coefficients: &[f64],
+        frame: &MarkerFrame,
+        weights: Option<&[f64]>,
+        ws: &mut Workspace,
+        out: &mut NormalEquations,
+    ) {
+        let p = map.parameters();
+        assert_eq!(energy.linear.len(), p, "energy quadratic of another map");
+        assert_eq!(
+            out.gradient.len(),
+            p,
+            "normal-equation buffer for another p"
+        );
+        if let Some(w) = weights {
+            assert_eq!(w.len(), frame.len(), "one weight per marker");
+        }
+        tangent_sweep(arm, map, ws, &mut out.jacobian);
+        let rotating = hull(&[0, 1, 2].map(|a| map.span(StrainComponent::ALL[a])));
+        let input = Assembly {
+            objective: self,
+            energy,
+            coefficients,
+            frame,
+            weights,
+            rotating,
+        };
+        assemble(&input, ws, out);
+    }
+}
+
+/// `ε = ε̄ + A·c` into `out`: the same as [`LinearStrainMap::apply_into`] (to the last
+/// bit), specialised on the column spans of the map (each axis's non-zero columns form one
+/// short range in a PCA-like basis, so every grid point is one fixed-length dot product).
+/// Allocation-free.
+///
+/// # Panics
+/// If `c` has another length than the map's parameters or `out` another grid.
+pub fn apply_map_into(map: &LinearStrainMap, c: &[f64], out: &mut Strain) {
+    let p = map.parameters();
+    assert_eq!(c.len(), p, "expected {p} coefficients");
+    assert_eq!(
+        out.elements(),
+        map.elements(),
+        "strain buffer on another grid"
+    );
+    let offset = map.offset();
+    let (kappa_active, nu_active) = map.changes();
+    for (a, comp) in StrainComponent::ALL.into_iter().enumerate() {
+        let nu = a >= 3;
+        let axis = a % 3;
+        let (dst, src): (&mut [Vec3], &[Vec3]) = if nu {
+            (&mut out.nu, &offset.nu)
+        } else {
+            (&mut out.kappa, &offset.kappa)
+        };
+        let span = map.span(comp);
+        let active = if nu { nu_active } else { kappa_active };
+        if !active || span.is_empty() {
+            for (o, s) in dst.iter_mut().zip(src) {
+                o.0[axis] = s.0[axis];
+            }
+            continue;
+        }
+        let cs = &c[span.clone()];
+        let block = |i: usize| -> &[f64] {
+            let b = if nu {
+                map.nu_block(i)
+            } else {
+                map.kappa_block(i)
+            };
+            &b[axis * p + span.start..axis * p + span.end]
+        };
+        match cs.len() {
+            1 => apply_axis::<1>(dst, src, axis, cs, &block),
+            2 => apply_axis::<2>(dst, src, axis, cs, &block),
+            3 => apply_axis::<3>(dst, src, axis, cs, &block),
+            4 => apply_axis::<4>(dst, src, axis, cs, &block),
+            5 => apply_axis::<5>(dst, src, axis, cs, &block),
+            6 => apply_axis::<6>(dst, src, axis, cs, &block),
+            7 => apply_axis::<7>(dst, src, axis, cs, &block),
+            8 => apply_axis::<8>(dst, src, axis, cs, &block),
+            _ => {
+                for (i, (o, s)) in dst.iter_mut().zip(src).enumerate() {
+                    o.0[axis] = s.0[axis] + dot(block(i), cs);
+                }
+            }
+        }
+    }
+}
+
+/// One axis of [`apply_map_into`] with a span of `W` columns.
+#[inline(always)]
+fn apply_axis<'m, const W: usize>(
+    dst: &mut [Vec3],
+    src: &[Vec3],
+    axis: usize,
+    c: &[f64],
+    block: &impl Fn(usize) -> &'m [f64],
+) {
+    let c: &[f64; W] = c.try_into().expect("span width");
+    for (i, (o, s)) in dst.iter_mut().zip(src).enumerate() {
+        let row: &[f64; W] = block(i).try_into().expect("span width");
+        // the sum in the order (and without the fusing) of `LinearStrainMap::apply_into`,
+        // so that both give the same strains to the last bit
+        let mut d = 0.0;
+        for j in 0..W {
+            d += row[j] * c[j];
+        }
+        o.0[axis] = s.0[axis] + d;
     }
 }
 
@@ -885,6 +1037,43 @@ mod tests {
             offset += 12;
         }
         total
+    }
+
+    #[test]
+    fn span_specialised_map_application_equals_the_map() {
+        let arm = arm();
+        let n = arm.elements();
+        // a dense map, and per-component maps with spans of 1 to 9 columns
+        let mut maps = vec![dense_map(&arm, 11)];
+        for per in [1, 3, 4, 9] {
+            let cols: Vec<(StrainComponent, Vec<f64>)> = arm
+                .free_strains()
+                .components()
+                .flat_map(|c| {
+                    (0..per).map(move |j| {
+                        let len = c.grid_len(n);
+                        (
+                            c,
+                            (0..len)
+                                .map(|i| ((j + 1) as f64 * i as f64 / len as f64).cos())
+                                .collect(),
+                        )
+                    })
+                })
+                .collect();
+            maps.push(
+                LinearStrainMap::from_component_profiles(arm.rest_strain().clone(), &cols).unwrap(),
+            );
+        }
+        for map in &maps {
+            let c: Vec<f64> = (0..map.parameters())
+                .map(|j| (j as f64 * 0.37).sin())
+                .collect();
+            let mut fast = Strain::zeros(n);
+            apply_map_into(map, &c, &mut fast);
+            let slow = map.apply(&c);
+            assert_eq!(fast, slow, "p = {}", map.parameters());
+        }
     }
 
     #[test]

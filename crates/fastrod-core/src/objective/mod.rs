@@ -9,5 +9,7 @@ mod mismatch;
 
 pub use energy::{energy, energy_weights};
 pub use frame::{FrameError, MarkerFrame, ORTHONORMAL_TOLERANCE};
-pub use jacobian::{MarkerJacobian, NormalEquations, marker_residual_jacobian, residuals};
+pub use jacobian::{
+    MarkerJacobian, NormalEquations, apply_map_into, marker_residual_jacobian, residuals,
+};
 pub use mismatch::{Objective, ObjectiveTerms, Workspace};

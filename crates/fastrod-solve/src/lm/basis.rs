@@ -256,7 +256,7 @@ impl<'b> BasisLm<'b> {
         let mut terms;
         let mut value;
         if opts.huber.is_some() {
-            terms = obj.value_coefficients(arm, map, coefficients, frame, &mut self.ws);
+            terms = obj.value_coefficients_prepared(arm, map, coefficients, frame, &mut self.ws);
             value = robust_value(
                 obj,
                 length,
@@ -353,7 +353,8 @@ impl<'b> BasisLm<'b> {
                 {
                     *t = c + s;
                 }
-                let t_terms = obj.value_coefficients(arm, map, &self.trial, frame, &mut self.ws);
+                let t_terms =
+                    obj.value_coefficients_prepared(arm, map, &self.trial, frame, &mut self.ws);
                 ws_at_c = false;
                 let t_value = robust_value(
                     obj,
@@ -411,7 +412,8 @@ impl<'b> BasisLm<'b> {
             if iterations >= opts.max_iterations {
                 break StopReason::IterationCap;
             }
-            obj.normal_equations_weighted(
+            // the accepted trial's evaluation is still in the workspace
+            obj.normal_equations_prepared(
                 arm,
                 map,
                 &basis.energy,
@@ -425,7 +427,7 @@ impl<'b> BasisLm<'b> {
             ne_at_c = true;
         };
         if !ws_at_c {
-            terms = obj.value_coefficients(arm, map, coefficients, frame, &mut self.ws);
+            terms = obj.value_coefficients_prepared(arm, map, coefficients, frame, &mut self.ws);
         }
         if opts.covariance {
             if !ne_at_c {
