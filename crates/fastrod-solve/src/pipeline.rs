@@ -32,7 +32,8 @@ pub enum SolverKind {
     /// model); serves frames with occluded markers.
     NnLm,
     /// Levenberg–Marquardt in a basis (a model's or a basis file's), warm-started from
-    /// the previous frame (cold: from the basis offset, `c = 0`).
+    /// the previous frame (cold: from the basis offset, `c = 0`; see the module docs for
+    /// the choice between the two).
     Lm,
     /// Levenberg–Marquardt on the full strain field (needs only the arm).
     LmFull,
@@ -551,10 +552,12 @@ impl<'a> FrameSolver<'a> {
                 (report.terms, report.iterations())
             }
             Engine::Basis { lm, previous } => {
-                if warm {
+                // warm: the previous answer, unless the cold start fits this frame better
+                // (a jump in the sequence, where descent from the previous answer can
+                // slide into a spurious basin)
+                out.coefficients.fill(0.0);
+                if warm && lm.value_at(frame, previous)? < lm.value_at(frame, &out.coefficients)? {
                     out.coefficients.copy_from_slice(previous);
-                } else {
-                    out.coefficients.fill(0.0);
                 }
                 let report = lm.solve(frame, &mut out.coefficients)?;
                 previous.copy_from_slice(&out.coefficients);
@@ -567,10 +570,9 @@ impl<'a> FrameSolver<'a> {
                 (report.terms, report.iterations)
             }
             Engine::Full { lm, previous } => {
-                if warm {
+                copy_strain(&mut out.strain, self.arm.rest_strain());
+                if warm && lm.value_at(frame, previous)? < lm.value_at(frame, &out.strain)? {
                     copy_strain(&mut out.strain, previous);
-                } else {
-                    copy_strain(&mut out.strain, self.arm.rest_strain());
                 }
                 let report = lm.solve(frame, &mut out.strain)?;
                 copy_strain(previous, &out.strain);

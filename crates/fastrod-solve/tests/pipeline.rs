@@ -332,3 +332,72 @@ fn covariance_per_frame_when_asked() {
     .unwrap();
     assert!(none.covariance.is_none());
 }
+
+/// Regression: at the jump between two runs of a recording, warm `lm` in a PCA basis
+/// slid from the previous answer into a coiled rod (`|c| ≈ 3000`, `J` 700× the cold
+/// answer's) and the warm chain stayed there for the rest of the run; a warm frame now
+/// starts from whichever of the previous answer and the cold start fits it better.
+#[test]
+fn warm_solvers_recover_at_a_jump_between_runs() {
+    use fastrod_core::MarkerNoise;
+    use fastrod_learn::synthetic::br2_like;
+    use fastrod_learn::{BasisOptions, StrainBasis};
+    let arm = Arm::preset("br2").unwrap();
+    let pca = StrainBasis::fit_dataset(
+        &br2_like(&arm, 24, 46, 1),
+        &BasisOptions {
+            frame_stride: 2,
+            ..BasisOptions::for_arm(&arm)
+        },
+    )
+    .unwrap();
+    let basis = Basis::new(&arm, pca.map()).unwrap();
+    let full = MarkerRecording::from_dataset(
+        &br2_like(&arm, 4, 50, 99),
+        &MarkerNoise {
+            position: 0.005,
+            angle: 0.01,
+        },
+        7,
+    );
+    // the last frames of run 2 and the first of run 3
+    let mut rec = full.clone();
+    rec.frames = full.frames[90..110].to_vec();
+    rec.time = full.time[90..110].to_vec();
+    rec.truth = full.truth.as_ref().map(|t| t[90..110].to_vec());
+    let inputs = Inputs {
+        arm: &arm,
+        basis: Some(&basis),
+        guess: None,
+    };
+    for solver in [SolverKind::Lm, SolverKind::LmFull] {
+        let o = ReconstructOptions {
+            solver,
+            ..ReconstructOptions::default()
+        };
+        let warm = reconstruct(&inputs, &rec, &o).unwrap();
+        let cold = reconstruct(
+            &inputs,
+            &rec,
+            &ReconstructOptions {
+                warm_start: false,
+                ..o
+            },
+        )
+        .unwrap();
+        for (t, (w, c)) in warm
+            .reconstruction
+            .frames
+            .iter()
+            .zip(&cold.reconstruction.frames)
+            .enumerate()
+        {
+            assert!(
+                w.objective <= 1.01 * c.objective,
+                "{solver} frame {t}: warm J {} vs cold {}",
+                w.objective,
+                c.objective
+            );
+        }
+    }
+}

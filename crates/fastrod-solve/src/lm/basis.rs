@@ -211,6 +211,46 @@ impl<'b> BasisLm<'b> {
         self.has_covariance.then_some(&self.covariance[..])
     }
 
+    /// The minimised objective (`J`, or `J` with the Huber weight) at `coefficients` on
+    /// `frame`, for choosing between starts. Allocation-free.
+    ///
+    /// # Errors
+    /// [`SolveError::Frame`] or [`SolveError::Size`].
+    pub fn value_at(
+        &mut self,
+        frame: &MarkerFrame,
+        coefficients: &[f64],
+    ) -> Result<f64, SolveError> {
+        let basis = self.basis;
+        let p = basis.parameters();
+        if coefficients.len() != p {
+            return Err(SolveError::Size {
+                what: "the coefficient buffer",
+                expected: p,
+                got: coefficients.len(),
+            });
+        }
+        frame
+            .check_for(&basis.arm)
+            .map_err(|source| SolveError::Frame { frame: 0, source })?;
+        let terms = basis.objective.value_coefficients_prepared(
+            &basis.arm,
+            &basis.map,
+            coefficients,
+            frame,
+            &mut self.ws,
+        );
+        Ok(robust_value(
+            &basis.objective,
+            basis.arm.length(),
+            &terms,
+            frame,
+            &self.ws,
+            self.options.huber,
+            &mut self.trial_weights,
+        ))
+    }
+
     /// Minimises `J` over the coefficients from the start `coefficients`, which are
     /// overwritten with the answer. Only valid markers enter.
     ///

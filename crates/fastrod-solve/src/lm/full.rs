@@ -203,6 +203,35 @@ impl<'a> FullLm<'a> {
         &self.gradient
     }
 
+    /// The minimised objective (`J`, or `J` with the Huber weight) at `strain` on
+    /// `frame`, for choosing between starts. Allocation-free.
+    ///
+    /// # Errors
+    /// [`SolveError::Frame`] or [`SolveError::Size`].
+    pub fn value_at(&mut self, frame: &MarkerFrame, strain: &Strain) -> Result<f64, SolveError> {
+        let arm = self.arm;
+        if strain.elements() != arm.elements() || strain.kappa.len() + 1 != arm.elements() {
+            return Err(SolveError::Size {
+                what: "the strain field",
+                expected: arm.elements(),
+                got: strain.elements(),
+            });
+        }
+        frame
+            .check_for(arm)
+            .map_err(|source| SolveError::Frame { frame: 0, source })?;
+        let terms = self.objective.value(arm, strain, frame, &mut self.ws);
+        Ok(robust_value(
+            &self.objective,
+            arm.length(),
+            &terms,
+            frame,
+            &self.ws,
+            self.options.huber,
+            &mut self.trial_weights,
+        ))
+    }
+
     /// Minimises `J` over every free strain from the start `strain`, overwritten with the
     /// answer (its fixed components are set to the arm's rest values).
     ///
