@@ -155,6 +155,8 @@ pub struct BenchRow {
     pub latency: Vec<f64>,
     /// Normalised loss per reconstructed frame.
     pub normalized_loss: Vec<f64>,
+    /// Mean centreline error per reconstructed frame [m] (empty without ground truth).
+    pub centreline: Vec<f64>,
 }
 
 /// The comparison.
@@ -314,6 +316,22 @@ fn run_solver(
         .as_ref()
         .map(|tr| frames.iter().map(|&t| tr[t].clone()).collect());
     let summary = Summary::of(&reconstruction, &valid, truth.as_deref());
+    let centreline = truth.as_ref().map_or_else(Vec::new, |tr| {
+        reconstruction
+            .frames
+            .iter()
+            .zip(tr)
+            .filter(|(f, _)| !f.flagged)
+            .map(|(f, g)| {
+                let x = &f.posture.position;
+                x.iter()
+                    .zip(&g.posture.position)
+                    .map(|(a, b)| (*a - *b).norm())
+                    .sum::<f64>()
+                    / x.len() as f64
+            })
+            .collect()
+    });
     let eta = arm.eta();
     Ok(BenchRow {
         solver,
@@ -326,6 +344,7 @@ fn run_solver(
             .filter(|(f, _)| !f.flagged)
             .map(|(f, m)| f.objective / (eta * *m as f64))
             .collect(),
+        centreline,
         summary,
     })
 }
@@ -490,7 +509,8 @@ impl BenchReport {
     }
 
     /// The figure: time per frame on a log axis and the normalised loss, one box per
-    /// solver.
+    /// solver; with ground truth also the centreline error (a lower `J` is not a better
+    /// posture when a solver fits the markers' noise).
     #[must_use]
     pub fn figure(&self) -> Figure {
         let times = BoxPlot {
@@ -513,9 +533,26 @@ impl BenchReport {
                 .map(|r| (r.solver.label().to_string(), r.normalized_loss.clone()))
                 .collect(),
         };
+        let mut panels = vec![Panel::Boxes(times), Panel::Boxes(losses)];
+        if self.rows.iter().any(|r| !r.centreline.is_empty()) {
+            panels.push(Panel::Boxes(BoxPlot {
+                title: "centreline error against ground truth".into(),
+                y_label: "mean node error [mm]".into(),
+                log_y: true,
+                groups: self
+                    .rows
+                    .iter()
+                    .map(|r| {
+                        let mm = r.centreline.iter().map(|e| e * 1e3).collect();
+                        (r.solver.label().to_string(), mm)
+                    })
+                    .collect(),
+            }));
+        }
+        let columns = panels.len();
         Figure {
-            panels: vec![Panel::Boxes(times), Panel::Boxes(losses)],
-            columns: 2,
+            panels,
+            columns,
             panel_size: (760, 520),
         }
     }
