@@ -380,9 +380,9 @@ const GRAM_COLUMNS: usize = 8;
 /// Rows of `H` per block of the Gram kernel.
 const GRAM_ROWS: usize = 4;
 
-/// `H[j][l] += Σ_r G[r][j]·G[r][l]` for one `GRAM_ROWS × GRAM_COLUMNS` block of `H`
-/// (`j0..`, `l0..`), over the rows `rows` of `G` (row stride `stride`): eight independent
-/// accumulators, each entry of `H` written once.
+/// `Σ_r G[r][j]·G[r][l]` for one `GRAM_ROWS × GRAM_COLUMNS` block of `H` (`j0..`,
+/// `l0..`), over the rows `rows` of `G` (row stride `stride`): eight independent
+/// accumulators in registers.
 #[inline(always)]
 fn gram_block<const F: bool>(
     g: &[f64],
@@ -390,8 +390,8 @@ fn gram_block<const F: bool>(
     rows: Range<usize>,
     j0: usize,
     l0: usize,
-    acc: &mut [[f64; GRAM_COLUMNS]; GRAM_ROWS],
-) {
+) -> [[f64; GRAM_COLUMNS]; GRAM_ROWS] {
+    let mut acc = [[0.0; GRAM_COLUMNS]; GRAM_ROWS];
     for r in rows {
         let row = &g[r * stride..(r + 1) * stride];
         let cols: &[f64; GRAM_COLUMNS] = row[l0..l0 + GRAM_COLUMNS].try_into().expect("padded row");
@@ -403,6 +403,39 @@ fn gram_block<const F: bool>(
             }
         }
     }
+    acc
+}
+
+/// [`gram_block`] in its own function compiled for AVX2 + FMA when `fma` (inside the
+/// large assembly function the vectoriser leaves it scalar).
+#[inline]
+fn gram_block_dispatch(
+    fma: bool,
+    g: &[f64],
+    stride: usize,
+    rows: Range<usize>,
+    j0: usize,
+    l0: usize,
+) -> [[f64; GRAM_COLUMNS]; GRAM_ROWS] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn fused(
+            g: &[f64],
+            stride: usize,
+            rows: Range<usize>,
+            j0: usize,
+            l0: usize,
+        ) -> [[f64; GRAM_COLUMNS]; GRAM_ROWS] {
+            gram_block::<true>(g, stride, rows, j0, l0)
+        }
+        if fma {
+            // SAFETY: `fma` says the CPU has the features `fused` is compiled for.
+            return unsafe { fused(g, stride, rows, j0, l0) };
+        }
+    }
+    let _ = fma;
+    gram_block::<false>(g, stride, rows, j0, l0)
 }
 
 #[inline(always)]
@@ -463,6 +496,7 @@ fn assemble_body<const F: bool>(input: &Assembly<'_>, ws: &Workspace, out: &mut 
     }
     // H += GᵀG block by block over the upper triangle (the rotation rows only where both
     // columns rotate), then mirror
+    let fma = F && has_fma();
     let g = &out.rows;
     let position_rows = 0..3 * used;
     let all_rows = 0..nrows;
@@ -479,8 +513,7 @@ fn assemble_body<const F: bool>(input: &Assembly<'_>, ws: &Workspace, out: &mut 
             } else {
                 position_rows.clone()
             };
-            let mut acc = [[0.0; GRAM_COLUMNS]; GRAM_ROWS];
-            gram_block::<F>(g, stride, rows, j0, l0, &mut acc);
+            let acc = gram_block_dispatch(fma, g, stride, rows, j0, l0);
             for (a, row) in acc.iter().enumerate().take(p - j0) {
                 let j = j0 + a;
                 let hi = (l0 + GRAM_COLUMNS).min(p);
