@@ -475,7 +475,10 @@ impl<'a> FrameSolver<'a> {
                     solver: o.solver.name(),
                     needs: "a trained model (--model model.fastrod)",
                 })?;
-                let basis = setup.basis.expect("resolved with the model");
+                let basis = setup.basis.ok_or(SolveError::MissingInput {
+                    solver: o.solver.name(),
+                    needs: "the model's basis",
+                })?;
                 let refine = (o.solver == SolverKind::NnLm).then_some(o.refine);
                 Engine::Network(Box::new(Refiner::new(guess, basis, refine)?))
             }

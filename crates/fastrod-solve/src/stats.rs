@@ -1,7 +1,7 @@
 //! Summary statistics of a reconstruction: time per frame, losses, and the error against
 //! ground truth when the recording has it.
 
-use fastrod_core::{Arm, StrainComponent};
+use fastrod_core::Arm;
 use fastrod_io::{GroundTruth, Reconstruction};
 
 /// Order statistics of a sample (its finite values; NaN fields for an empty sample).
@@ -238,7 +238,6 @@ fn truth_errors(arm: &Arm, rec: &Reconstruction, truth: &[GroundTruth]) -> Truth
             (s / n as f64).sqrt()
         }
     };
-    let _ = StrainComponent::ALL;
     TruthErrors {
         centreline: Distribution::of(centre),
         tip: Distribution::of(tip),
