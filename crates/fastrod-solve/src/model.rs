@@ -38,6 +38,19 @@ impl GuessSession for ModelSession<'_> {
     }
 }
 
+impl<'a> Inputs<'a> {
+    /// A trained model's arm and network (its basis is taken from the network):
+    /// `bench_reconstruct(&Inputs::with_model(&model), &recording, &BenchOptions::default())`.
+    #[must_use]
+    pub fn with_model(model: &'a Model) -> Inputs<'a> {
+        Inputs {
+            arm: model.arm(),
+            basis: None,
+            guess: Some(model),
+        }
+    }
+}
+
 /// Reconstructs `recording` with a trained model: `nn`, `nn+lm`, and `lm` in the model's
 /// basis; `lm-full` and `fb` use only its arm.
 ///
@@ -48,12 +61,7 @@ pub fn reconstruct_with_model(
     recording: &MarkerRecording,
     options: &ReconstructOptions,
 ) -> Result<ReconstructionOutput, SolveError> {
-    let inputs = Inputs {
-        arm: model.arm(),
-        basis: None,
-        guess: Some(model),
-    };
-    reconstruct(&inputs, recording, options)
+    reconstruct(&Inputs::with_model(model), recording, options)
 }
 
 /// Reconstructs `recording` with `lm` in a PCA basis (or `lm-full`, `fb` on its arm).

@@ -110,6 +110,27 @@ fn occluded_markers_are_served_by_the_refinement_and_flagged_otherwise() {
         refiner.reconstruct(&rec.frames[7], &mut c),
         Err(SolveError::NoValidMarkers { .. })
     ));
+    // the bench with a model's inputs
+    let report = fastrod_solve::bench_reconstruct(
+        &Inputs::with_model(&model),
+        &rec,
+        &fastrod_solve::BenchOptions {
+            solvers: Some(vec![
+                fastrod_solve::BenchSolver::Nn,
+                fastrod_solve::BenchSolver::NnLm,
+            ]),
+            ..fastrod_solve::BenchOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        report
+            .row(fastrod_solve::BenchSolver::NnLm)
+            .unwrap()
+            .summary
+            .flagged,
+        1
+    );
     // nn and nn+lm need the model
     let e = reconstruct(
         &Inputs {
