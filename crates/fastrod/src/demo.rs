@@ -9,13 +9,17 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use fastrod_core::{Arm, MarkerNoise};
-use fastrod_io::{MarkerRecording, Reconstruction, StrainDataset, StrainFrame};
+use fastrod_io::{MarkerRecording, StrainDataset, StrainFrame};
 use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions};
 use fastrod_sim::{Protocol, RunOptions, Schedule, SimulationSetup, simulate_protocol};
 use thiserror::Error;
 
+use fastrod_solve::{
+    BenchOptions, BenchReport, Inputs, ReconstructOptions, ReconstructionOutput, SolverKind,
+    bench_reconstruct, format_seconds, reconstruct_with_model,
+};
+
 use crate::figures;
-use crate::reconstruct::{Solver, reconstruct_recording};
 
 /// Why the demo stopped.
 #[derive(Debug, Error)]
@@ -51,7 +55,7 @@ pub enum DemoError {
     Learn(#[from] fastrod_learn::LearnError),
     /// Reconstruction failed.
     #[error(transparent)]
-    Reconstruct(#[from] crate::reconstruct::ReconstructError),
+    Reconstruct(#[from] fastrod_solve::SolveError),
     /// A file could not be written.
     #[error(transparent)]
     Io(#[from] fastrod_io::IoError),
@@ -95,6 +99,9 @@ pub struct DemoOptions {
     pub noise: MarkerNoise,
     /// Seed of sampling, training and the recording's noise. (default: `0`)
     pub seed: u64,
+    /// Compare the solvers (nn, nn+lm, lm, lm-full, fb) on the held-out recording.
+    /// (default: `true`)
+    pub bench: bool,
     /// Show progress bars. (default: `true`)
     pub progress: bool,
 }
@@ -112,13 +119,14 @@ impl Default for DemoOptions {
             heldout_duration: 3.0,
             noise: MarkerNoise::REFERENCE,
             seed: 0,
+            bench: true,
             progress: true,
         }
     }
 }
 
 /// What the demo measured (also written to `report.txt`).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct DemoReport {
     /// The report text.
     pub text: String,
@@ -130,12 +138,15 @@ pub struct DemoReport {
     pub validation_loss: f64,
     /// The same loss at the true coefficients of the validation samples.
     pub noise_floor: f64,
-    /// Mean over frames of the mean centreline error of the held-out reconstruction [m].
+    /// Mean over frames of the mean centreline error of the held-out `nn+lm`
+    /// reconstruction [m].
     pub mean_centreline_error: f64,
     /// Mean over frames of the tip error [m].
     pub mean_tip_error: f64,
-    /// Median time per reconstructed frame [s].
+    /// Median time per reconstructed frame of `nn+lm` [s].
     pub median_latency: f64,
+    /// The solver comparison, when it ran.
+    pub bench: Option<BenchReport>,
     /// Files written.
     pub files: Vec<PathBuf>,
 }
@@ -185,20 +196,6 @@ fn dataset_of(setup: &SimulationSetup, outcome: &fastrod_sim::ProtocolOutcome) -
         arm: setup.arm.clone(),
         frames,
     }
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if s.is_empty() {
-        return f64::NAN;
-    }
-    s.sort_by(f64::total_cmp);
-    s[s.len() / 2]
-}
-
-fn mean(v: &[f64]) -> f64 {
-    let s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    s.iter().sum::<f64>() / s.len() as f64
 }
 
 /// Runs the demo (see the [module documentation](self)).
@@ -398,25 +395,6 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         .clone()
         .expect("a simulated recording carries ground truth");
 
-    let mut summaries = Vec::new();
-    let mut main_rec: Option<Reconstruction> = None;
-    for &solver in Solver::DEMO {
-        let rec = reconstruct_recording(&model, &recording, solver)?;
-        let err = figures::centreline_error(&rec, &truth);
-        let latency: Vec<f64> = rec.frames.iter().map(|f| f.latency_s).collect();
-        summaries.push((
-            solver,
-            mean(&err.mean),
-            mean(&err.tip),
-            median(&latency),
-            mean(&rec.frames.iter().map(|f| f.error).collect::<Vec<_>>()),
-        ));
-        main_rec = Some(rec);
-    }
-    let rec = main_rec.expect("a reconstruction ran");
-    let path = out.join("reconstruction.npz");
-    rec.write_npz(&path)?;
-    files.push(path);
     let l = setup.arm.length();
     say(
         &mut text,
@@ -425,21 +403,62 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             recording.len()
         ),
     );
-    for (solver, m, tip, lat, e) in &summaries {
+    let mut main: Option<ReconstructionOutput> = None;
+    for solver in [SolverKind::Nn, SolverKind::NnLm] {
+        // one thread, frames in order: the latencies of a live loop
+        let opts = ReconstructOptions {
+            solver,
+            parallel: false,
+            ..ReconstructOptions::default()
+        };
+        let out = reconstruct_with_model(&model, &recording, &opts)?;
+        let s = &out.summary;
+        let truth_errors = s.truth.as_ref().expect("the recording has ground truth");
         say(
             &mut text,
             format!(
-                "  {:<8} centreline error mean {:.2} mm ({:.2} % of L), tip {:.2} mm ({:.2} % of L); marker error e = {:.3e}; {:.2} µs per frame (median)",
+                "  {:<6} centreline error mean {:.2} mm ({:.2} % of L), tip {:.2} mm ({:.2} % of L), κ RMS {:.3} 1/m; J/(η·N_m) median {:.3e}; {} per frame (median), {:.1} iterations",
                 solver.name(),
-                m * 1e3,
-                100.0 * m / l,
-                tip * 1e3,
-                100.0 * tip / l,
-                e,
-                lat * 1e6
+                truth_errors.centreline.mean * 1e3,
+                100.0 * truth_errors.centreline.mean / l,
+                truth_errors.tip.mean * 1e3,
+                100.0 * truth_errors.tip.mean / l,
+                truth_errors.kappa_rms,
+                s.normalized_loss.median,
+                format_seconds(s.latency.median),
+                s.iterations.mean
             ),
         );
+        main = Some(out);
     }
+    let main = main.expect("nn+lm ran");
+    let rec = main.reconstruction;
+    let path = out.join("reconstruction.npz");
+    rec.write_npz(&path)?;
+    files.push(path);
+
+    // the comparison of the solvers on the same recording (FB on a few frames: it is slow)
+    let bench = if opts.bench {
+        let b = bench_reconstruct(
+            &Inputs::with_model(&model),
+            &recording,
+            &BenchOptions {
+                fb_cold_frames: 3,
+                fb_warm_frames: 5,
+                ..BenchOptions::default()
+            },
+        )?;
+        let path = out.join("bench.csv");
+        b.write_csv(&path)?;
+        files.push(path);
+        files.extend(b.write_figure(&out.join("bench"))?);
+        for line in b.table().lines() {
+            say(&mut text, format!("  {line}"));
+        }
+        Some(b)
+    } else {
+        None
+    };
 
     // 6. figures
     let n = rec.frames.len();
@@ -468,16 +487,17 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         source,
     })?;
     files.push(path);
-    let refined = summaries.last().expect("a solver ran");
+    let truth_errors = main.summary.truth.expect("the recording has ground truth");
     Ok(DemoReport {
         text,
         dataset_frames: dataset.len(),
         dataset_runs: outcome.runs.len(),
         validation_loss: h.best_validation_loss(),
         noise_floor: trained.noise_floor,
-        mean_centreline_error: refined.1,
-        mean_tip_error: refined.2,
-        median_latency: refined.3,
+        mean_centreline_error: truth_errors.centreline.mean,
+        mean_tip_error: truth_errors.tip.mean,
+        median_latency: main.summary.latency.median,
+        bench,
         files,
     })
 }

@@ -7,4 +7,3 @@
 pub mod demo;
 pub mod figures;
 pub mod progress;
-pub mod reconstruct;

@@ -43,6 +43,9 @@ pub struct Args {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Skip the comparison of the solvers (nn, nn+lm, lm, lm-full, fb).
+    #[arg(long)]
+    no_bench: bool,
     /// No progress output.
     #[arg(long)]
     quiet: bool,
@@ -69,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         heldout_duration: args.heldout_duration,
         noise,
         seed: args.seed,
+        bench: !args.no_bench,
         progress: !args.quiet,
     };
     let report = run_demo(&opts).context("the demo stopped")?;
