@@ -22,6 +22,8 @@ pub struct ReconstructedFrame {
     pub objective: f64,
     /// `e = Φ/N_m` over the valid markers.
     pub error: f64,
+    /// The normalised loss `J/(η·N_m)` over the valid markers.
+    pub normalized_loss: f64,
     /// Wall time of this frame [s].
     pub latency_s: f64,
     /// Solver iterations (0 for the network alone).
@@ -97,15 +99,10 @@ impl Reconstruction {
             &[t],
             self.frames.iter().map(|f| f.flagged).collect(),
         )?;
-        let eta = self.arm.eta();
-        let m = self.arm.marker_count() as f64;
         out.f64(
             "normalized_loss",
             &[t],
-            self.frames
-                .iter()
-                .map(|f| f.objective / (eta * m))
-                .collect(),
+            self.frames.iter().map(|f| f.normalized_loss).collect(),
         )?;
         out.string("solver", &self.solver)?;
         write_rod(&mut out, &self.arm)?;
@@ -149,6 +146,13 @@ impl Reconstruction {
         } else {
             None
         };
+        // files without the array: J over all markers (what it is when none is occluded)
+        let all_markers = arm.eta() * arm.marker_count() as f64;
+        let nl = if npz.has("normalized_loss") {
+            Some(npz.f64("normalized_loss", "")?)
+        } else {
+            None
+        };
         let solver = if npz.has("solver") {
             npz.string("solver", "")?
         } else {
@@ -161,6 +165,7 @@ impl Reconstruction {
                 coefficients: (0..p).map(|q| c[[i, q]]).collect(),
                 objective: j[i],
                 error: e[i],
+                normalized_loss: nl.as_ref().map_or(j[i] / all_markers, |a| a[i]),
                 latency_s: l[i],
                 iterations: it.as_ref().map_or(0, |a| u32::try_from(a[i]).unwrap_or(0)),
                 flagged: fl.as_ref().is_some_and(|a| a[i]),

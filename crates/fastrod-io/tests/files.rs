@@ -152,6 +152,7 @@ fn reconstruction_round_trips() {
         coefficients: vec![0.1, -0.2, 0.3],
         objective: 2.5,
         error: 1e-5,
+        normalized_loss: 2.5 / (1e4 * 3.0),
         latency_s: 2e-6,
         iterations: 2,
         flagged: false,

@@ -282,6 +282,7 @@ fn run_solver(
         coefficients: vec![0.0; p],
         objective: f64::NAN,
         error: f64::NAN,
+        normalized_loss: f64::NAN,
         latency_s: 0.0,
         iterations: 0,
         flagged: false,

@@ -275,6 +275,7 @@ pub fn reconstruct(
             coefficients: vec![0.0; p],
             objective: f64::NAN,
             error: f64::NAN,
+            normalized_loss: f64::NAN,
             latency_s: 0.0,
             iterations: 0,
             flagged: false,
@@ -536,6 +537,7 @@ impl<'a> FrameSolver<'a> {
             out.coefficients.fill(f64::NAN);
             out.objective = f64::NAN;
             out.error = f64::NAN;
+            out.normalized_loss = f64::NAN;
             out.iterations = 0;
             out.flagged = true;
             covariance.fill(f64::NAN);
@@ -597,6 +599,7 @@ impl<'a> FrameSolver<'a> {
         self.has_previous = true;
         out.objective = terms.value;
         out.error = terms.error();
+        out.normalized_loss = terms.normalized_loss();
         out.iterations = iterations;
         out.flagged = false;
         out.latency_s = start.elapsed().as_secs_f64();

@@ -216,6 +216,7 @@ mod tests {
                 coefficients: vec![],
                 objective: 1.0,
                 error: 1e-5 * (1.0 + t as f64),
+                normalized_loss: 1.0 / 3e4,
                 latency_s: 1e-6,
                 iterations: 0,
                 flagged: t == 7,
