@@ -40,7 +40,8 @@ pub use linalg::{Mat3, Vec3};
 pub use linear_map::{EnergyQuadratic, LinearMapError, LinearStrainMap};
 pub use noise::MarkerNoise;
 pub use objective::{
-    FrameError, MarkerFrame, MarkerJacobian, NormalEquations, Objective, ObjectiveTerms, Workspace,
+    BatchedObjective, BatchedScratch, BatchedTerms, FrameError, MarkerFrame, MarkerJacobian,
+    NormalEquations, Objective, ObjectiveTerms, Workspace,
 };
 pub use se3::Pose;
 pub use strain::{Strain, StrainComponent, StrainMask};

@@ -16,7 +16,8 @@
 
 use std::path::{Path, PathBuf};
 
-use fastrod_core::{Objective, Workspace};
+use fastrod_core::Objective;
+use fastrod_core::objective::batched::{BatchedObjective, BatchedScratch, F32x8, F64x4, Lanes};
 use fastrod_io::plot::{LineChart, Series};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -176,7 +177,10 @@ impl TrainOutcome {
 /// What every chunk of work reads.
 pub(crate) struct Context<'a> {
     pub set: &'a TrainingSet,
-    pub objective: Objective,
+    /// `J` and `∂J/∂α` of 8 samples at once in `f32` (training steps of an `f32` network).
+    pub physics32: BatchedObjective<F32x8>,
+    /// The same in `f64`, 4 samples at once (validation, noise floor, `f64` networks).
+    pub physics64: BatchedObjective<F64x4>,
     pub input_mean: Vec<f64>,
     pub input_std: Vec<f64>,
     pub output_mean: Vec<f64>,
@@ -185,23 +189,69 @@ pub(crate) struct Context<'a> {
     pub scale: f64,
 }
 
+impl<'a> Context<'a> {
+    pub fn new(
+        set: &'a TrainingSet,
+        objective: Objective,
+        input: (Vec<f64>, Vec<f64>),
+        output: (Vec<f64>, Vec<f64>),
+    ) -> Context<'a> {
+        let arm = set.basis.arm();
+        let map = set.basis.map();
+        Context {
+            set,
+            physics32: BatchedObjective::new(&objective, arm, map),
+            physics64: BatchedObjective::new(&objective, arm, map),
+            scale: 1.0 / (objective.eta() * arm.marker_count() as f64),
+            input_mean: input.0,
+            input_std: input.1,
+            output_mean: output.0,
+            output_std: output.1,
+        }
+    }
+}
+
+/// A network float type with the lanes its training steps evaluate the physics in: `f32`
+/// networks train on `f32` physics, 8 samples per lane vector (conventions: a network may
+/// compute in `f32` internally; the validation loss stays `f64`), `f64` networks (gradient
+/// checks) on `f64` physics.
+pub(crate) trait Physics: Real {
+    /// Lane vectors of this float type.
+    type Lanes: Lanes<Scalar = Self>;
+    /// The batched objective in these lanes.
+    fn objective<'c>(ctx: &'c Context<'_>) -> &'c BatchedObjective<Self::Lanes>;
+}
+
+impl Physics for f32 {
+    type Lanes = F32x8;
+    fn objective<'c>(ctx: &'c Context<'_>) -> &'c BatchedObjective<F32x8> {
+        &ctx.physics32
+    }
+}
+
+impl Physics for f64 {
+    type Lanes = F64x4;
+    fn objective<'c>(ctx: &'c Context<'_>) -> &'c BatchedObjective<F64x4> {
+        &ctx.physics64
+    }
+}
+
 /// Per-thread buffers of a training step or a validation pass.
-pub(crate) struct Chunk<T> {
+pub(crate) struct Chunk<T: Physics> {
     pub net: BatchScratch<T>,
-    ws: Workspace,
-    alpha: Vec<f64>,
-    dj: Vec<f64>,
+    /// Physics of a training step, in the network's precision.
+    physics: BatchedScratch<T::Lanes>,
+    /// Physics of a validation pass, in `f64`.
+    validation: BatchedScratch<F64x4>,
     pub grad: Vec<T>,
 }
 
-impl<T: Real> Chunk<T> {
+impl<T: Physics> Chunk<T> {
     pub fn new(net: &Mlp<T>, ctx: &Context<'_>, capacity: usize) -> Chunk<T> {
-        let p = net.outputs();
         Chunk {
             net: BatchScratch::new(net, capacity),
-            ws: Workspace::new(ctx.set.basis.arm()),
-            alpha: vec![0.0; p],
-            dj: vec![0.0; p],
+            physics: T::objective(ctx).scratch(),
+            validation: ctx.physics64.scratch(),
             grad: vec![T::ZERO; net.params().len()],
         }
     }
@@ -217,16 +267,15 @@ impl<T: Real> Chunk<T> {
         }
     }
 
-    fn alpha_of(&mut self, ctx: &Context<'_>, b: usize) {
-        let cap = self.net.capacity();
-        let y = self.net.output();
-        for (j, a) in self.alpha.iter_mut().enumerate() {
-            *a = ctx.output_mean[j] + ctx.output_std[j] * y[j * cap + b].to_f64();
-        }
-    }
-
     /// Forward, physics and backward of `samples`; sets `self.grad` to the gradient of
     /// `weight · Σ_b J_b/(η·N_m)` and returns `Σ_b J_b/(η·N_m)`.
+    ///
+    /// The physics runs on lane groups of `T::Lanes::LANES` samples (a partial last group
+    /// repeats its last sample in the spare lanes, whose results are dropped):
+    /// ```text
+    /// α_b = output_mean + output_std ⊙ y_b,   (J_b, ∂J/∂α_b)  by BatchedObjective
+    /// ∂ℒ/∂y_b = weight · output_std ⊙ ∂J/∂α_b / (η·N_m)
+    /// ```
     pub fn loss_and_gradient(
         &mut self,
         net: &Mlp<T>,
@@ -234,26 +283,41 @@ impl<T: Real> Chunk<T> {
         samples: &[usize],
         weight: f64,
     ) -> f64 {
-        let arm = ctx.set.basis.arm();
-        let map = ctx.set.basis.map();
         let cap = self.net.capacity();
         self.load_inputs(ctx, samples);
         net.forward_batch(&mut self.net, samples.len());
+        let physics = T::objective(ctx);
+        let lanes = T::Lanes::LANES;
+        let (om, os) = (&ctx.output_mean, &ctx.output_std);
         let mut total = 0.0;
-        for (b, &s) in samples.iter().enumerate() {
-            self.alpha_of(ctx, b);
-            let terms = ctx.objective.value_and_gradient_coefficients(
-                arm,
-                map,
-                &self.alpha,
-                &ctx.set.frames[s],
-                &mut self.ws,
-                &mut self.dj,
-            );
-            total += terms.value * ctx.scale;
+        for (g, group) in samples.chunks(lanes).enumerate() {
+            let b0 = g * lanes;
+            let last = group.len() - 1;
+            let y = self.net.output();
+            for (j, a) in self.physics.coefficients.iter_mut().enumerate() {
+                let (m, sd) = (T::from_f64(om[j]), T::from_f64(os[j]));
+                let row = &y[j * cap + b0..j * cap + b0 + group.len()];
+                for l in 0..lanes {
+                    a.set_lane(l, m + sd * row[l.min(last)]);
+                }
+            }
+            for l in 0..lanes {
+                self.physics
+                    .set_frame(l, &ctx.set.frames[group[l.min(last)]]);
+            }
+            let terms = physics.value_and_gradient(&mut self.physics);
+            for l in 0..group.len() {
+                total += terms.value.lane(l).to_f64() * ctx.scale;
+            }
             let up = self.net.output_gradient_mut();
-            for (j, g) in self.dj.iter().enumerate() {
-                up[j * cap + b] = T::from_f64(g * ctx.output_std[j] * ctx.scale * weight);
+            for (j, dj) in self.physics.gradient.iter().enumerate() {
+                let f = T::from_f64(os[j] * ctx.scale * weight);
+                for (l, u) in up[j * cap + b0..j * cap + b0 + group.len()]
+                    .iter_mut()
+                    .enumerate()
+                {
+                    *u = dj.lane(l) * f;
+                }
             }
         }
         self.grad.fill(T::ZERO);
@@ -261,24 +325,34 @@ impl<T: Real> Chunk<T> {
         total
     }
 
-    /// `Σ_b J_b/(η·N_m)` of `samples`, in batches of the capacity.
+    /// `Σ_b J_b/(η·N_m)` of `samples`, in batches of the capacity, the physics in `f64`
+    /// (`α = output_mean + output_std ⊙ y` widened from the network's output).
     pub fn loss(&mut self, net: &Mlp<T>, ctx: &Context<'_>, samples: &[usize]) -> f64 {
-        let arm = ctx.set.basis.arm();
-        let map = ctx.set.basis.map();
+        let cap = self.net.capacity();
+        let (om, os) = (&ctx.output_mean, &ctx.output_std);
+        let lanes = F64x4::LANES;
         let mut total = 0.0;
-        for batch in samples.chunks(self.net.capacity()) {
+        for batch in samples.chunks(cap) {
             self.load_inputs(ctx, batch);
             net.forward_batch(&mut self.net, batch.len());
-            for (b, &s) in batch.iter().enumerate() {
-                self.alpha_of(ctx, b);
-                let terms = ctx.objective.value_coefficients(
-                    arm,
-                    map,
-                    &self.alpha,
-                    &ctx.set.frames[s],
-                    &mut self.ws,
-                );
-                total += terms.value * ctx.scale;
+            let y = self.net.output();
+            for (g, group) in batch.chunks(lanes).enumerate() {
+                let b0 = g * lanes;
+                let last = group.len() - 1;
+                for (j, a) in self.validation.coefficients.iter_mut().enumerate() {
+                    for l in 0..lanes {
+                        let yv = y[j * cap + b0 + l.min(last)].to_f64();
+                        a.set_lane(l, om[j] + os[j] * yv);
+                    }
+                }
+                for l in 0..lanes {
+                    self.validation
+                        .set_frame(l, &ctx.set.frames[group[l.min(last)]]);
+                }
+                let terms = ctx.physics64.value(&mut self.validation);
+                for l in 0..group.len() {
+                    total += terms.value.lane(l) * ctx.scale;
+                }
             }
         }
         total
@@ -380,15 +454,12 @@ impl<'a> Setup<'a> {
         let (input_mean, input_std) = feature_scaling(set, &order);
         let template = Model::new(set.basis.clone(), opts.hidden.as_deref(), opts.seed)?;
         let (m, s) = template.output_scaling();
-        let ctx = Context {
+        let ctx = Context::new(
             set,
-            objective: Objective::with_eta(arm, eta),
-            input_mean,
-            input_std,
-            output_mean: m.to_vec(),
-            output_std: s.to_vec(),
-            scale: 1.0 / (eta * arm.marker_count() as f64),
-        };
+            Objective::with_eta(arm, eta),
+            (input_mean, input_std),
+            (m.to_vec(), s.to_vec()),
+        );
         Ok(Setup {
             ctx,
             train_idx: order,
@@ -627,27 +698,27 @@ fn feature_scaling(set: &TrainingSet, idx: &[usize]) -> (Vec<f64>, Vec<f64>) {
     (mean, std)
 }
 
-/// Mean `J/(η·N_m)` at the true coefficients.
+/// Mean `J/(η·N_m)` at the true coefficients (`f64` physics, 4 samples per lane vector).
 fn noise_floor(ctx: &Context<'_>, idx: &[usize]) -> f64 {
-    let arm = ctx.set.basis.arm();
+    let lanes = F64x4::LANES;
     let total: f64 = idx
         .par_chunks(1024)
         .map(|c| {
-            let mut ws = Workspace::new(arm);
-            c.iter()
-                .map(|&i| {
-                    ctx.objective
-                        .value_coefficients(
-                            arm,
-                            ctx.set.basis.map(),
-                            ctx.set.coefficients_of(i),
-                            &ctx.set.frames[i],
-                            &mut ws,
-                        )
-                        .value
-                        * ctx.scale
-                })
-                .sum::<f64>()
+            let mut scratch = ctx.physics64.scratch();
+            let mut sum = 0.0;
+            for group in c.chunks(lanes) {
+                let last = group.len() - 1;
+                for l in 0..lanes {
+                    let i = group[l.min(last)];
+                    scratch.set_coefficients(l, ctx.set.coefficients_of(i));
+                    scratch.set_frame(l, &ctx.set.frames[i]);
+                }
+                let terms = ctx.physics64.value(&mut scratch);
+                for l in 0..group.len() {
+                    sum += terms.value.lane(l) * ctx.scale;
+                }
+            }
+            sum
         })
         .sum();
     total / idx.len() as f64
@@ -702,15 +773,12 @@ mod tests {
         let (im, is) = feature_scaling(&set, &idx);
         let model = Model::new(basis.clone(), Some(&[12, 8]), 3).unwrap();
         let (om, os) = model.output_scaling();
-        let ctx = Context {
-            set: &set,
-            objective: Objective::new(&arm),
-            input_mean: im,
-            input_std: is,
-            output_mean: om.to_vec(),
-            output_std: os.to_vec(),
-            scale: 1.0 / (arm.eta() * arm.marker_count() as f64),
-        };
+        let ctx = Context::new(
+            &set,
+            Objective::new(&arm),
+            (im, is),
+            (om.to_vec(), os.to_vec()),
+        );
         let mut net: Mlp<f64> = model.network().cast();
         // move away from the initialisation so that every layer matters
         let mut rng = ChaCha8Rng::seed_from_u64(9);

@@ -2,11 +2,13 @@
 //! forward-mode Jacobian of the marker residuals (conventions §4).
 
 mod adjoint;
+pub mod batched;
 mod energy;
 mod frame;
 mod jacobian;
 mod mismatch;
 
+pub use batched::{BatchedObjective, BatchedScratch, BatchedTerms, F32x8, F64x4, Lanes};
 pub use energy::{energy, energy_weights};
 pub use frame::{FrameError, MarkerFrame, ORTHONORMAL_TOLERANCE};
 pub use jacobian::{MarkerJacobian, NormalEquations, marker_residual_jacobian, residuals};
