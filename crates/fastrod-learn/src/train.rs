@@ -26,7 +26,7 @@ use rayon::prelude::*;
 
 use crate::LearnError;
 use crate::model::{Model, TrainingSummary};
-use crate::network::{Adam, BatchScratch, Mlp, Real};
+use crate::network::{Adam, BatchScratch, InferenceNet, Mlp, Real};
 use crate::sample::{TrainingSet, progress_bar};
 
 /// Options of [`train`].
@@ -256,19 +256,27 @@ impl<T: Physics> Chunk<T> {
         }
     }
 
+    /// The network input of `samples`, `[sample][feature]`:
+    /// `u = (f − input_mean)/input_std`.
     fn load_inputs(&mut self, ctx: &Context<'_>, samples: &[usize]) {
-        let cap = self.net.capacity();
+        let d = ctx.input_mean.len();
         let input = self.net.input_mut();
-        for (b, &s) in samples.iter().enumerate() {
+        for (row, &s) in input.chunks_exact_mut(d).zip(samples) {
             let f = ctx.set.features_of(s);
-            for (i, v) in f.iter().enumerate() {
-                input[i * cap + b] = T::from_f64((v - ctx.input_mean[i]) / ctx.input_std[i]);
+            for (((u, v), m), sd) in row
+                .iter_mut()
+                .zip(f)
+                .zip(&ctx.input_mean)
+                .zip(&ctx.input_std)
+            {
+                *u = T::from_f64((v - m) / sd);
             }
         }
     }
 
     /// Forward, physics and backward of `samples`; sets `self.grad` to the gradient of
-    /// `weight · Σ_b J_b/(η·N_m)` and returns `Σ_b J_b/(η·N_m)`.
+    /// `weight · Σ_b J_b/(η·N_m)` and returns `Σ_b J_b/(η·N_m)`. `fast` is `net` laid out
+    /// for the forward pass.
     ///
     /// The physics runs on lane groups of `T::Lanes::LANES` samples (a partial last group
     /// repeats its last sample in the spare lanes, whose results are dropped):
@@ -279,16 +287,17 @@ impl<T: Physics> Chunk<T> {
     pub fn loss_and_gradient(
         &mut self,
         net: &Mlp<T>,
+        fast: &InferenceNet<T>,
         ctx: &Context<'_>,
         samples: &[usize],
         weight: f64,
     ) -> f64 {
-        let cap = self.net.capacity();
         self.load_inputs(ctx, samples);
-        net.forward_batch(&mut self.net, samples.len());
+        fast.forward_batch(&mut self.net, samples.len());
         let physics = T::objective(ctx);
         let lanes = T::Lanes::LANES;
         let (om, os) = (&ctx.output_mean, &ctx.output_std);
+        let p = om.len();
         let mut total = 0.0;
         for (g, group) in samples.chunks(lanes).enumerate() {
             let b0 = g * lanes;
@@ -296,9 +305,8 @@ impl<T: Physics> Chunk<T> {
             let y = self.net.output();
             for (j, a) in self.physics.coefficients.iter_mut().enumerate() {
                 let (m, sd) = (T::from_f64(om[j]), T::from_f64(os[j]));
-                let row = &y[j * cap + b0..j * cap + b0 + group.len()];
                 for l in 0..lanes {
-                    a.set_lane(l, m + sd * row[l.min(last)]);
+                    a.set_lane(l, m + sd * y[(b0 + l.min(last)) * p + j]);
                 }
             }
             for l in 0..lanes {
@@ -312,11 +320,8 @@ impl<T: Physics> Chunk<T> {
             let up = self.net.output_gradient_mut();
             for (j, dj) in self.physics.gradient.iter().enumerate() {
                 let f = T::from_f64(os[j] * ctx.scale * weight);
-                for (l, u) in up[j * cap + b0..j * cap + b0 + group.len()]
-                    .iter_mut()
-                    .enumerate()
-                {
-                    *u = dj.lane(l) * f;
+                for l in 0..group.len() {
+                    up[(b0 + l) * p + j] = dj.lane(l) * f;
                 }
             }
         }
@@ -325,23 +330,30 @@ impl<T: Physics> Chunk<T> {
         total
     }
 
-    /// `Σ_b J_b/(η·N_m)` of `samples`, in batches of the capacity, the physics in `f64`
-    /// (`α = output_mean + output_std ⊙ y` widened from the network's output).
-    pub fn loss(&mut self, net: &Mlp<T>, ctx: &Context<'_>, samples: &[usize]) -> f64 {
+    /// `J_b/(η·N_m)` of each of `samples` into `out`, in batches of the capacity, the
+    /// physics in `f64` (`α = output_mean + output_std ⊙ y` widened from the network's
+    /// output).
+    pub fn losses(
+        &mut self,
+        fast: &InferenceNet<T>,
+        ctx: &Context<'_>,
+        samples: &[usize],
+        out: &mut [f64],
+    ) {
         let cap = self.net.capacity();
         let (om, os) = (&ctx.output_mean, &ctx.output_std);
+        let p = om.len();
         let lanes = F64x4::LANES;
-        let mut total = 0.0;
-        for batch in samples.chunks(cap) {
+        for (batch, out) in samples.chunks(cap).zip(out.chunks_mut(cap)) {
             self.load_inputs(ctx, batch);
-            net.forward_batch(&mut self.net, batch.len());
+            fast.forward_batch(&mut self.net, batch.len());
             let y = self.net.output();
-            for (g, group) in batch.chunks(lanes).enumerate() {
+            for (g, (group, out)) in batch.chunks(lanes).zip(out.chunks_mut(lanes)).enumerate() {
                 let b0 = g * lanes;
                 let last = group.len() - 1;
                 for (j, a) in self.validation.coefficients.iter_mut().enumerate() {
                     for l in 0..lanes {
-                        let yv = y[j * cap + b0 + l.min(last)].to_f64();
+                        let yv = y[(b0 + l.min(last)) * p + j].to_f64();
                         a.set_lane(l, om[j] + os[j] * yv);
                     }
                 }
@@ -350,12 +362,19 @@ impl<T: Physics> Chunk<T> {
                         .set_frame(l, &ctx.set.frames[group[l.min(last)]]);
                 }
                 let terms = ctx.physics64.value(&mut self.validation);
-                for l in 0..group.len() {
-                    total += terms.value.lane(l) * ctx.scale;
+                for (l, o) in out.iter_mut().enumerate() {
+                    *o = terms.value.lane(l) * ctx.scale;
                 }
             }
         }
-        total
+    }
+
+    /// `Σ_b J_b/(η·N_m)` of `samples` (see [`losses`](Self::losses)), summed in order.
+    #[cfg(test)]
+    pub fn loss(&mut self, fast: &InferenceNet<T>, ctx: &Context<'_>, samples: &[usize]) -> f64 {
+        let mut out = vec![0.0; samples.len()];
+        self.losses(fast, ctx, samples, &mut out);
+        out.iter().sum()
     }
 }
 
@@ -480,6 +499,11 @@ impl<'a> Setup<'a> {
 pub struct Trainer<'s, 'a> {
     setup: &'s Setup<'a>,
     net: Mlp<f32>,
+    /// `net` laid out for the forward pass, refreshed after every step.
+    fast: InferenceNet<f32>,
+    /// Per validation sample, its loss (summed in order: the same total on any number of
+    /// threads).
+    val_losses: Vec<f64>,
     adam: Adam<f32>,
     chunks: Vec<Chunk<f32>>,
     grad: Vec<f32>,
@@ -515,6 +539,8 @@ impl<'s, 'a> Trainer<'s, 'a> {
             setup,
             adam: Adam::new(net.params().len(), opts.learning_rate),
             grad: vec![0.0; net.params().len()],
+            fast: InferenceNet::new(&net),
+            val_losses: vec![0.0; setup.val_idx.len()],
             net,
             chunks,
             order: setup.train_idx.clone(),
@@ -547,14 +573,14 @@ impl<'s, 'a> Trainer<'s, 'a> {
         for batch in self.order.chunks(self.batch_size) {
             let weight = 1.0 / batch.len() as f64;
             let part = batch.len().div_ceil(self.threads);
-            let net = &self.net;
+            let (net, fast) = (&self.net, &self.fast);
             let loss: f64 = if self.threads == 1 {
-                self.chunks[0].loss_and_gradient(net, ctx, batch, weight)
+                self.chunks[0].loss_and_gradient(net, fast, ctx, batch, weight)
             } else {
                 self.chunks
                     .par_iter_mut()
                     .zip(batch.par_chunks(part))
-                    .map(|(c, s)| c.loss_and_gradient(net, ctx, s, weight))
+                    .map(|(c, s)| c.loss_and_gradient(net, fast, ctx, s, weight))
                     .sum()
             };
             let loss = loss / batch.len() as f64;
@@ -569,6 +595,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
                 }
             }
             self.adam.step(self.net.params_mut(), &self.grad);
+            self.fast.refresh(&self.net);
             losses.push(loss);
             bar.inc(1);
         }
@@ -578,10 +605,11 @@ impl<'s, 'a> Trainer<'s, 'a> {
     /// Mean loss over the validation split.
     pub fn validation_loss(&mut self) -> f64 {
         validation_loss(
-            &self.net,
+            &self.fast,
             &self.setup.ctx,
             &mut self.chunks,
             &self.setup.val_idx,
+            &mut self.val_losses,
         )
     }
 
@@ -724,24 +752,25 @@ fn noise_floor(ctx: &Context<'_>, idx: &[usize]) -> f64 {
     total / idx.len() as f64
 }
 
-/// Mean validation loss, the samples split over `chunks`.
+/// Mean validation loss, the samples split over `chunks`; the per-sample losses are
+/// summed in sample order, so the mean does not depend on the number of threads.
 fn validation_loss(
-    net: &Mlp<f32>,
+    fast: &InferenceNet<f32>,
     ctx: &Context<'_>,
     chunks: &mut [Chunk<f32>],
     idx: &[usize],
+    out: &mut [f64],
 ) -> f64 {
     let per = idx.len().div_ceil(chunks.len());
-    let total: f64 = if chunks.len() == 1 {
-        chunks[0].loss(net, ctx, idx)
+    if chunks.len() == 1 {
+        chunks[0].losses(fast, ctx, idx, out);
     } else {
         chunks
             .par_iter_mut()
-            .zip(idx.par_chunks(per))
-            .map(|(c, part)| c.loss(net, ctx, part))
-            .sum()
-    };
-    total / idx.len() as f64
+            .zip(idx.par_chunks(per).zip(out.par_chunks_mut(per)))
+            .for_each(|(c, (part, out))| c.losses(fast, ctx, part, out));
+    }
+    out.iter().sum::<f64>() / idx.len() as f64
 }
 
 #[cfg(test)]
@@ -787,8 +816,8 @@ mod tests {
         }
         let mut chunk = Chunk::new(&net, &ctx, 6);
         let w = 1.0 / 6.0;
-        let loss = |n: &Mlp<f64>, c: &mut Chunk<f64>| c.loss(n, &ctx, &idx) * w;
-        let l0 = chunk.loss_and_gradient(&net, &ctx, &idx, w) * w;
+        let loss = |n: &Mlp<f64>, c: &mut Chunk<f64>| c.loss(&InferenceNet::new(n), &ctx, &idx) * w;
+        let l0 = chunk.loss_and_gradient(&net, &InferenceNet::new(&net), &ctx, &idx, w) * w;
         assert!((l0 - loss(&net, &mut chunk)).abs() < 1e-12 * l0.abs());
         let g = chunk.grad.clone();
         let count = net.params().len();

@@ -29,7 +29,7 @@ pub struct Mlp<T> {
 
 /// `σ(z) = 1/(1 + e^{−z})`.
 #[inline(always)]
-fn sigmoid<T: Real>(z: T) -> T {
+pub(crate) fn sigmoid<T: Real>(z: T) -> T {
     T::ONE / (T::ONE + (-z).exp_fast())
 }
 
@@ -201,15 +201,19 @@ impl<T: Real> Mlp<T> {
     }
 }
 
-/// Buffers of the batched passes for batches of up to `capacity` samples.
+/// Buffers of the batched passes for batches of up to `capacity` samples, sample-major
+/// (`[sample][feature]`, row stride = the layer's width), so that every inner loop of the
+/// forward pass, of `δ` and of `∂ℒ/∂W` is an axpy along a layer (no reduction across
+/// samples, which the compiler could not vectorise).
 #[derive(Clone, Debug)]
 pub struct BatchScratch<T> {
     capacity: usize,
-    /// Per layer `l = 0..=L`, the activations `a_l` `[feature][sample]` (`a_0` is the input,
-    /// `a_L` the output `y`).
-    act: Vec<Vec<T>>,
+    /// Layer widths.
+    pub(crate) sizes: Vec<usize>,
+    /// Per layer `l = 0..=L`, the activations `a_l` (`a_0` is the input, `a_L` the output `y`).
+    pub(crate) act: Vec<Vec<T>>,
     /// Per hidden layer, `σ(z_l)`.
-    sig: Vec<Vec<T>>,
+    pub(crate) sig: Vec<Vec<T>>,
     /// Two `δ` buffers of the widest layer.
     delta: [Vec<T>; 2],
 }
@@ -221,6 +225,7 @@ impl<T: Real> BatchScratch<T> {
         let s = net.sizes();
         BatchScratch {
             capacity,
+            sizes: s.to_vec(),
             act: s.iter().map(|w| vec![T::ZERO; w * capacity]).collect(),
             sig: s[1..s.len() - 1]
                 .iter()
@@ -239,48 +244,36 @@ impl<T: Real> BatchScratch<T> {
         self.capacity
     }
 
-    /// The input `[feature][sample]` (row stride = capacity): fill before the forward pass.
+    /// The input `[sample][feature]` (row stride = inputs): fill before the forward pass.
     pub fn input_mut(&mut self) -> &mut [T] {
         &mut self.act[0]
     }
 
-    /// The output `y` `[output][sample]` (row stride = capacity) after the forward pass.
+    /// The output `y` `[sample][output]` (row stride = outputs) after the forward pass.
     #[must_use]
     pub fn output(&self) -> &[T] {
         self.act.last().expect("layers")
     }
 
-    /// The upstream gradient buffer `δ_L` `[output][sample]` (row stride = capacity):
-    /// fill before the backward pass.
+    /// The upstream gradient buffer `δ_L` `[sample][output]` (row stride = outputs): fill
+    /// before the backward pass.
     pub fn output_gradient_mut(&mut self) -> &mut [T] {
-        &mut self.delta[0]
+        let p = *self.sizes.last().expect("layers");
+        &mut self.delta[0][..p * self.capacity]
     }
 }
 
 impl<T: Real> Mlp<T> {
-    /// Forward pass of the first `batch` samples of `s`'s input.
+    /// Backward pass after [`InferenceNet::forward_batch`](crate::network::InferenceNet::forward_batch)
+    /// of this network: adds `∂ℒ/∂θ` to `grad` (one entry per parameter) for the upstream
+    /// gradient in [`BatchScratch::output_gradient_mut`]. Overwrites the `δ` buffers.
     ///
     /// # Panics
-    /// If `batch` exceeds the capacity of `s`.
-    pub fn forward_batch(&self, s: &mut BatchScratch<T>, batch: usize) {
-        assert!(batch <= s.capacity, "batch larger than the scratch");
-        #[cfg(target_arch = "x86_64")]
-        if has_fma() {
-            // SAFETY: the CPU has the features the function is compiled for.
-            unsafe { forward_batch_fma(self, s, batch) };
-            return;
-        }
-        forward_batch_body::<T, false>(self, s, batch);
-    }
-
-    /// Backward pass after [`forward_batch`](Self::forward_batch): adds `∂ℒ/∂θ` to `grad`
-    /// (one entry per parameter) for the upstream gradient in
-    /// [`BatchScratch::output_gradient_mut`]. Overwrites the `δ` buffers.
-    ///
-    /// # Panics
-    /// If `grad` has the wrong length or `batch` exceeds the capacity.
+    /// If `grad` has the wrong length, `batch` exceeds the capacity or the scratch was made
+    /// for another architecture.
     pub fn backward_batch(&self, s: &mut BatchScratch<T>, batch: usize, grad: &mut [T]) {
         assert!(batch <= s.capacity, "batch larger than the scratch");
+        assert_eq!(s.sizes, self.sizes, "scratch made for another network");
         assert_eq!(grad.len(), self.params.len(), "one gradient per parameter");
         #[cfg(target_arch = "x86_64")]
         if has_fma() {
@@ -293,14 +286,8 @@ impl<T: Real> Mlp<T> {
 }
 
 #[cfg(target_arch = "x86_64")]
-fn has_fma() -> bool {
+pub(crate) fn has_fma() -> bool {
     std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn forward_batch_fma<T: Real>(m: &Mlp<T>, s: &mut BatchScratch<T>, batch: usize) {
-    forward_batch_body::<T, true>(m, s, batch);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -314,35 +301,48 @@ unsafe fn backward_batch_fma<T: Real>(
     backward_batch_body::<T, true>(m, s, batch, grad);
 }
 
+/// `y += a₀x₀ + a₁x₁ + a₂x₂ + a₃x₃` (in that order), elementwise: four rows per pass over
+/// `y`, so that each element is loaded and stored once per four products.
 #[inline(always)]
-fn forward_batch_body<T: Real, const F: bool>(m: &Mlp<T>, s: &mut BatchScratch<T>, batch: usize) {
-    let cap = s.capacity;
-    let last = m.layers() - 1;
-    for l in 0..=last {
-        let (w, bias) = m.layer(l);
-        let (ni, no) = (m.sizes[l], m.sizes[l + 1]);
-        let (before, after) = s.act.split_at_mut(l + 1);
-        let input = &before[l];
-        let out = &mut after[0];
-        for o in 0..no {
-            let z = &mut out[o * cap..o * cap + batch];
-            z.fill(bias[o]);
-            for i in 0..ni {
-                let wi = w[o * ni + i];
-                let x = &input[i * cap..i * cap + batch];
-                for (zb, xb) in z.iter_mut().zip(x) {
-                    *zb = wi.madd::<F>(*xb, *zb);
-                }
-            }
-            if l != last {
-                let sg = &mut s.sig[l][o * cap..o * cap + batch];
-                for (zb, sb) in z.iter_mut().zip(sg.iter_mut()) {
-                    let sv = sigmoid(*zb);
-                    *sb = sv;
-                    *zb *= sv;
-                }
-            }
-        }
+pub(crate) fn axpy4<T: Real, const F: bool>(y: &mut [T], a: [T; 4], x: [&[T]; 4]) {
+    let n = y.len();
+    let (x0, x1, x2, x3) = (&x[0][..n], &x[1][..n], &x[2][..n], &x[3][..n]);
+    for ((((yo, v0), v1), v2), v3) in y.iter_mut().zip(x0).zip(x1).zip(x2).zip(x3) {
+        *yo = v3.madd::<F>(
+            a[3],
+            v2.madd::<F>(a[2], v1.madd::<F>(a[1], v0.madd::<F>(a[0], *yo))),
+        );
+    }
+}
+
+/// `y += a·x`, elementwise.
+#[inline(always)]
+pub(crate) fn axpy<T: Real, const F: bool>(y: &mut [T], a: T, x: &[T]) {
+    let n = y.len();
+    for (yo, v) in y.iter_mut().zip(&x[..n]) {
+        *yo = v.madd::<F>(a, *yo);
+    }
+}
+
+/// `y += Σ_k a_k·rows(k)` for `k = 0..a.len()`, in order, four at a time.
+#[inline(always)]
+pub(crate) fn axpy_rows<'r, T: Real, const F: bool>(
+    y: &mut [T],
+    a: &[T],
+    rows: impl Fn(usize) -> &'r [T],
+) {
+    let mut k = 0;
+    while k + 4 <= a.len() {
+        axpy4::<T, F>(
+            y,
+            [a[k], a[k + 1], a[k + 2], a[k + 3]],
+            [rows(k), rows(k + 1), rows(k + 2), rows(k + 3)],
+        );
+        k += 4;
+    }
+    while k < a.len() {
+        axpy::<T, F>(y, a[k], rows(k));
+        k += 1;
     }
 }
 
@@ -353,42 +353,56 @@ fn backward_batch_body<T: Real, const F: bool>(
     batch: usize,
     grad: &mut [T],
 ) {
-    let cap = s.capacity;
     let [d_cur, d_prev] = &mut s.delta;
+    let mut coeff = [T::ZERO; 4];
     for l in (0..m.layers()).rev() {
         let (ni, no) = (m.sizes[l], m.sizes[l + 1]);
         let off = m.offset(l);
         let (w, _) = m.layer(l);
         let (gw, gb) = grad[off..off + ni * no + no].split_at_mut(ni * no);
         let input = &s.act[l];
-        for o in 0..no {
-            let d = &d_cur[o * cap..o * cap + batch];
-            let mut sb = T::ZERO;
-            for v in d {
-                sb += *v;
+        // ∂ℒ/∂b_l = Σ_b δ_b
+        for d in d_cur[..batch * no].chunks_exact(no) {
+            for (g, v) in gb.iter_mut().zip(d) {
+                *g += *v;
             }
-            gb[o] += sb;
-            for i in 0..ni {
-                let x = &input[i * cap..i * cap + batch];
-                gw[o * ni + i] += dot_lanes::<T, F>(d, x);
+        }
+        // ∂ℒ/∂W_l = Σ_b δ_b a_bᵀ: row o gains Σ_b δ_b[o]·a_b, four samples per pass
+        let mut b = 0;
+        while b + 4 <= batch {
+            let rows = [
+                &input[b * ni..(b + 1) * ni],
+                &input[(b + 1) * ni..(b + 2) * ni],
+                &input[(b + 2) * ni..(b + 3) * ni],
+                &input[(b + 3) * ni..(b + 4) * ni],
+            ];
+            for (o, g) in gw.chunks_exact_mut(ni).enumerate() {
+                for (k, c) in coeff.iter_mut().enumerate() {
+                    *c = d_cur[(b + k) * no + o];
+                }
+                axpy4::<T, F>(g, coeff, rows);
             }
+            b += 4;
+        }
+        while b < batch {
+            let row = &input[b * ni..(b + 1) * ni];
+            for (o, g) in gw.chunks_exact_mut(ni).enumerate() {
+                axpy::<T, F>(g, d_cur[b * no + o], row);
+            }
+            b += 1;
         }
         if l == 0 {
             break;
         }
-        // δ_{l−1} = (W_lᵀ δ_l) ⊙ silu'(z_{l−1})
-        for i in 0..ni {
-            let dp = &mut d_prev[i * cap..i * cap + batch];
+        // δ_{l−1} = (W_lᵀ δ_l) ⊙ silu'(z_{l−1}): per sample, the rows of W_l weighted by δ
+        let sig = &s.sig[l - 1];
+        for b in 0..batch {
+            let dp = &mut d_prev[b * ni..(b + 1) * ni];
             dp.fill(T::ZERO);
-            for o in 0..no {
-                let wi = w[o * ni + i];
-                let d = &d_cur[o * cap..o * cap + batch];
-                for (pb, db) in dp.iter_mut().zip(d) {
-                    *pb = wi.madd::<F>(*db, *pb);
-                }
-            }
-            let sg = &s.sig[l - 1][i * cap..i * cap + batch];
-            let a = &input[i * cap..i * cap + batch];
+            let d = &d_cur[b * no..(b + 1) * no];
+            axpy_rows::<T, F>(dp, d, |o| &w[o * ni..(o + 1) * ni]);
+            let sg = &sig[b * ni..(b + 1) * ni];
+            let a = &input[b * ni..(b + 1) * ni];
             for ((pb, sv), av) in dp.iter_mut().zip(sg).zip(a) {
                 *pb *= *sv + *av * (T::ONE - *sv);
             }
@@ -397,34 +411,10 @@ fn backward_batch_body<T: Real, const F: bool>(
     }
 }
 
-/// `Σ_b d_b·x_b` with eight independent partial sums, so that the reduction vectorises
-/// (a single running sum must be kept in order).
-#[inline(always)]
-fn dot_lanes<T: Real, const F: bool>(d: &[T], x: &[T]) -> T {
-    const L: usize = 8;
-    let mut acc = [T::ZERO; L];
-    let (dc, dr) = d.split_at(d.len() - d.len() % L);
-    let (xc, xr) = x.split_at(dc.len());
-    for (db, xb) in dc.chunks_exact(L).zip(xc.chunks_exact(L)) {
-        for k in 0..L {
-            acc[k] = db[k].madd::<F>(xb[k], acc[k]);
-        }
-    }
-    let mut s = T::ZERO;
-    for (a, b) in dr.iter().zip(xr) {
-        s = a.madd::<F>(*b, s);
-    }
-    let (lo, hi) = acc.split_at(L / 2);
-    let mut half = [T::ZERO; L / 2];
-    for k in 0..L / 2 {
-        half[k] = lo[k] + hi[k];
-    }
-    s + (half[0] + half[2]) + (half[1] + half[3])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::network::InferenceNet;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -474,11 +464,9 @@ mod tests {
             .map(|_| (0..7).map(|_| rng.random_range(-2.0..2.0)).collect())
             .collect();
         for (b, x) in xs.iter().enumerate() {
-            for (i, v) in x.iter().enumerate() {
-                s.input_mut()[i * 6 + b] = *v;
-            }
+            s.input_mut()[b * 7..(b + 1) * 7].copy_from_slice(x);
         }
-        m.forward_batch(&mut s, 5);
+        InferenceNet::new(&m).forward_batch(&mut s, 5);
         let mut buffers = [vec![0.0; m.widest()], vec![0.0; m.widest()]];
         let mut out = vec![0.0; 3];
         for (b, x) in xs.iter().enumerate() {
@@ -486,7 +474,7 @@ mod tests {
             m.forward_one(x, &mut buffers, &mut out);
             for o in 0..3 {
                 assert!((out[o] - want[o]).abs() < 1e-14);
-                assert!((s.output()[o * 6 + b] - want[o]).abs() < 1e-14);
+                assert!((s.output()[b * 3 + o] - want[o]).abs() < 1e-14);
             }
         }
     }
@@ -497,7 +485,7 @@ mod tests {
     fn backward_matches_finite_differences() {
         let mut rng = ChaCha8Rng::seed_from_u64(2);
         let m = net(&mut rng);
-        let batch = 4;
+        let batch = 6;
         let xs: Vec<Vec<f64>> = (0..batch)
             .map(|_| (0..7).map(|_| rng.random_range(-2.0..2.0)).collect())
             .collect();
@@ -519,15 +507,13 @@ mod tests {
         };
         let mut s = BatchScratch::new(&m, batch);
         for (b, x) in xs.iter().enumerate() {
-            for (i, v) in x.iter().enumerate() {
-                s.input_mut()[i * batch + b] = *v;
-            }
+            s.input_mut()[b * 7..(b + 1) * 7].copy_from_slice(x);
         }
-        m.forward_batch(&mut s, batch);
+        InferenceNet::new(&m).forward_batch(&mut s, batch);
         let y = s.output().to_vec();
         for b in 0..batch {
             for o in 0..3 {
-                s.output_gradient_mut()[o * batch + b] = c[b][o] + y[o * batch + b];
+                s.output_gradient_mut()[b * 3 + o] = c[b][o] + y[b * 3 + o];
             }
         }
         let mut g = vec![0.0; m.params().len()];
