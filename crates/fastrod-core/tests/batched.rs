@@ -4,7 +4,7 @@
 //! round-off, `f32` lanes to single precision.
 
 use fastrod_core::objective::batched::{
-    BatchedObjective, BatchedTerms, F32x8, F64x4, LaneScalar, Lanes,
+    BatchedObjective, BatchedTerms, F32x8, F64x4, LaneScalar, Lanes, LinearPosture,
 };
 use fastrod_core::{
     Arm, LinearStrainMap, MarkerFrame, Objective, Strain, StrainComponent, Vec3, Workspace, so3,
@@ -272,5 +272,43 @@ fn large_rotation_steps_take_the_libm_path() {
         let (v, g) = compare::<F64x4>(&arm, &map, &c, portable);
         eprintln!("libm path (portable {portable}): J {v:.1e}, ∂J/∂α {g:.1e}");
         assert!(v < 1e-12 && g < 1e-12, "{v:e} {g:e}");
+    }
+}
+
+/// The fused strains-and-posture pass against `apply_into` + `integrate_into`.
+#[test]
+fn linear_posture_matches_apply_and_integrate() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    for (name, arm) in arms() {
+        for dense in [false, true] {
+            let per = if arm.free_strains().count() == 3 {
+                3
+            } else {
+                4
+            };
+            let map = random_map(&arm, per, dense, &mut rng);
+            let fused = LinearPosture::new(&arm, &map);
+            let mut scratch = fused.scratch();
+            let n = arm.elements();
+            let (mut strain, mut posture) = (Strain::zeros(n), fastrod_core::Posture::new(n));
+            for scale in [1.0, 40.0] {
+                let c: Vec<f64> = (0..map.parameters())
+                    .map(|_| rng.random_range(-scale..scale))
+                    .collect();
+                fused.integrate_into(&c, &mut strain, &mut posture, &mut scratch);
+                let want_strain = map.apply(&c);
+                let want = fastrod_core::integrate(&arm, &want_strain);
+                let ds = strain.max_abs_diff(&want_strain);
+                let dx = posture.max_position_diff(&want) / arm.length();
+                let dr = posture.max_director_diff(&want);
+                eprintln!(
+                    "{name} (dense {dense}, scale {scale}): strain {ds:.1e}, x/L {dx:.1e}, R {dr:.1e}"
+                );
+                assert!(
+                    ds < 1e-12 && dx < 1e-13 && dr < 1e-13,
+                    "{name}: {ds:e} {dx:e} {dr:e}"
+                );
+            }
+        }
     }
 }

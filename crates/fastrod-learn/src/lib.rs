@@ -45,6 +45,7 @@
 pub mod basis;
 mod error;
 pub mod features;
+mod lockstep;
 pub mod model;
 pub mod network;
 pub mod sample;

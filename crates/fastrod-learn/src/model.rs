@@ -21,7 +21,8 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use fastrod_core::{Arm, MarkerFrame, Posture, Strain, integrate_into};
+use fastrod_core::objective::batched::{LinearPosture, LinearPostureScratch};
+use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, Posture, Strain};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
@@ -119,6 +120,9 @@ pub struct Model {
     net: Mlp<f32>,
     /// `net` laid out for batch-1 inference.
     fast: InferenceNet<f32>,
+    /// The network output `y` → strains → posture, with the output scaling folded into
+    /// the basis (`ε = (ε̄ + A·output_mean) + (A·diag(output_std))·y`).
+    posture: LinearPosture,
     input_mean: Vec<f64>,
     input_std: Vec<f64>,
     output_mean: Vec<f64>,
@@ -133,6 +137,9 @@ pub struct Scratch {
     input: Vec<f32>,
     buffers: [Vec<f32>; 2],
     output: Vec<f32>,
+    /// `output` widened.
+    output64: Vec<f64>,
+    fused: LinearPostureScratch,
     /// The coefficients of the last [`Model::reconstruct_into`].
     pub coefficients: Vec<f64>,
     /// The strains of the last [`Model::reconstruct_into`].
@@ -176,12 +183,13 @@ impl Model {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let net = Mlp::pytorch_default(&sizes, &mut rng);
         let output_mean = basis.coefficient_mean().to_vec();
-        let output_std = basis
+        let output_std: Vec<f64> = basis
             .coefficient_std()
             .iter()
             .map(|s| if *s > 0.0 { *s } else { 1.0 })
             .collect();
         Ok(Model {
+            posture: output_posture(&basis, &output_mean, &output_std),
             basis,
             fast: InferenceNet::new(&net),
             net,
@@ -264,6 +272,8 @@ impl Model {
             input: vec![0.0; self.inputs()],
             buffers: [vec![0.0; self.net.widest()], vec![0.0; self.net.widest()]],
             output: vec![0.0; self.parameters()],
+            output64: vec![0.0; self.parameters()],
+            fused: self.posture.scratch(),
             coefficients: vec![0.0; self.parameters()],
             strain: Strain::straight(n),
             posture: Posture::new(n),
@@ -285,6 +295,19 @@ impl Model {
     /// # Panics
     /// If the frame has another number of markers, or `out` another length than `P`.
     pub fn coefficients_into(&self, frame: &MarkerFrame, scratch: &mut Scratch, out: &mut [f64]) {
+        self.network_into(frame, scratch);
+        for (((a, y), m), s) in out
+            .iter_mut()
+            .zip(&scratch.output)
+            .zip(&self.output_mean)
+            .zip(&self.output_std)
+        {
+            *a = m + s * f64::from(*y);
+        }
+    }
+
+    /// Features, input scaling and the network, into `scratch.output`.
+    fn network_into(&self, frame: &MarkerFrame, scratch: &mut Scratch) {
         debug_assert!(
             frame.valid.iter().all(|v| *v),
             "coefficients_into needs every marker valid"
@@ -301,25 +324,36 @@ impl Model {
         }
         self.fast
             .forward(&scratch.input, &mut scratch.buffers, &mut scratch.output);
-        for (((a, y), m), s) in out
-            .iter_mut()
-            .zip(&scratch.output)
-            .zip(&self.output_mean)
-            .zip(&self.output_std)
-        {
-            *a = m + s * f64::from(*y);
-        }
     }
 
     /// Network → coefficients → strains → posture, into `scratch.coefficients`,
     /// `scratch.strain` and `scratch.posture`. Allocation-free; same contract as
     /// [`coefficients_into`](Self::coefficients_into).
+    ///
+    /// ```text
+    /// ε = (ε̄ + A·output_mean) + (A·diag(output_std))·y     (the scaling folded into the basis)
+    /// ```
+    /// then the posture by [`LinearPosture`] (the element-independent rotation steps four
+    /// elements at a time, then the recursion).
     pub fn reconstruct_into(&self, frame: &MarkerFrame, scratch: &mut Scratch) {
-        let mut c = std::mem::take(&mut scratch.coefficients);
-        self.coefficients_into(frame, scratch, &mut c);
-        self.basis.map().apply_into(&c, &mut scratch.strain);
-        integrate_into(self.arm(), &scratch.strain, &mut scratch.posture);
-        scratch.coefficients = c;
+        self.network_into(frame, scratch);
+        for ((((a, w), y), m), s) in scratch
+            .coefficients
+            .iter_mut()
+            .zip(scratch.output64.iter_mut())
+            .zip(&scratch.output)
+            .zip(&self.output_mean)
+            .zip(&self.output_std)
+        {
+            *w = f64::from(*y);
+            *a = m + s * *w;
+        }
+        self.posture.integrate_into(
+            &scratch.output64,
+            &mut scratch.strain,
+            &mut scratch.posture,
+            &mut scratch.fused,
+        );
     }
 
     /// Checks a frame for the network: the arm's marker count, finite, orthonormal, and
@@ -651,6 +685,7 @@ impl Model {
             return Err("the network weights hold NaN or infinity".into());
         }
         Ok(Model {
+            posture: output_posture(&basis, &output_mean, &output_std),
             basis,
             fast: InferenceNet::new(&net),
             net,
@@ -661,6 +696,26 @@ impl Model {
             training: meta.training,
         })
     }
+}
+
+/// The strains as a linear map of the network output `y`:
+/// ```text
+/// ε = ε̄ + A·α,  α = m + s ⊙ y   ⇒   ε = (ε̄ + A·m) + (A·diag(s))·y
+/// ```
+fn output_posture(basis: &StrainBasis, mean: &[f64], std: &[f64]) -> LinearPosture {
+    let map = basis.map();
+    let columns: Vec<Strain> = (0..map.parameters())
+        .map(|j| {
+            let mut col = map.column(j);
+            for v in col.kappa.iter_mut().chain(col.nu.iter_mut()) {
+                *v *= std[j];
+            }
+            col
+        })
+        .collect();
+    let folded =
+        LinearStrainMap::new(map.apply(mean), &columns).expect("a finite map on the arm's grid");
+    LinearPosture::new(basis.arm(), &folded)
 }
 
 /// FNV-1a (64 bit) over each tensor's name, dtype, shape and bytes, as `fnv1a64:<hex>`.

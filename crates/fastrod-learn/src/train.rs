@@ -15,6 +15,7 @@
 //! validation loss.
 
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, RwLock};
 
 use fastrod_core::Objective;
 use fastrod_core::objective::batched::{BatchedObjective, BatchedScratch, F32x8, F64x4, Lanes};
@@ -25,6 +26,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::LearnError;
+use crate::lockstep::Lockstep;
 use crate::model::{Model, TrainingSummary};
 use crate::network::{Adam, BatchScratch, InferenceNet, Mlp, Real};
 use crate::sample::{TrainingSet, progress_bar};
@@ -506,7 +508,6 @@ pub struct Trainer<'s, 'a> {
     val_losses: Vec<f64>,
     adam: Adam<f32>,
     chunks: Vec<Chunk<f32>>,
-    grad: Vec<f32>,
     order: Vec<usize>,
     rng: ChaCha8Rng,
     threads: usize,
@@ -538,7 +539,6 @@ impl<'s, 'a> Trainer<'s, 'a> {
         Ok(Trainer {
             setup,
             adam: Adam::new(net.params().len(), opts.learning_rate),
-            grad: vec![0.0; net.params().len()],
             fast: InferenceNet::new(&net),
             val_losses: vec![0.0; setup.val_idx.len()],
             net,
@@ -568,38 +568,135 @@ impl<'s, 'a> Trainer<'s, 'a> {
         losses: &mut Vec<f64>,
         bar: &indicatif::ProgressBar,
     ) -> Result<(), LearnError> {
-        let ctx = &self.setup.ctx;
         self.order.shuffle(&mut self.rng);
+        if self.threads > 1 {
+            return self.epoch_in_lockstep(epoch, losses, bar);
+        }
+        let ctx = &self.setup.ctx;
         for batch in self.order.chunks(self.batch_size) {
             let weight = 1.0 / batch.len() as f64;
-            let part = batch.len().div_ceil(self.threads);
-            let (net, fast) = (&self.net, &self.fast);
-            let loss: f64 = if self.threads == 1 {
-                self.chunks[0].loss_and_gradient(net, fast, ctx, batch, weight)
-            } else {
-                self.chunks
-                    .par_iter_mut()
-                    .zip(batch.par_chunks(part))
-                    .map(|(c, s)| c.loss_and_gradient(net, fast, ctx, s, weight))
-                    .sum()
-            };
+            let loss = self.chunks[0].loss_and_gradient(&self.net, &self.fast, ctx, batch, weight);
             let loss = loss / batch.len() as f64;
             if !loss.is_finite() {
                 return Err(LearnError::Diverged { epoch, loss });
             }
-            self.grad.copy_from_slice(&self.chunks[0].grad);
-            let used = batch.len().div_ceil(part);
-            for c in &self.chunks[1..used] {
-                for (g, v) in self.grad.iter_mut().zip(&c.grad) {
-                    *g += *v;
-                }
-            }
-            self.adam.step(self.net.params_mut(), &self.grad);
+            self.adam.step(self.net.params_mut(), &self.chunks[0].grad);
             self.fast.refresh(&self.net);
             losses.push(loss);
             bar.inc(1);
         }
         Ok(())
+    }
+
+    /// [`epoch`](Self::epoch) on `threads` threads kept for the whole epoch: every step
+    /// splits its batch into one contiguous part per thread; each thread runs forward,
+    /// physics and backward of its part into its own gradient buffer; the calling thread
+    /// then adds the buffers (in thread order: the result does not depend on timing), takes
+    /// the Adam step and starts the next step. The threads wait for each other by spinning
+    /// on two counters ([`Lockstep`]), because a step takes only ~0.1–0.3 ms and waking a
+    /// sleeping thread (what a thread pool's join costs once its workers have gone idle)
+    /// took 20–80 µs per step on a 2-core VM, a third of the second thread's gain.
+    fn epoch_in_lockstep(
+        &mut self,
+        epoch: usize,
+        losses: &mut Vec<f64>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<(), LearnError> {
+        let Trainer {
+            setup,
+            net,
+            fast,
+            adam,
+            chunks,
+            order,
+            threads,
+            batch_size,
+            ..
+        } = self;
+        let ctx = &setup.ctx;
+        let (order, threads, batch_size) = (&order[..], *threads, *batch_size);
+        let steps = order.len().div_ceil(batch_size);
+        let batch_of =
+            |step: usize| &order[step * batch_size..((step + 1) * batch_size).min(order.len())];
+        let part_of = |batch: &'_ [usize], w: usize| {
+            let part = batch.len().div_ceil(threads);
+            let start = (w * part).min(batch.len());
+            let end = ((w + 1) * part).min(batch.len());
+            (start, end)
+        };
+        let (first, rest) = chunks.split_first_mut().expect("one chunk per thread");
+        let shared = RwLock::new((&mut *net, &mut *fast));
+        let workers: Vec<Mutex<(&mut Chunk<f32>, f64)>> =
+            rest.iter_mut().map(|c| Mutex::new((c, 0.0))).collect();
+        let sync = Lockstep::new();
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = workers
+                .iter()
+                .enumerate()
+                .map(|(i, slot)| {
+                    let (sync, shared) = (&sync, &shared);
+                    scope.spawn(move || {
+                        let mut seen = 0;
+                        while let Some(step) = sync.next_step(&mut seen) {
+                            let batch = batch_of(step);
+                            let (a, b) = part_of(batch, i + 1);
+                            {
+                                let guard = shared.read().expect("no panic while held");
+                                let mut slot = slot.lock().expect("no panic while held");
+                                let (chunk, loss) = &mut *slot;
+                                *loss = chunk.loss_and_gradient(
+                                    guard.0,
+                                    guard.1,
+                                    ctx,
+                                    &batch[a..b],
+                                    1.0 / batch.len() as f64,
+                                );
+                            }
+                            sync.finish();
+                        }
+                    })
+                })
+                .collect();
+            let _stop = sync.stop_on_drop(&handles);
+            for step in 0..steps {
+                let batch = batch_of(step);
+                sync.start(step, &handles);
+                let (a, b) = part_of(batch, 0);
+                let mut loss = {
+                    let guard = shared.read().expect("no panic while held");
+                    first.loss_and_gradient(
+                        guard.0,
+                        guard.1,
+                        ctx,
+                        &batch[a..b],
+                        1.0 / batch.len() as f64,
+                    )
+                };
+                sync.wait_for(&handles);
+                let slots: Vec<_> = workers
+                    .iter()
+                    .map(|w| w.lock().expect("no panic while held"))
+                    .collect();
+                loss += slots.iter().map(|s| s.1).sum::<f64>();
+                let loss = loss / batch.len() as f64;
+                if !loss.is_finite() {
+                    return Err(LearnError::Diverged { epoch, loss });
+                }
+                let parts: Vec<&[f32]> = std::iter::once(&first.grad[..])
+                    .chain(slots.iter().map(|s| &s.0.grad[..]))
+                    .collect();
+                let mut guard = shared.write().expect("no panic while held");
+                let (net, fast) = &mut *guard;
+                adam.step_parts(net.params_mut(), &parts);
+                fast.refresh(net);
+                drop(guard);
+                drop(parts);
+                drop(slots);
+                losses.push(loss);
+                bar.inc(1);
+            }
+            Ok(())
+        })
     }
 
     /// Mean loss over the validation split.

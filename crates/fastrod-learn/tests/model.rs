@@ -1,4 +1,4 @@
-//! The model file: round trip, refusals, corruption.
+//! The model file: round trip, refusals, corruption; the fused reconstruction.
 
 use fastrod_core::{Arm, MarkerFrame, Strain};
 use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
@@ -35,6 +35,17 @@ fn model_file_round_trips_and_runs_the_same() {
         back.reconstruct_into(&frame, &mut s2);
         assert_eq!(s2.coefficients, a);
         assert_eq!(s2.posture.position.len(), 101);
+        // the fused strains-and-posture pass (output scaling folded into the basis) is
+        // the basis map followed by integrate, to round-off
+        let strain = m.basis().map().apply(&a);
+        let posture = fastrod_core::integrate(&arm, &strain);
+        let ds = s2.strain.max_abs_diff(&strain);
+        let dx = s2.posture.max_position_diff(&posture);
+        let dr = s2.posture.max_director_diff(&posture);
+        assert!(
+            ds < 1e-12 && dx < 1e-14 && dr < 1e-13,
+            "{name}: {ds:e} {dx:e} {dr:e}"
+        );
     }
 }
 

@@ -49,23 +49,95 @@ impl<T: Real> Adam<T> {
     /// # Panics
     /// If `params` and `g` do not have the optimiser's length.
     pub fn step(&mut self, params: &mut [T], g: &[T]) {
+        self.step_parts(params, &[g]);
+    }
+
+    /// One step along the gradient `Σ_k parts[k]` (added in order, element by element):
+    /// the per-thread gradients of a batch, reduced in the same pass as the update.
+    ///
+    /// # Panics
+    /// If `params` or a part does not have the optimiser's length, or there is no part.
+    pub fn step_parts(&mut self, params: &mut [T], parts: &[&[T]]) {
         assert_eq!(params.len(), self.m.len(), "parameter count");
-        assert_eq!(g.len(), self.m.len(), "gradient length");
+        assert!(!parts.is_empty(), "at least one gradient");
+        for g in parts {
+            assert_eq!(g.len(), self.m.len(), "gradient length");
+        }
         self.t += 1;
-        let (b1, b2) = (T::from_f64(self.beta1), T::from_f64(self.beta2));
-        let c1 = T::from_f64(1.0 / (1.0 - self.beta1.powi(self.t as i32)));
-        let c2 = T::from_f64(1.0 / (1.0 - self.beta2.powi(self.t as i32)));
-        let lr = T::from_f64(self.lr);
-        let eps = T::from_f64(self.eps);
-        for (((p, gi), m), v) in params
+        let k = Coefficients {
+            b1: T::from_f64(self.beta1),
+            b2: T::from_f64(self.beta2),
+            c1: T::from_f64(1.0 / (1.0 - self.beta1.powi(self.t as i32))),
+            c2: T::from_f64(1.0 / (1.0 - self.beta2.powi(self.t as i32))),
+            lr: T::from_f64(self.lr),
+            eps: T::from_f64(self.eps),
+        };
+        #[cfg(target_arch = "x86_64")]
+        if crate::network::mlp::has_fma() {
+            // SAFETY: the CPU has the features the function is compiled for.
+            unsafe { step_avx(&k, params, parts, &mut self.m, &mut self.v) };
+            return;
+        }
+        step_body(&k, params, parts, &mut self.m, &mut self.v);
+    }
+}
+
+struct Coefficients<T> {
+    b1: T,
+    b2: T,
+    c1: T,
+    c2: T,
+    lr: T,
+    eps: T,
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn step_avx<T: Real>(
+    k: &Coefficients<T>,
+    params: &mut [T],
+    parts: &[&[T]],
+    m: &mut [T],
+    v: &mut [T],
+) {
+    step_body(k, params, parts, m, v);
+}
+
+/// The update, in blocks of 256 parameters so that the gradient parts are summed into a
+/// small buffer that stays in L1 (and every loop vectorises: no FMA contraction, the same
+/// roundings on every build).
+#[inline(always)]
+fn step_body<T: Real>(
+    k: &Coefficients<T>,
+    params: &mut [T],
+    parts: &[&[T]],
+    m: &mut [T],
+    v: &mut [T],
+) {
+    const BLOCK: usize = 256;
+    let mut g = [T::ZERO; BLOCK];
+    for (start, ((p, m), v)) in (0..params.len()).step_by(BLOCK).zip(
+        params
+            .chunks_mut(BLOCK)
+            .zip(m.chunks_mut(BLOCK))
+            .zip(v.chunks_mut(BLOCK)),
+    ) {
+        let g = &mut g[..p.len()];
+        g.copy_from_slice(&parts[0][start..start + p.len()]);
+        for part in &parts[1..] {
+            for (gi, x) in g.iter_mut().zip(&part[start..start + p.len()]) {
+                *gi += *x;
+            }
+        }
+        for (((p, gi), m), v) in p
             .iter_mut()
-            .zip(g)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
+            .zip(g.iter())
+            .zip(m.iter_mut())
+            .zip(v.iter_mut())
         {
-            *m = b1 * *m + (T::ONE - b1) * *gi;
-            *v = b2 * *v + (T::ONE - b2) * *gi * *gi;
-            *p -= lr * (*m * c1) / ((*v * c2).sqrt() + eps);
+            *m = k.b1 * *m + (T::ONE - k.b1) * *gi;
+            *v = k.b2 * *v + (T::ONE - k.b2) * *gi * *gi;
+            *p -= k.lr * (*m * k.c1) / ((*v * k.c2).sqrt() + k.eps);
         }
     }
 }

@@ -43,9 +43,10 @@ impl<T: Real> InferenceNet<T> {
         for (l, (wt, bias)) in self.layers.iter_mut().enumerate() {
             let (w, b) = net.layer(l);
             let (ni, no) = (self.sizes[l], self.sizes[l + 1]);
-            for (o, row) in w.chunks_exact(ni).enumerate() {
-                for (i, v) in row.iter().enumerate() {
-                    wt[i * no + o] = *v;
+            // contiguous stores, strided loads
+            for (i, row) in wt.chunks_exact_mut(no).enumerate() {
+                for (o, v) in row.iter_mut().enumerate() {
+                    *v = w[o * ni + i];
                 }
             }
             bias.copy_from_slice(b);
@@ -192,8 +193,8 @@ mod tests {
         // the batched pass is the same pass, sample by sample
         let mut s = BatchScratch::new(&m, 3);
         for b in 0..3 {
-            for i in 0..72 {
-                s.input_mut()[b * 72 + i] = x[i] * (1.0 + b as f32);
+            for (u, v) in s.input_mut()[b * 72..(b + 1) * 72].iter_mut().zip(&x) {
+                *u = v * (1.0 + b as f32);
             }
         }
         fast.forward_batch(&mut s, 3);
