@@ -4,7 +4,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::thread::{ScopedJoinHandle, Thread};
 use std::time::{Duration, Instant};
 
-/// How long a waiting thread spins (with the CPU's pause hint) before it parks: longer
+/// How long a waiting thread spins (pause hints, then yielding) before it parks: longer
 /// than a training step's wait when every thread has a core (a few µs of imbalance, the
 /// leader's Adam step), so that no step pays for a wake-up then; short enough that a
 /// thread whose partner was preempted (a loaded machine) frees its core soon.
@@ -22,7 +22,7 @@ const PARK: Duration = Duration::from_millis(1);
 /// `generation` counts started steps (`STOP` ends the workers), `done` the workers that
 /// finished the current one. Release/acquire on both orders each step's serial part before
 /// every worker's next part and every worker's part before the serial part. A waiting
-/// thread spins for [`SPIN`], then parks until the other side unparks it.
+/// thread spins for up to [`SPIN`], then parks until the other side unparks it.
 pub(crate) struct Lockstep {
     generation: AtomicUsize,
     done: AtomicUsize,
@@ -108,14 +108,19 @@ impl Lockstep {
     }
 }
 
-/// Spins until `ready` (at most [`SPIN`]), then parks between checks.
+/// Spins until `ready`: a few pause hints, then yielding the core (so that a partner
+/// thread preempted onto the same core can run), for at most [`SPIN`]; then parks between
+/// checks.
 fn wait(mut ready: impl FnMut() -> bool) {
+    const PAUSES: u32 = 64;
     let start = Instant::now();
     let mut spins = 0u32;
     while !ready() {
-        spins = spins.wrapping_add(1);
-        if spins % 64 != 0 || start.elapsed() < SPIN {
+        spins = spins.saturating_add(1);
+        if spins < PAUSES {
             std::hint::spin_loop();
+        } else if start.elapsed() < SPIN {
+            std::thread::yield_now();
         } else {
             std::thread::park_timeout(PARK);
         }

@@ -189,6 +189,15 @@ pub(crate) struct Context<'a> {
     pub output_std: Vec<f64>,
     /// `1/(η·N_m)`.
     pub scale: f64,
+    /// Per sample, the network input `(f − input_mean)/input_std` (rounded to `f32`, the
+    /// training network's precision), `[sample][feature]`.
+    pub inputs: Vec<f32>,
+    /// Per sample and marker, the measured pose: position, then `R` row by row (zeros for
+    /// an invalid marker). Packed once so that a training step reads one contiguous record
+    /// per sample instead of three heap blocks of its `MarkerFrame`.
+    pub poses: Vec<[f64; 12]>,
+    /// Per sample and marker, whether it is valid.
+    pub valid: Vec<bool>,
 }
 
 impl<'a> Context<'a> {
@@ -200,6 +209,32 @@ impl<'a> Context<'a> {
     ) -> Context<'a> {
         let arm = set.basis.arm();
         let map = set.basis.map();
+        let (d, nm) = (input.0.len(), arm.marker_count());
+        let mut inputs = vec![0.0; set.len() * d];
+        inputs.par_chunks_mut(d).enumerate().for_each(|(i, row)| {
+            let f = set.features_of(i);
+            for (((u, v), m), sd) in row.iter_mut().zip(f).zip(&input.0).zip(&input.1) {
+                *u = ((v - m) / sd) as f32;
+            }
+        });
+        let mut poses = vec![[0.0; 12]; set.len() * nm];
+        let mut valid = vec![false; set.len() * nm];
+        poses
+            .par_chunks_mut(nm)
+            .zip(valid.par_chunks_mut(nm))
+            .zip(&set.frames)
+            .for_each(|((p, v), frame)| {
+                for (m, (p, v)) in p.iter_mut().zip(v.iter_mut()).enumerate() {
+                    *v = frame.valid[m];
+                    if *v {
+                        let (x, r) = (frame.position[m].0, frame.lab_from_material[m].0);
+                        *p = [
+                            x[0], x[1], x[2], r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2],
+                            r[2][0], r[2][1], r[2][2],
+                        ];
+                    }
+                }
+            });
         Context {
             set,
             physics32: BatchedObjective::new(&objective, arm, map),
@@ -209,6 +244,22 @@ impl<'a> Context<'a> {
             input_std: input.1,
             output_mean: output.0,
             output_std: output.1,
+            inputs,
+            poses,
+            valid,
+        }
+    }
+
+    /// The measured markers of sample `s` into `lane` of `scratch`.
+    #[inline]
+    pub fn load_markers<V: Lanes>(&self, scratch: &mut BatchedScratch<V>, lane: usize, s: usize) {
+        let nm = self.set.basis.arm().marker_count();
+        let (p, v) = (
+            &self.poses[s * nm..(s + 1) * nm],
+            &self.valid[s * nm..(s + 1) * nm],
+        );
+        for (m, (p, v)) in p.iter().zip(v).enumerate() {
+            scratch.set_pose(lane, m, p, *v);
         }
     }
 }
@@ -264,14 +315,8 @@ impl<T: Physics> Chunk<T> {
         let d = ctx.input_mean.len();
         let input = self.net.input_mut();
         for (row, &s) in input.chunks_exact_mut(d).zip(samples) {
-            let f = ctx.set.features_of(s);
-            for (((u, v), m), sd) in row
-                .iter_mut()
-                .zip(f)
-                .zip(&ctx.input_mean)
-                .zip(&ctx.input_std)
-            {
-                *u = T::from_f64((v - m) / sd);
+            for (u, v) in row.iter_mut().zip(&ctx.inputs[s * d..(s + 1) * d]) {
+                *u = T::from_f64(f64::from(*v));
             }
         }
     }
@@ -312,8 +357,7 @@ impl<T: Physics> Chunk<T> {
                 }
             }
             for l in 0..lanes {
-                self.physics
-                    .set_frame(l, &ctx.set.frames[group[l.min(last)]]);
+                ctx.load_markers(&mut self.physics, l, group[l.min(last)]);
             }
             let terms = physics.value_and_gradient(&mut self.physics);
             for l in 0..group.len() {
@@ -360,8 +404,7 @@ impl<T: Physics> Chunk<T> {
                     }
                 }
                 for l in 0..lanes {
-                    self.validation
-                        .set_frame(l, &ctx.set.frames[group[l.min(last)]]);
+                    ctx.load_markers(&mut self.validation, l, group[l.min(last)]);
                 }
                 let terms = ctx.physics64.value(&mut self.validation);
                 for (l, o) in out.iter_mut().enumerate() {
@@ -836,7 +879,7 @@ fn noise_floor(ctx: &Context<'_>, idx: &[usize]) -> f64 {
                 for l in 0..lanes {
                     let i = group[l.min(last)];
                     scratch.set_coefficients(l, ctx.set.coefficients_of(i));
-                    scratch.set_frame(l, &ctx.set.frames[i]);
+                    ctx.load_markers(&mut scratch, l, i);
                 }
                 let terms = ctx.physics64.value(&mut scratch);
                 for l in 0..group.len() {

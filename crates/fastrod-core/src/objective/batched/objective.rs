@@ -314,29 +314,45 @@ impl<V: Lanes> BatchedScratch<V> {
     /// # Panics
     /// If `m` or `lane` is out of range.
     pub fn set_marker(&mut self, lane: usize, m: usize, position: Vec3, r: &Mat3, valid: bool) {
+        let [r0, r1, r2] = r.0;
+        let [x0, x1, x2] = position.0;
+        self.set_pose(
+            lane,
+            m,
+            &[
+                x0, x1, x2, r0[0], r0[1], r0[2], r1[0], r1[1], r1[2], r2[0], r2[1], r2[2],
+            ],
+            valid,
+        );
+    }
+
+    /// [`set_marker`](Self::set_marker) from 12 numbers: the position, then `R` row by row.
+    ///
+    /// # Panics
+    /// If `m` or `lane` is out of range.
+    #[inline]
+    pub fn set_pose(&mut self, lane: usize, m: usize, pose: &[f64; 12], valid: bool) {
         assert!(lane < V::LANES, "lane {lane} of {}", V::LANES);
-        let s = |v: f64| {
-            if valid {
-                V::Scalar::from_f64(v)
-            } else {
-                V::Scalar::ZERO
-            }
-        };
         let d = &mut self.measured[m];
+        let (zero, one) = (V::Scalar::ZERO, V::Scalar::ONE);
+        if !valid {
+            for i in 0..3 {
+                d.x[i].set_lane(lane, zero);
+                for j in 0..3 {
+                    d.r[i][j].set_lane(lane, zero);
+                }
+            }
+            d.valid.set_lane(lane, zero);
+            return;
+        }
+        let s = V::Scalar::from_f64;
         for i in 0..3 {
-            d.x[i].set_lane(lane, s(position[i]));
+            d.x[i].set_lane(lane, s(pose[i]));
             for j in 0..3 {
-                d.r[i][j].set_lane(lane, s(r.0[i][j]));
+                d.r[i][j].set_lane(lane, s(pose[3 + 3 * i + j]));
             }
         }
-        d.valid.set_lane(
-            lane,
-            if valid {
-                V::Scalar::ONE
-            } else {
-                V::Scalar::ZERO
-            },
-        );
+        d.valid.set_lane(lane, one);
     }
 
     /// Sets every marker of `lane` from `frame` (valid flags included).
