@@ -1,11 +1,13 @@
 //! `cargo bench -p fastrod-learn --bench learn`: one training epoch (80 000 samples,
 //! batch 128) for BR2 and octopus on one and two threads, and the per-frame latency of the
-//! network + posture (batch 1, all 101 nodes).
+//! network + posture (batch 1, all 101 nodes), with the network and the strains-and-posture
+//! part also alone.
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use fastrod_core::{Arm, MarkerFrame};
+use fastrod_core::objective::batched::LinearPosture;
+use fastrod_core::{Arm, MarkerFrame, Posture, Strain};
 use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
 use fastrod_learn::{
     BasisOptions, Model, SampleOptions, Setup, StrainBasis, TrainOptions, Trainer, sample,
@@ -66,6 +68,25 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 model.coefficients_into(black_box(&frame), &mut scratch, &mut alpha);
                 black_box(alpha[0])
+            })
+        });
+        // the strains-and-posture part alone (the basis map fused with the integration)
+        let fused = LinearPosture::new(basis.arm(), basis.map());
+        let mut fused_scratch = fused.scratch();
+        let (mut strain, mut posture) = (
+            Strain::zeros(basis.arm().elements()),
+            Posture::new(basis.arm().elements()),
+        );
+        let coefficients = set.coefficients_of(7).to_vec();
+        c.bench_function(&format!("posture/{name}"), |b| {
+            b.iter(|| {
+                fused.integrate_into(
+                    black_box(&coefficients),
+                    &mut strain,
+                    &mut posture,
+                    &mut fused_scratch,
+                );
+                black_box(posture.position[100])
             })
         });
         c.bench_function(&format!("reconstruct_frame/{name}"), |b| {

@@ -2,7 +2,7 @@
 
 use crate::arm::Arm;
 use crate::kinematics::Posture;
-use crate::linalg::{Mat3, Vec3, fused};
+use crate::linalg::{Mat3, Vec3};
 use crate::linear_map::LinearStrainMap;
 use crate::objective::batched::kernel::{exp_matrix, rodrigues};
 #[cfg(target_arch = "x86_64")]
@@ -18,14 +18,16 @@ const L: usize = 4;
 /// phase 1, four grid points per operation (no dependency between points):
 ///   κ_i = κ̄_i + A_κ,i·c,   ν_k = ν̄_k + A_ν,k·c     (only the columns of each axis' span)
 ///   E_i = Exp(D0_i κ_i)                              (Rodrigues, Taylor coefficients)
-/// phase 2, the recursion (conventions §2):
-///   R_{i+1} = R_i·E_i,   x_{k+1} = x_k + R_k·(l0_k ν_k)
+/// phase 2, the recursion (conventions §2), on the columns of R as lane vectors:
+///   R_{i+1}[:, j] = Σ_l R_i[:, l]·E_i[l][j],   x_{k+1} = x_k + Σ_l R_k[:, l]·(l0_k ν_k)_l
 /// ```
 /// The same posture as [`LinearStrainMap::apply_into`] followed by
-/// [`integrate_into`](crate::integrate_into), to round-off. Written by hand (and split in
-/// two phases, the first on AVX registers when the CPU has them) for the per-frame latency
-/// target (network + posture of all 101 nodes ≤ 2.5 µs for BR2): in one loop, the
-/// rotation steps' arithmetic, not the recursion, bounds the time per element.
+/// [`integrate_into`](crate::integrate_into), to round-off (phase 2 performs exactly the
+/// multiply–adds of `integrate_into`, three rows at a time). Written by hand, and split in
+/// two phases on AVX registers when the CPU has them, for the per-frame latency target
+/// (network + posture of all 101 nodes ≤ 2.5 µs for BR2): in one scalar loop the rotation
+/// steps' arithmetic and the spilled registers of the 3×3 products, not the recursion's
+/// latency, bound the time per element (≈ 2 µs for 100 elements; ≈ 1 µs fused).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinearPosture {
     elements: usize,
@@ -33,14 +35,18 @@ pub struct LinearPosture {
     /// Grid points of `κ` rounded up to whole lane vectors.
     kappa_points: usize,
     nu_points: usize,
-    /// Per axis of `κ` then `ν`: the offset (`points` values) followed by one profile per
-    /// column of the axis' span (`points` values each).
+    /// Per axis of `κ` then `ν`, per block of four grid points: the offset, then one
+    /// profile per column of the axis' span (four values each), so that a block is read
+    /// front to back.
     axes: [Vec<f64>; 6],
     spans: [std::ops::Range<usize>; 6],
     nu_active: bool,
     /// `D0_i` (padded with zeros).
     d0: Vec<f64>,
     l0: Vec<f64>,
+    /// `ν̄_k` and `l0_k ν̄_k` (the strains and levers when no column changes `ν`).
+    nu_offset: Vec<Vec3>,
+    lever_offset: Vec<Vec3>,
     base: (Mat3, Vec3),
 }
 
@@ -49,10 +55,8 @@ pub struct LinearPosture {
 pub struct LinearPostureScratch {
     /// `E_i` entries, entry-major (`[entry][point]`).
     step: [Vec<f64>; 9],
-    /// `κ_i` per axis.
-    kappa: [Vec<f64>; 3],
-    /// `ν_k` per axis.
-    nu: [Vec<f64>; 3],
+    /// `l0_k ν_k` (when the map changes `ν`).
+    lever: Vec<Vec3>,
 }
 
 impl LinearPosture {
@@ -76,16 +80,18 @@ impl LinearPosture {
                 (nu_points, n)
             };
             let a = c % 3;
-            let mut v = vec![0.0; points * (1 + spans[c].len())];
+            let width = 1 + spans[c].len();
+            let mut v = vec![0.0; points * width];
             for i in 0..count {
                 let (off, block) = if c < 3 {
                     (map.offset().kappa[i][a], map.kappa_block(i))
                 } else {
                     (map.offset().nu[i][a], map.nu_block(i))
                 };
-                v[i] = off;
+                let at = (i / L) * width * L + i % L;
+                v[at] = off;
                 for (q, j) in spans[c].clone().enumerate() {
-                    v[(1 + q) * points + i] = block[a * p + j];
+                    v[at + (1 + q) * L] = block[a * p + j];
                 }
             }
             v
@@ -103,6 +109,14 @@ impl LinearPosture {
             spans,
             d0,
             l0: arm.rest_lengths().to_vec(),
+            nu_offset: map.offset().nu.clone(),
+            lever_offset: map
+                .offset()
+                .nu
+                .iter()
+                .zip(arm.rest_lengths())
+                .map(|(v, l)| *v * *l)
+                .collect(),
             base: (base.lab_from_material, base.position),
         }
     }
@@ -118,8 +132,7 @@ impl LinearPosture {
     pub fn scratch(&self) -> LinearPostureScratch {
         LinearPostureScratch {
             step: core::array::from_fn(|_| vec![0.0; self.kappa_points]),
-            kappa: core::array::from_fn(|_| vec![0.0; self.kappa_points]),
-            nu: core::array::from_fn(|_| vec![0.0; self.nu_points]),
+            lever: vec![Vec3::ZERO; if self.nu_active { self.nu_points } else { 0 }],
         }
     }
 
@@ -152,7 +165,7 @@ impl LinearPosture {
             unsafe { integrate_avx(self, c, strain, posture, scratch) };
             return;
         }
-        integrate_body::<Plain<F64x4>, false>(self, c, strain, posture, scratch);
+        integrate_body::<Plain<F64x4>>(self, c, strain, posture, scratch);
     }
 }
 
@@ -165,21 +178,23 @@ unsafe fn integrate_avx(
     posture: &mut Posture,
     scratch: &mut LinearPostureScratch,
 ) {
-    integrate_body::<Avx4, true>(m, c, strain, posture, scratch);
+    integrate_body::<Avx4>(m, c, strain, posture, scratch);
 }
 
-/// One axis of `ε̄ + A·c` at points `i..i+4`.
+/// One axis of `ε̄ + A·c` at points `i..i+4` (`i` a multiple of four).
 #[inline(always)]
 fn axis_at<C: Compute<Store = F64x4>>(
     v: &[f64],
-    points: usize,
     span: &std::ops::Range<usize>,
     c: &[f64],
     i: usize,
 ) -> C {
-    let mut out = load4::<C>(v, i);
-    for (q, j) in span.clone().enumerate() {
-        out = load4::<C>(v, (1 + q) * points + i).madd(C::splat(c[j]), out);
+    let width = (1 + span.len()) * L;
+    let block = &v[i / L * width..(i / L + 1) * width];
+    let (offset, columns) = block.split_at(L);
+    let mut out = load4::<C>(offset, 0);
+    for (col, cj) in columns.chunks_exact(L).zip(&c[span.clone()]) {
+        out = load4::<C>(col, 0).madd(C::splat(*cj), out);
     }
     out
 }
@@ -187,11 +202,12 @@ fn axis_at<C: Compute<Store = F64x4>>(
 /// `v[at..at + 4]` into a lane vector.
 #[inline(always)]
 fn load4<C: Compute<Store = F64x4>>(v: &[f64], at: usize) -> C {
-    C::load(F64x4([v[at], v[at + 1], v[at + 2], v[at + 3]]))
+    let v: &[f64; L] = v[at..at + L].try_into().expect("four values");
+    C::load(F64x4(*v))
 }
 
 #[inline(always)]
-fn integrate_body<C: Compute<Store = F64x4>, const F: bool>(
+fn integrate_body<C: Compute<Store = F64x4>>(
     m: &LinearPosture,
     c: &[f64],
     strain: &mut Strain,
@@ -202,7 +218,7 @@ fn integrate_body<C: Compute<Store = F64x4>, const F: bool>(
     let (kp, np) = (m.kappa_points, m.nu_points);
     // phase 1: strains and rotation steps, four points at a time
     for i in (0..kp).step_by(L) {
-        let kap: [C; 3] = arr3!(a => axis_at::<C>(&m.axes[a], kp, &m.spans[a], c, i));
+        let kap: [C; 3] = arr3!(a => axis_at::<C>(&m.axes[a], &m.spans[a], c, i));
         let d0 = load4::<C>(&m.d0, i);
         let phi = [kap[0] * d0, kap[1] * d0, kap[2] * d0];
         let t2 = phi[2].madd(phi[2], phi[1].madd(phi[1], phi[0] * phi[0]));
@@ -211,46 +227,78 @@ fn integrate_body<C: Compute<Store = F64x4>, const F: bool>(
         for (q, entry) in e.iter().flatten().enumerate() {
             scratch.step[q][i..i + L].copy_from_slice(&entry.store().0);
         }
-        for (ax, k) in kap.iter().enumerate() {
-            scratch.kappa[ax][i..i + L].copy_from_slice(&k.store().0);
+        let kap = arr3!(a => kap[a].store().0);
+        let end = (i + L).min(n - 1);
+        for (l, out) in strain.kappa[i..end].iter_mut().enumerate() {
+            *out = Vec3([kap[0][l], kap[1][l], kap[2][l]]);
         }
     }
-    if m.nu_active {
+    let lever: &[Vec3] = if m.nu_active {
         for k in (0..np).step_by(L) {
-            for ax in 0..3 {
-                let v = axis_at::<C>(&m.axes[3 + ax], np, &m.spans[3 + ax], c, k);
-                scratch.nu[ax][k..k + L].copy_from_slice(&v.store().0);
+            let nu = arr3!(a => axis_at::<C>(&m.axes[3 + a], &m.spans[3 + a], c, k).store().0);
+            let end = (k + L).min(n);
+            let out = strain.nu[k..end]
+                .iter_mut()
+                .zip(&mut scratch.lever[k..end])
+                .zip(&m.l0[k..end]);
+            for (l, ((s, lv), l0)) in out.enumerate() {
+                *s = Vec3([nu[0][l], nu[1][l], nu[2][l]]);
+                *lv = *s * *l0;
             }
         }
+        &scratch.lever[..n]
     } else {
-        for ax in 0..3 {
-            scratch.nu[ax][..np].copy_from_slice(&m.axes[3 + ax][..np]);
-        }
-    }
-    // phase 2: the recursion, one element at a time
-    let (mut r, mut x) = m.base;
-    let step = &scratch.step;
-    let (nu_axes, kappa) = (&scratch.nu, &scratch.kappa);
+        strain.nu.copy_from_slice(&m.nu_offset);
+        &m.lever_offset[..n]
+    };
+    // phase 2: the recursion, one element at a time, on the columns of R_k as lane
+    // vectors (the fourth lane is zero): R_{k+1}[:, j] = Σ_l R_k[:, l]·E[l][j] and
+    // x_{k+1} = x_k + Σ_l R_k[:, l]·(l0ν)_l, the operations (and roundings) of
+    // `fused::mat_mul` / `fused::mat_vec` three rows at a time. Slices of known length:
+    // no bounds checks in the loop.
+    let (r0, x0) = m.base;
+    let r = &r0.0;
+    let mut col: [C; 3] = arr3!(j => C::load(F64x4([r[0][j], r[1][j], r[2][j], 0.0])));
+    let mut xv = C::load(F64x4([x0.0[0], x0.0[1], x0.0[2], 0.0]));
+    let [s0, s1, s2, s3, s4, s5, s6, s7, s8] = &scratch.step;
+    let (s0, s1, s2, s3, s4, s5, s6, s7, s8) = (
+        &s0[..n - 1],
+        &s1[..n - 1],
+        &s2[..n - 1],
+        &s3[..n - 1],
+        &s4[..n - 1],
+        &s5[..n - 1],
+        &s6[..n - 1],
+        &s7[..n - 1],
+        &s8[..n - 1],
+    );
     let position = &mut posture.position[..n + 1];
     let frames = &mut posture.lab_from_material[..n];
-    let (strain_kappa, strain_nu) = (&mut strain.kappa[..n - 1], &mut strain.nu[..n]);
-    let l0 = &m.l0[..n];
-    position[0] = x;
-    frames[0] = r;
+    position[0] = x0;
+    frames[0] = r0;
     for k in 0..n {
-        let nu = Vec3([nu_axes[0][k], nu_axes[1][k], nu_axes[2][k]]);
-        strain_nu[k] = nu;
-        x += fused::mat_vec::<F>(&r, nu * l0[k]);
-        position[k + 1] = x;
-        if k + 1 < n {
-            strain_kappa[k] = Vec3([kappa[0][k], kappa[1][k], kappa[2][k]]);
-            let e = Mat3([
-                [step[0][k], step[1][k], step[2][k]],
-                [step[3][k], step[4][k], step[5][k]],
-                [step[6][k], step[7][k], step[8][k]],
-            ]);
-            r = fused::mat_mul::<F>(&r, &e);
-            frames[k + 1] = r;
+        let lv = lever[k].0;
+        xv += columns(&col, lv[0], lv[1], lv[2]);
+        let xs = xv.store().0;
+        position[k + 1] = Vec3([xs[0], xs[1], xs[2]]);
+        if k + 1 == n {
+            break;
         }
+        col = [
+            columns(&col, s0[k], s3[k], s6[k]),
+            columns(&col, s1[k], s4[k], s7[k]),
+            columns(&col, s2[k], s5[k], s8[k]),
+        ];
+        let [a, b, c] = [col[0].store().0, col[1].store().0, col[2].store().0];
+        frames[k + 1] = Mat3([[a[0], b[0], c[0]], [a[1], b[1], c[1]], [a[2], b[2], c[2]]]);
     }
+}
+
+/// `c₀·a + c₁·b + c₂·c` (in that order, as `fused::mat_vec` per row).
+#[inline(always)]
+fn columns<C: Compute>(col: &[C; 3], a: f64, b: f64, c: f64) -> C {
+    col[2].madd(
+        C::splat_f64(c),
+        col[1].madd(C::splat_f64(b), col[0] * C::splat_f64(a)),
+    )
 }
