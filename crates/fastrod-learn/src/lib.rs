@@ -8,8 +8,9 @@
 //! coefficients from the Gaussian of the dataset's own coefficients, integrates them and
 //! reads noisy marker poses. [`train`] fits an [`Mlp`] from the `9·N_m` marker features to
 //! the coefficients by minimising the reconstruction objective `J = U + η/2·Φ` itself,
-//! back-propagating its exact gradient `∂J/∂α` (one reverse sweep of `fastrod-core` per
-//! sample) through the network; Adam, batches, a validation split, several seeds. The result
+//! back-propagating its exact gradient `∂J/∂α` (one reverse sweep of `fastrod-core`, eight
+//! samples at a time in SIMD lanes) through the network; Adam, batches, a validation split,
+//! several seeds. The result
 //! is a [`Model`]: the network, its input and output scaling, the basis and the arm in one
 //! safetensors file ([`Model::save`], [`Model::load`]); [`Model::coefficients_into`] runs it
 //! allocation-free.

@@ -10,9 +10,19 @@
 //! θ ← Adam(θ, ∂ℒ/∂θ)                                              (backward pass)
 //! ```
 //! as in the reference publication (physics-informed, no labels; `reference/adjoint`
-//! §2 for the chain rule through the basis). The samples of a batch are split over the
-//! threads; `--seeds K` trains K networks in parallel instead and keeps the best by
-//! validation loss.
+//! §2 for the chain rule through the basis).
+//!
+//! How it meets the epoch target (80 000 samples, batch 128, BR2 ≤ 0.2 s on one core):
+//! - the physics runs on 8 samples at once, one per `f32` lane
+//!   ([`BatchedObjective`], AVX2+FMA when the CPU has it); validation and the noise floor
+//!   use the same kernel in `f64` (4 lanes), so reported losses are `f64`;
+//! - the network works sample-major with four-row axpys (no reduction across samples);
+//! - inputs and marker poses are packed once per run (scaled inputs in `f32`, poses as
+//!   12-number records);
+//! - the samples of a batch are split over threads kept in lock step for the whole epoch
+//!   (one gradient buffer per thread, added in thread order in Adam's pass);
+//!   `--seeds K` trains K networks in parallel instead and keeps the best by validation
+//!   loss.
 
 use std::path::{Path, PathBuf};
 use std::sync::{Mutex, RwLock};
@@ -977,6 +987,73 @@ mod tests {
             worst < 1e-6,
             "{arm_name}: worst error {worst:e} of max |g| {gmax:e}"
         );
+    }
+
+    /// The `f32` physics of a training step against the `f64` physics of validation, for
+    /// the same `f32` network: the summed loss to single precision, and the parameter
+    /// gradient against the same step of the network in `f64` with `f64` physics.
+    fn f32_agrees_with_f64(arm_name: &str) {
+        let arm = fastrod_core::Arm::preset(arm_name).unwrap();
+        let ds = if arm_name == "br2" {
+            br2_like(&arm, 8, 10, 1)
+        } else {
+            random_modes(&arm, 40, 4, OCTOPUS_SCALE, 1)
+        };
+        let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
+        let count = 100; // twelve full lane groups of eight and a partial one
+        let set = sample(
+            &basis,
+            &SampleOptions {
+                count,
+                ..SampleOptions::default()
+            },
+        )
+        .unwrap();
+        let idx: Vec<usize> = (0..count).collect();
+        let (im, is) = feature_scaling(&set, &idx);
+        let model = Model::new(basis.clone(), None, 3).unwrap();
+        let (om, os) = model.output_scaling();
+        let ctx = Context::new(
+            &set,
+            Objective::new(&arm),
+            (im, is),
+            (om.to_vec(), os.to_vec()),
+        );
+        let net = model.network().clone();
+        let fast = InferenceNet::new(&net);
+        let mut c32 = Chunk::new(&net, &ctx, count);
+        let l32 = c32.loss_and_gradient(&net, &fast, &ctx, &idx, 1.0);
+        let mut per = vec![0.0; count];
+        c32.losses(&fast, &ctx, &idx, &mut per);
+        let l64: f64 = per.iter().sum();
+        let net64: Mlp<f64> = net.cast();
+        let mut c64 = Chunk::new(&net64, &ctx, count);
+        let l64b = c64.loss_and_gradient(&net64, &InferenceNet::new(&net64), &ctx, &idx, 1.0);
+        let gmax = c64.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let gerr = c32
+            .grad
+            .iter()
+            .zip(&c64.grad)
+            .map(|(a, b)| (f64::from(*a) - b).abs())
+            .fold(0.0, f64::max)
+            / gmax;
+        let jerr = (l32 - l64).abs() / l64;
+        eprintln!(
+            "{arm_name}: f32 physics J {jerr:.1e} from f64 (f64 network: {:.1e}), gradient {gerr:.1e}",
+            (l64b - l64).abs() / l64
+        );
+        assert!(jerr < 1e-5, "{arm_name}: J {jerr:e}");
+        assert!(gerr < 1e-3, "{arm_name}: gradient {gerr:e}");
+    }
+
+    #[test]
+    fn f32_training_physics_agrees_with_f64_br2() {
+        f32_agrees_with_f64("br2");
+    }
+
+    #[test]
+    fn f32_training_physics_agrees_with_f64_octopus() {
+        f32_agrees_with_f64("octopus");
     }
 
     #[test]
