@@ -1,6 +1,6 @@
 //! Threads that run the steps of a loop together.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::thread::{ScopedJoinHandle, Thread};
 use std::time::{Duration, Instant};
 
@@ -16,11 +16,11 @@ const PARK: Duration = Duration::from_millis(1);
 
 /// Step-synchronisation of one leading thread and its workers:
 /// ```text
-/// leader:  start(s) ─ own part ─ wait_for(n) ─ serial part ─ start(s+1) …
-/// worker:  next_step() → s ─ own part ─ finish() ─ next_step() …
+/// leader:  start(s) ─ parts, finish() each ─ wait_for(n) ─ serial part ─ start(s+1) …
+/// worker:  next_step() → s ─ parts, finish() each ─ next_step() …
 /// ```
-/// `generation` counts started steps (`STOP` ends the workers), `done` the workers that
-/// finished the current one. Release/acquire on both orders each step's serial part before
+/// `generation` counts started steps (`STOP` ends the workers), `done` the parts of the
+/// current one that are finished. Release/acquire on both orders each step's serial part before
 /// every worker's next part and every worker's part before the serial part. A waiting
 /// thread spins for up to [`SPIN`], then parks until the other side unparks it.
 pub(crate) struct Lockstep {
@@ -76,14 +76,15 @@ impl Lockstep {
         }
     }
 
-    /// Leader: waits until every worker finished the current step. A worker thread that
-    /// ended (it can only have panicked) makes the leader panic too.
-    pub fn wait_for<T>(&self, workers: &[ScopedJoinHandle<'_, T>]) {
+    /// Leader: waits until `count` parts of the current step are finished (by any
+    /// thread, the leader included). A worker thread that ended (it can only have
+    /// panicked) makes the leader panic too.
+    pub fn wait_for<T>(&self, count: usize, workers: &[ScopedJoinHandle<'_, T>]) {
         wait(|| {
             if workers.iter().any(ScopedJoinHandle::is_finished) {
                 panic!("a training thread panicked");
             }
-            self.done.load(Ordering::Acquire) >= workers.len()
+            self.done.load(Ordering::Acquire) >= count
         });
     }
 
@@ -101,10 +102,44 @@ impl Lockstep {
         Some(g - 1)
     }
 
-    /// Worker: the current step's part is done.
+    /// A part of the current step is done.
     pub fn finish(&self) {
         self.done.fetch_add(1, Ordering::Release);
         self.leader.unpark();
+    }
+}
+
+/// The parts of a step, handed out one at a time to whichever thread asks first. The
+/// counter carries the step in its upper half, so that a thread still looking at an
+/// earlier step claims nothing of the current one.
+pub(crate) struct Claims(AtomicU64);
+
+impl Claims {
+    pub fn new() -> Claims {
+        Claims(AtomicU64::new(u64::MAX))
+    }
+
+    /// Leader, before starting `step`: its parts are free.
+    pub fn open(&self, step: usize) {
+        self.0.store((step as u64) << 32, Ordering::Relaxed);
+    }
+
+    /// The next free part of `step` (of `parts`), if any.
+    pub fn claim(&self, step: usize, parts: usize) -> Option<usize> {
+        let mut cur = self.0.load(Ordering::Relaxed);
+        loop {
+            let (s, p) = ((cur >> 32) as usize, (cur & 0xffff_ffff) as usize);
+            if s != step || p >= parts {
+                return None;
+            }
+            match self
+                .0
+                .compare_exchange_weak(cur, cur + 1, Ordering::Relaxed, Ordering::Relaxed)
+            {
+                Ok(_) => return Some(p),
+                Err(v) => cur = v,
+            }
+        }
     }
 }
 

@@ -36,7 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::LearnError;
-use crate::lockstep::Lockstep;
+use crate::lockstep::{Claims, Lockstep};
 use crate::model::{Model, TrainingSummary};
 use crate::network::{Adam, BatchScratch, InferenceNet, Mlp, Real};
 use crate::sample::{TrainingSet, progress_bar};
@@ -349,6 +349,22 @@ impl<T: Physics> Chunk<T> {
         samples: &[usize],
         weight: f64,
     ) -> f64 {
+        let mut grad = std::mem::take(&mut self.grad);
+        let loss = self.loss_and_gradient_into(net, fast, ctx, samples, weight, &mut grad);
+        self.grad = grad;
+        loss
+    }
+
+    /// [`loss_and_gradient`](Self::loss_and_gradient) into another gradient buffer.
+    pub fn loss_and_gradient_into(
+        &mut self,
+        net: &Mlp<T>,
+        fast: &InferenceNet<T>,
+        ctx: &Context<'_>,
+        samples: &[usize],
+        weight: f64,
+        grad: &mut [T],
+    ) -> f64 {
         self.load_inputs(ctx, samples);
         fast.forward_batch(&mut self.net, samples.len());
         let physics = T::objective(ctx);
@@ -381,8 +397,8 @@ impl<T: Physics> Chunk<T> {
                 }
             }
         }
-        self.grad.fill(T::ZERO);
-        net.backward_batch(&mut self.net, samples.len(), &mut self.grad);
+        grad.fill(T::ZERO);
+        net.backward_batch(&mut self.net, samples.len(), grad);
         total
     }
 
@@ -550,6 +566,9 @@ impl<'a> Setup<'a> {
     }
 }
 
+/// Pieces a batch is cut into per thread when several threads train one network.
+const PIECES_PER_THREAD: usize = 2;
+
 /// One network in training: its weights, Adam state and per-thread buffers.
 pub struct Trainer<'s, 'a> {
     setup: &'s Setup<'a>,
@@ -559,6 +578,8 @@ pub struct Trainer<'s, 'a> {
     /// Per validation sample, its loss (summed in order: the same total on any number of
     /// threads).
     val_losses: Vec<f64>,
+    /// With several threads, the pieces of a batch: gradient and loss of each.
+    pieces: Vec<Mutex<(Vec<f32>, f64)>>,
     adam: Adam<f32>,
     chunks: Vec<Chunk<f32>>,
     order: Vec<usize>,
@@ -594,6 +615,13 @@ impl<'s, 'a> Trainer<'s, 'a> {
             adam: Adam::new(net.params().len(), opts.learning_rate),
             fast: InferenceNet::new(&net),
             val_losses: vec![0.0; setup.val_idx.len()],
+            pieces: if threads > 1 {
+                (0..threads * PIECES_PER_THREAD)
+                    .map(|_| Mutex::new((vec![0.0; net.params().len()], 0.0)))
+                    .collect()
+            } else {
+                Vec::new()
+            },
             net,
             chunks,
             order: setup.train_idx.clone(),
@@ -641,14 +669,16 @@ impl<'s, 'a> Trainer<'s, 'a> {
         Ok(())
     }
 
-    /// [`epoch`](Self::epoch) on `threads` threads kept for the whole epoch: every step
-    /// splits its batch into one contiguous part per thread; each thread runs forward,
-    /// physics and backward of its part into its own gradient buffer; the calling thread
-    /// then adds the buffers (in thread order: the result does not depend on timing), takes
-    /// the Adam step and starts the next step. The threads wait for each other by spinning
-    /// on two counters ([`Lockstep`]), because a step takes only ~0.1–0.3 ms and waking a
-    /// sleeping thread (what a thread pool's join costs once its workers have gone idle)
-    /// took 20–80 µs per step on a 2-core VM, a third of the second thread's gain.
+    /// [`epoch`](Self::epoch) on `threads` threads kept for the whole epoch. Every step
+    /// cuts its batch into [`PIECES_PER_THREAD`] contiguous pieces per thread; the threads
+    /// claim pieces one at a time (an atomic counter tagged with the step) and run forward,
+    /// physics and backward of each into that piece's gradient buffer, so that a thread
+    /// that is slowed down (a loaded machine) leaves its pieces to the others. The calling
+    /// thread then adds the pieces' gradients in piece order (the result does not depend
+    /// on which thread ran which piece) within Adam's pass and starts the next step. The
+    /// threads wait for each other by spinning before they park ([`Lockstep`]), because a
+    /// step takes only ~0.1–0.3 ms and waking a sleeping thread (what a thread pool's join
+    /// costs once its workers have gone idle) took 20–80 µs per step on a 2-core VM.
     fn epoch_in_lockstep(
         &mut self,
         epoch: usize,
@@ -662,82 +692,75 @@ impl<'s, 'a> Trainer<'s, 'a> {
             adam,
             chunks,
             order,
-            threads,
             batch_size,
+            pieces,
             ..
         } = self;
         let ctx = &setup.ctx;
-        let (order, threads, batch_size) = (&order[..], *threads, *batch_size);
+        let (order, batch_size, pieces) = (&order[..], *batch_size, &pieces[..]);
         let steps = order.len().div_ceil(batch_size);
         let batch_of =
             |step: usize| &order[step * batch_size..((step + 1) * batch_size).min(order.len())];
-        let part_of = |batch: &'_ [usize], w: usize| {
-            let part = batch.len().div_ceil(threads);
-            let start = (w * part).min(batch.len());
-            let end = ((w + 1) * part).min(batch.len());
-            (start, end)
+        let piece_of = |len: usize, p: usize| {
+            let part = len.div_ceil(pieces.len());
+            (p * part).min(len)..((p + 1) * part).min(len)
+        };
+        let claims = Claims::new();
+        // run the pieces of `step` that are still free on `chunk`
+        let work = |chunk: &mut Chunk<f32>,
+                    step: usize,
+                    shared: &RwLock<(&mut Mlp<f32>, &mut InferenceNet<f32>)>,
+                    sync: &Lockstep| {
+            let batch = batch_of(step);
+            while let Some(p) = claims.claim(step, pieces.len()) {
+                {
+                    let guard = shared.read().expect("no panic while held");
+                    let mut piece = pieces[p].lock().expect("no panic while held");
+                    let (grad, loss) = &mut *piece;
+                    *loss = chunk.loss_and_gradient_into(
+                        guard.0,
+                        guard.1,
+                        ctx,
+                        &batch[piece_of(batch.len(), p)],
+                        1.0 / batch.len() as f64,
+                        grad,
+                    );
+                }
+                sync.finish();
+            }
         };
         let (first, rest) = chunks.split_first_mut().expect("one chunk per thread");
         let shared = RwLock::new((&mut *net, &mut *fast));
-        let workers: Vec<Mutex<(&mut Chunk<f32>, f64)>> =
-            rest.iter_mut().map(|c| Mutex::new((c, 0.0))).collect();
         let sync = Lockstep::new();
         std::thread::scope(|scope| {
-            let handles: Vec<_> = workers
-                .iter()
-                .enumerate()
-                .map(|(i, slot)| {
-                    let (sync, shared) = (&sync, &shared);
+            let handles: Vec<_> = rest
+                .iter_mut()
+                .map(|chunk| {
+                    let (sync, shared, work) = (&sync, &shared, &work);
                     scope.spawn(move || {
                         let mut seen = 0;
                         while let Some(step) = sync.next_step(&mut seen) {
-                            let batch = batch_of(step);
-                            let (a, b) = part_of(batch, i + 1);
-                            {
-                                let guard = shared.read().expect("no panic while held");
-                                let mut slot = slot.lock().expect("no panic while held");
-                                let (chunk, loss) = &mut *slot;
-                                *loss = chunk.loss_and_gradient(
-                                    guard.0,
-                                    guard.1,
-                                    ctx,
-                                    &batch[a..b],
-                                    1.0 / batch.len() as f64,
-                                );
-                            }
-                            sync.finish();
+                            work(chunk, step, shared, sync);
                         }
                     })
                 })
                 .collect();
             let _stop = sync.stop_on_drop(&handles);
             for step in 0..steps {
-                let batch = batch_of(step);
+                claims.open(step);
                 sync.start(step, &handles);
-                let (a, b) = part_of(batch, 0);
-                let mut loss = {
-                    let guard = shared.read().expect("no panic while held");
-                    first.loss_and_gradient(
-                        guard.0,
-                        guard.1,
-                        ctx,
-                        &batch[a..b],
-                        1.0 / batch.len() as f64,
-                    )
-                };
-                sync.wait_for(&handles);
-                let slots: Vec<_> = workers
+                work(first, step, &shared, &sync);
+                sync.wait_for(pieces.len(), &handles);
+                let slots: Vec<_> = pieces
                     .iter()
-                    .map(|w| w.lock().expect("no panic while held"))
+                    .map(|p| p.lock().expect("no panic while held"))
                     .collect();
-                loss += slots.iter().map(|s| s.1).sum::<f64>();
-                let loss = loss / batch.len() as f64;
+                let batch = batch_of(step);
+                let loss = slots.iter().map(|s| s.1).sum::<f64>() / batch.len() as f64;
                 if !loss.is_finite() {
                     return Err(LearnError::Diverged { epoch, loss });
                 }
-                let parts: Vec<&[f32]> = std::iter::once(&first.grad[..])
-                    .chain(slots.iter().map(|s| &s.0.grad[..]))
-                    .collect();
+                let parts: Vec<&[f32]> = slots.iter().map(|s| &s.0[..]).collect();
                 let mut guard = shared.write().expect("no panic while held");
                 let (net, fast) = &mut *guard;
                 adam.step_parts(net.params_mut(), &parts);
