@@ -10,13 +10,25 @@
 //! θ ← Adam(θ, ∂ℒ/∂θ)                                              (backward pass)
 //! ```
 //! as in the reference publication (physics-informed, no labels; `reference/adjoint`
-//! §2 for the chain rule through the basis). The samples of a batch are split over the
-//! threads; `--seeds K` trains K networks in parallel instead and keeps the best by
-//! validation loss.
+//! §2 for the chain rule through the basis).
+//!
+//! How it meets the epoch target (80 000 samples, batch 128, BR2 ≤ 0.2 s on one core):
+//! - the physics runs on 8 samples at once, one per `f32` lane
+//!   ([`BatchedObjective`], AVX2+FMA when the CPU has it); validation and the noise floor
+//!   use the same kernel in `f64` (4 lanes), so reported losses are `f64`;
+//! - the network works sample-major with four-row axpys (no reduction across samples);
+//! - inputs and marker poses are packed once per run (scaled inputs in `f32`, poses as
+//!   12-number records);
+//! - the samples of a batch are split over threads kept in lock step for the whole epoch
+//!   (one gradient buffer per thread, added in thread order in Adam's pass);
+//!   `--seeds K` trains K networks in parallel instead and keeps the best by validation
+//!   loss.
 
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, RwLock};
 
-use fastrod_core::{Objective, Workspace};
+use fastrod_core::Objective;
+use fastrod_core::objective::batched::{BatchedObjective, BatchedScratch, F32x8, F64x4, Lanes};
 use fastrod_io::plot::{LineChart, Series};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -24,8 +36,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::LearnError;
+use crate::lockstep::{Claims, Lockstep};
 use crate::model::{Model, TrainingSummary};
-use crate::network::{Adam, BatchScratch, Mlp, Real};
+use crate::network::{Adam, BatchScratch, InferenceNet, Mlp, Real};
 use crate::sample::{TrainingSet, progress_bar};
 
 /// Options of [`train`].
@@ -176,112 +189,263 @@ impl TrainOutcome {
 /// What every chunk of work reads.
 pub(crate) struct Context<'a> {
     pub set: &'a TrainingSet,
-    pub objective: Objective,
+    /// `J` and `∂J/∂α` of 8 samples at once in `f32` (training steps of an `f32` network).
+    pub physics32: BatchedObjective<F32x8>,
+    /// The same in `f64`, 4 samples at once (validation, noise floor, `f64` networks).
+    pub physics64: BatchedObjective<F64x4>,
     pub input_mean: Vec<f64>,
     pub input_std: Vec<f64>,
     pub output_mean: Vec<f64>,
     pub output_std: Vec<f64>,
     /// `1/(η·N_m)`.
     pub scale: f64,
+    /// Per sample, the network input `(f − input_mean)/input_std` (rounded to `f32`, the
+    /// training network's precision), `[sample][feature]`.
+    pub inputs: Vec<f32>,
+    /// Per sample and marker, the measured pose: position, then `R` row by row (zeros for
+    /// an invalid marker). Packed once so that a training step reads one contiguous record
+    /// per sample instead of three heap blocks of its `MarkerFrame`.
+    pub poses: Vec<[f64; 12]>,
+    /// Per sample and marker, whether it is valid.
+    pub valid: Vec<bool>,
+}
+
+impl<'a> Context<'a> {
+    pub fn new(
+        set: &'a TrainingSet,
+        objective: Objective,
+        input: (Vec<f64>, Vec<f64>),
+        output: (Vec<f64>, Vec<f64>),
+    ) -> Context<'a> {
+        let arm = set.basis.arm();
+        let map = set.basis.map();
+        let (d, nm) = (input.0.len(), arm.marker_count());
+        let mut inputs = vec![0.0; set.len() * d];
+        inputs.par_chunks_mut(d).enumerate().for_each(|(i, row)| {
+            let f = set.features_of(i);
+            for (((u, v), m), sd) in row.iter_mut().zip(f).zip(&input.0).zip(&input.1) {
+                *u = ((v - m) / sd) as f32;
+            }
+        });
+        let mut poses = vec![[0.0; 12]; set.len() * nm];
+        let mut valid = vec![false; set.len() * nm];
+        poses
+            .par_chunks_mut(nm)
+            .zip(valid.par_chunks_mut(nm))
+            .zip(&set.frames)
+            .for_each(|((p, v), frame)| {
+                for (m, (p, v)) in p.iter_mut().zip(v.iter_mut()).enumerate() {
+                    *v = frame.valid[m];
+                    if *v {
+                        let (x, r) = (frame.position[m].0, frame.lab_from_material[m].0);
+                        *p = [
+                            x[0], x[1], x[2], r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2],
+                            r[2][0], r[2][1], r[2][2],
+                        ];
+                    }
+                }
+            });
+        Context {
+            set,
+            physics32: BatchedObjective::new(&objective, arm, map),
+            physics64: BatchedObjective::new(&objective, arm, map),
+            scale: 1.0 / (objective.eta() * arm.marker_count() as f64),
+            input_mean: input.0,
+            input_std: input.1,
+            output_mean: output.0,
+            output_std: output.1,
+            inputs,
+            poses,
+            valid,
+        }
+    }
+
+    /// The measured markers of sample `s` into `lane` of `scratch`.
+    #[inline]
+    pub fn load_markers<V: Lanes>(&self, scratch: &mut BatchedScratch<V>, lane: usize, s: usize) {
+        let nm = self.set.basis.arm().marker_count();
+        let (p, v) = (
+            &self.poses[s * nm..(s + 1) * nm],
+            &self.valid[s * nm..(s + 1) * nm],
+        );
+        for (m, (p, v)) in p.iter().zip(v).enumerate() {
+            scratch.set_pose(lane, m, p, *v);
+        }
+    }
+}
+
+/// A network float type with the lanes its training steps evaluate the physics in: `f32`
+/// networks train on `f32` physics, 8 samples per lane vector (conventions: a network may
+/// compute in `f32` internally; the validation loss stays `f64`), `f64` networks (gradient
+/// checks) on `f64` physics.
+pub(crate) trait Physics: Real {
+    /// Lane vectors of this float type.
+    type Lanes: Lanes<Scalar = Self>;
+    /// The batched objective in these lanes.
+    fn objective<'c>(ctx: &'c Context<'_>) -> &'c BatchedObjective<Self::Lanes>;
+}
+
+impl Physics for f32 {
+    type Lanes = F32x8;
+    fn objective<'c>(ctx: &'c Context<'_>) -> &'c BatchedObjective<F32x8> {
+        &ctx.physics32
+    }
+}
+
+impl Physics for f64 {
+    type Lanes = F64x4;
+    fn objective<'c>(ctx: &'c Context<'_>) -> &'c BatchedObjective<F64x4> {
+        &ctx.physics64
+    }
 }
 
 /// Per-thread buffers of a training step or a validation pass.
-pub(crate) struct Chunk<T> {
+pub(crate) struct Chunk<T: Physics> {
     pub net: BatchScratch<T>,
-    ws: Workspace,
-    alpha: Vec<f64>,
-    dj: Vec<f64>,
+    /// Physics of a training step, in the network's precision.
+    physics: BatchedScratch<T::Lanes>,
+    /// Physics of a validation pass, in `f64`.
+    validation: BatchedScratch<F64x4>,
     pub grad: Vec<T>,
 }
 
-impl<T: Real> Chunk<T> {
+impl<T: Physics> Chunk<T> {
     pub fn new(net: &Mlp<T>, ctx: &Context<'_>, capacity: usize) -> Chunk<T> {
-        let p = net.outputs();
         Chunk {
             net: BatchScratch::new(net, capacity),
-            ws: Workspace::new(ctx.set.basis.arm()),
-            alpha: vec![0.0; p],
-            dj: vec![0.0; p],
+            physics: T::objective(ctx).scratch(),
+            validation: ctx.physics64.scratch(),
             grad: vec![T::ZERO; net.params().len()],
         }
     }
 
+    /// The network input of `samples`, `[sample][feature]`:
+    /// `u = (f − input_mean)/input_std`.
     fn load_inputs(&mut self, ctx: &Context<'_>, samples: &[usize]) {
-        let cap = self.net.capacity();
+        let d = ctx.input_mean.len();
         let input = self.net.input_mut();
-        for (b, &s) in samples.iter().enumerate() {
-            let f = ctx.set.features_of(s);
-            for (i, v) in f.iter().enumerate() {
-                input[i * cap + b] = T::from_f64((v - ctx.input_mean[i]) / ctx.input_std[i]);
+        for (row, &s) in input.chunks_exact_mut(d).zip(samples) {
+            for (u, v) in row.iter_mut().zip(&ctx.inputs[s * d..(s + 1) * d]) {
+                *u = T::from_f64(f64::from(*v));
             }
-        }
-    }
-
-    fn alpha_of(&mut self, ctx: &Context<'_>, b: usize) {
-        let cap = self.net.capacity();
-        let y = self.net.output();
-        for (j, a) in self.alpha.iter_mut().enumerate() {
-            *a = ctx.output_mean[j] + ctx.output_std[j] * y[j * cap + b].to_f64();
         }
     }
 
     /// Forward, physics and backward of `samples`; sets `self.grad` to the gradient of
-    /// `weight · Σ_b J_b/(η·N_m)` and returns `Σ_b J_b/(η·N_m)`.
+    /// `weight · Σ_b J_b/(η·N_m)` and returns `Σ_b J_b/(η·N_m)`. `fast` is `net` laid out
+    /// for the forward pass.
+    ///
+    /// The physics runs on lane groups of `T::Lanes::LANES` samples (a partial last group
+    /// repeats its last sample in the spare lanes, whose results are dropped):
+    /// ```text
+    /// α_b = output_mean + output_std ⊙ y_b,   (J_b, ∂J/∂α_b)  by BatchedObjective
+    /// ∂ℒ/∂y_b = weight · output_std ⊙ ∂J/∂α_b / (η·N_m)
+    /// ```
     pub fn loss_and_gradient(
         &mut self,
         net: &Mlp<T>,
+        fast: &InferenceNet<T>,
         ctx: &Context<'_>,
         samples: &[usize],
         weight: f64,
     ) -> f64 {
-        let arm = ctx.set.basis.arm();
-        let map = ctx.set.basis.map();
-        let cap = self.net.capacity();
+        let mut grad = std::mem::take(&mut self.grad);
+        let loss = self.loss_and_gradient_into(net, fast, ctx, samples, weight, &mut grad);
+        self.grad = grad;
+        loss
+    }
+
+    /// [`loss_and_gradient`](Self::loss_and_gradient) into another gradient buffer.
+    pub fn loss_and_gradient_into(
+        &mut self,
+        net: &Mlp<T>,
+        fast: &InferenceNet<T>,
+        ctx: &Context<'_>,
+        samples: &[usize],
+        weight: f64,
+        grad: &mut [T],
+    ) -> f64 {
         self.load_inputs(ctx, samples);
-        net.forward_batch(&mut self.net, samples.len());
+        fast.forward_batch(&mut self.net, samples.len());
+        let physics = T::objective(ctx);
+        let lanes = T::Lanes::LANES;
+        let (om, os) = (&ctx.output_mean, &ctx.output_std);
+        let p = om.len();
         let mut total = 0.0;
-        for (b, &s) in samples.iter().enumerate() {
-            self.alpha_of(ctx, b);
-            let terms = ctx.objective.value_and_gradient_coefficients(
-                arm,
-                map,
-                &self.alpha,
-                &ctx.set.frames[s],
-                &mut self.ws,
-                &mut self.dj,
-            );
-            total += terms.value * ctx.scale;
+        for (g, group) in samples.chunks(lanes).enumerate() {
+            let b0 = g * lanes;
+            let last = group.len() - 1;
+            let y = self.net.output();
+            for (j, a) in self.physics.coefficients.iter_mut().enumerate() {
+                let (m, sd) = (T::from_f64(om[j]), T::from_f64(os[j]));
+                for l in 0..lanes {
+                    a.set_lane(l, m + sd * y[(b0 + l.min(last)) * p + j]);
+                }
+            }
+            for l in 0..lanes {
+                ctx.load_markers(&mut self.physics, l, group[l.min(last)]);
+            }
+            let terms = physics.value_and_gradient(&mut self.physics);
+            for l in 0..group.len() {
+                total += terms.value.lane(l).to_f64() * ctx.scale;
+            }
             let up = self.net.output_gradient_mut();
-            for (j, g) in self.dj.iter().enumerate() {
-                up[j * cap + b] = T::from_f64(g * ctx.output_std[j] * ctx.scale * weight);
+            for (j, dj) in self.physics.gradient.iter().enumerate() {
+                let f = T::from_f64(os[j] * ctx.scale * weight);
+                for l in 0..group.len() {
+                    up[(b0 + l) * p + j] = dj.lane(l) * f;
+                }
             }
         }
-        self.grad.fill(T::ZERO);
-        net.backward_batch(&mut self.net, samples.len(), &mut self.grad);
+        grad.fill(T::ZERO);
+        net.backward_batch(&mut self.net, samples.len(), grad);
         total
     }
 
-    /// `Σ_b J_b/(η·N_m)` of `samples`, in batches of the capacity.
-    pub fn loss(&mut self, net: &Mlp<T>, ctx: &Context<'_>, samples: &[usize]) -> f64 {
-        let arm = ctx.set.basis.arm();
-        let map = ctx.set.basis.map();
-        let mut total = 0.0;
-        for batch in samples.chunks(self.net.capacity()) {
+    /// `J_b/(η·N_m)` of each of `samples` into `out`, in batches of the capacity, the
+    /// physics in `f64` (`α = output_mean + output_std ⊙ y` widened from the network's
+    /// output).
+    pub fn losses(
+        &mut self,
+        fast: &InferenceNet<T>,
+        ctx: &Context<'_>,
+        samples: &[usize],
+        out: &mut [f64],
+    ) {
+        let cap = self.net.capacity();
+        let (om, os) = (&ctx.output_mean, &ctx.output_std);
+        let p = om.len();
+        let lanes = F64x4::LANES;
+        for (batch, out) in samples.chunks(cap).zip(out.chunks_mut(cap)) {
             self.load_inputs(ctx, batch);
-            net.forward_batch(&mut self.net, batch.len());
-            for (b, &s) in batch.iter().enumerate() {
-                self.alpha_of(ctx, b);
-                let terms = ctx.objective.value_coefficients(
-                    arm,
-                    map,
-                    &self.alpha,
-                    &ctx.set.frames[s],
-                    &mut self.ws,
-                );
-                total += terms.value * ctx.scale;
+            fast.forward_batch(&mut self.net, batch.len());
+            let y = self.net.output();
+            for (g, (group, out)) in batch.chunks(lanes).zip(out.chunks_mut(lanes)).enumerate() {
+                let b0 = g * lanes;
+                let last = group.len() - 1;
+                for (j, a) in self.validation.coefficients.iter_mut().enumerate() {
+                    for l in 0..lanes {
+                        let yv = y[(b0 + l.min(last)) * p + j].to_f64();
+                        a.set_lane(l, om[j] + os[j] * yv);
+                    }
+                }
+                for l in 0..lanes {
+                    ctx.load_markers(&mut self.validation, l, group[l.min(last)]);
+                }
+                let terms = ctx.physics64.value(&mut self.validation);
+                for (l, o) in out.iter_mut().enumerate() {
+                    *o = terms.value.lane(l) * ctx.scale;
+                }
             }
         }
-        total
+    }
+
+    /// `Σ_b J_b/(η·N_m)` of `samples` (see [`losses`](Self::losses)), summed in order.
+    #[cfg(test)]
+    pub fn loss(&mut self, fast: &InferenceNet<T>, ctx: &Context<'_>, samples: &[usize]) -> f64 {
+        let mut out = vec![0.0; samples.len()];
+        self.losses(fast, ctx, samples, &mut out);
+        out.iter().sum()
     }
 }
 
@@ -380,15 +544,12 @@ impl<'a> Setup<'a> {
         let (input_mean, input_std) = feature_scaling(set, &order);
         let template = Model::new(set.basis.clone(), opts.hidden.as_deref(), opts.seed)?;
         let (m, s) = template.output_scaling();
-        let ctx = Context {
+        let ctx = Context::new(
             set,
-            objective: Objective::with_eta(arm, eta),
-            input_mean,
-            input_std,
-            output_mean: m.to_vec(),
-            output_std: s.to_vec(),
-            scale: 1.0 / (eta * arm.marker_count() as f64),
-        };
+            Objective::with_eta(arm, eta),
+            (input_mean, input_std),
+            (m.to_vec(), s.to_vec()),
+        );
         Ok(Setup {
             ctx,
             train_idx: order,
@@ -405,13 +566,22 @@ impl<'a> Setup<'a> {
     }
 }
 
+/// Pieces a batch is cut into per thread when several threads train one network.
+const PIECES_PER_THREAD: usize = 2;
+
 /// One network in training: its weights, Adam state and per-thread buffers.
 pub struct Trainer<'s, 'a> {
     setup: &'s Setup<'a>,
     net: Mlp<f32>,
+    /// `net` laid out for the forward pass, refreshed after every step.
+    fast: InferenceNet<f32>,
+    /// Per validation sample, its loss (summed in order: the same total on any number of
+    /// threads).
+    val_losses: Vec<f64>,
+    /// With several threads, the pieces of a batch: gradient and loss of each.
+    pieces: Vec<Mutex<(Vec<f32>, f64)>>,
     adam: Adam<f32>,
     chunks: Vec<Chunk<f32>>,
-    grad: Vec<f32>,
     order: Vec<usize>,
     rng: ChaCha8Rng,
     threads: usize,
@@ -443,7 +613,15 @@ impl<'s, 'a> Trainer<'s, 'a> {
         Ok(Trainer {
             setup,
             adam: Adam::new(net.params().len(), opts.learning_rate),
-            grad: vec![0.0; net.params().len()],
+            fast: InferenceNet::new(&net),
+            val_losses: vec![0.0; setup.val_idx.len()],
+            pieces: if threads > 1 {
+                (0..threads * PIECES_PER_THREAD)
+                    .map(|_| Mutex::new((vec![0.0; net.params().len()], 0.0)))
+                    .collect()
+            } else {
+                Vec::new()
+            },
             net,
             chunks,
             order: setup.train_idx.clone(),
@@ -471,46 +649,140 @@ impl<'s, 'a> Trainer<'s, 'a> {
         losses: &mut Vec<f64>,
         bar: &indicatif::ProgressBar,
     ) -> Result<(), LearnError> {
-        let ctx = &self.setup.ctx;
         self.order.shuffle(&mut self.rng);
+        if self.threads > 1 {
+            return self.epoch_in_lockstep(epoch, losses, bar);
+        }
+        let ctx = &self.setup.ctx;
         for batch in self.order.chunks(self.batch_size) {
             let weight = 1.0 / batch.len() as f64;
-            let part = batch.len().div_ceil(self.threads);
-            let net = &self.net;
-            let loss: f64 = if self.threads == 1 {
-                self.chunks[0].loss_and_gradient(net, ctx, batch, weight)
-            } else {
-                self.chunks
-                    .par_iter_mut()
-                    .zip(batch.par_chunks(part))
-                    .map(|(c, s)| c.loss_and_gradient(net, ctx, s, weight))
-                    .sum()
-            };
+            let loss = self.chunks[0].loss_and_gradient(&self.net, &self.fast, ctx, batch, weight);
             let loss = loss / batch.len() as f64;
             if !loss.is_finite() {
                 return Err(LearnError::Diverged { epoch, loss });
             }
-            self.grad.copy_from_slice(&self.chunks[0].grad);
-            let used = batch.len().div_ceil(part);
-            for c in &self.chunks[1..used] {
-                for (g, v) in self.grad.iter_mut().zip(&c.grad) {
-                    *g += *v;
-                }
-            }
-            self.adam.step(self.net.params_mut(), &self.grad);
+            self.adam.step(self.net.params_mut(), &self.chunks[0].grad);
+            self.fast.refresh(&self.net);
             losses.push(loss);
             bar.inc(1);
         }
         Ok(())
     }
 
+    /// [`epoch`](Self::epoch) on `threads` threads kept for the whole epoch. Every step
+    /// cuts its batch into [`PIECES_PER_THREAD`] contiguous pieces per thread; the threads
+    /// claim pieces one at a time (an atomic counter tagged with the step) and run forward,
+    /// physics and backward of each into that piece's gradient buffer, so that a thread
+    /// that is slowed down (a loaded machine) leaves its pieces to the others. The calling
+    /// thread then adds the pieces' gradients in piece order (the result does not depend
+    /// on which thread ran which piece) within Adam's pass and starts the next step. The
+    /// threads wait for each other by spinning before they park ([`Lockstep`]), because a
+    /// step takes only ~0.1–0.3 ms and waking a sleeping thread (what a thread pool's join
+    /// costs once its workers have gone idle) took 20–80 µs per step on a 2-core VM.
+    fn epoch_in_lockstep(
+        &mut self,
+        epoch: usize,
+        losses: &mut Vec<f64>,
+        bar: &indicatif::ProgressBar,
+    ) -> Result<(), LearnError> {
+        let Trainer {
+            setup,
+            net,
+            fast,
+            adam,
+            chunks,
+            order,
+            batch_size,
+            pieces,
+            ..
+        } = self;
+        let ctx = &setup.ctx;
+        let (order, batch_size, pieces) = (&order[..], *batch_size, &pieces[..]);
+        let steps = order.len().div_ceil(batch_size);
+        let batch_of =
+            |step: usize| &order[step * batch_size..((step + 1) * batch_size).min(order.len())];
+        let piece_of = |len: usize, p: usize| {
+            let part = len.div_ceil(pieces.len());
+            (p * part).min(len)..((p + 1) * part).min(len)
+        };
+        let claims = Claims::new();
+        // run the pieces of `step` that are still free on `chunk`
+        let work = |chunk: &mut Chunk<f32>,
+                    step: usize,
+                    shared: &RwLock<(&mut Mlp<f32>, &mut InferenceNet<f32>)>,
+                    sync: &Lockstep| {
+            let batch = batch_of(step);
+            while let Some(p) = claims.claim(step, pieces.len()) {
+                {
+                    let guard = shared.read().expect("no panic while held");
+                    let mut piece = pieces[p].lock().expect("no panic while held");
+                    let (grad, loss) = &mut *piece;
+                    *loss = chunk.loss_and_gradient_into(
+                        guard.0,
+                        guard.1,
+                        ctx,
+                        &batch[piece_of(batch.len(), p)],
+                        1.0 / batch.len() as f64,
+                        grad,
+                    );
+                }
+                sync.finish();
+            }
+        };
+        let (first, rest) = chunks.split_first_mut().expect("one chunk per thread");
+        let shared = RwLock::new((&mut *net, &mut *fast));
+        let sync = Lockstep::new();
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = rest
+                .iter_mut()
+                .map(|chunk| {
+                    let (sync, shared, work) = (&sync, &shared, &work);
+                    scope.spawn(move || {
+                        let mut seen = 0;
+                        while let Some(step) = sync.next_step(&mut seen) {
+                            work(chunk, step, shared, sync);
+                        }
+                    })
+                })
+                .collect();
+            let _stop = sync.stop_on_drop(&handles);
+            for step in 0..steps {
+                claims.open(step);
+                sync.start(step, &handles);
+                work(first, step, &shared, &sync);
+                sync.wait_for(pieces.len(), &handles);
+                let slots: Vec<_> = pieces
+                    .iter()
+                    .map(|p| p.lock().expect("no panic while held"))
+                    .collect();
+                let batch = batch_of(step);
+                let loss = slots.iter().map(|s| s.1).sum::<f64>() / batch.len() as f64;
+                if !loss.is_finite() {
+                    return Err(LearnError::Diverged { epoch, loss });
+                }
+                let parts: Vec<&[f32]> = slots.iter().map(|s| &s.0[..]).collect();
+                let mut guard = shared.write().expect("no panic while held");
+                let (net, fast) = &mut *guard;
+                adam.step_parts(net.params_mut(), &parts);
+                fast.refresh(net);
+                drop(guard);
+                drop(parts);
+                drop(slots);
+                losses.push(loss);
+                bar.inc(1);
+            }
+            Ok(())
+        })
+    }
+
     /// Mean loss over the validation split.
     pub fn validation_loss(&mut self) -> f64 {
         validation_loss(
-            &self.net,
+            &self.fast,
             &self.setup.ctx,
             &mut self.chunks,
             &self.setup.val_idx,
+            &mut self.val_losses,
         )
     }
 
@@ -627,50 +899,51 @@ fn feature_scaling(set: &TrainingSet, idx: &[usize]) -> (Vec<f64>, Vec<f64>) {
     (mean, std)
 }
 
-/// Mean `J/(η·N_m)` at the true coefficients.
+/// Mean `J/(η·N_m)` at the true coefficients (`f64` physics, 4 samples per lane vector).
 fn noise_floor(ctx: &Context<'_>, idx: &[usize]) -> f64 {
-    let arm = ctx.set.basis.arm();
+    let lanes = F64x4::LANES;
     let total: f64 = idx
         .par_chunks(1024)
         .map(|c| {
-            let mut ws = Workspace::new(arm);
-            c.iter()
-                .map(|&i| {
-                    ctx.objective
-                        .value_coefficients(
-                            arm,
-                            ctx.set.basis.map(),
-                            ctx.set.coefficients_of(i),
-                            &ctx.set.frames[i],
-                            &mut ws,
-                        )
-                        .value
-                        * ctx.scale
-                })
-                .sum::<f64>()
+            let mut scratch = ctx.physics64.scratch();
+            let mut sum = 0.0;
+            for group in c.chunks(lanes) {
+                let last = group.len() - 1;
+                for l in 0..lanes {
+                    let i = group[l.min(last)];
+                    scratch.set_coefficients(l, ctx.set.coefficients_of(i));
+                    ctx.load_markers(&mut scratch, l, i);
+                }
+                let terms = ctx.physics64.value(&mut scratch);
+                for l in 0..group.len() {
+                    sum += terms.value.lane(l) * ctx.scale;
+                }
+            }
+            sum
         })
         .sum();
     total / idx.len() as f64
 }
 
-/// Mean validation loss, the samples split over `chunks`.
+/// Mean validation loss, the samples split over `chunks`; the per-sample losses are
+/// summed in sample order, so the mean does not depend on the number of threads.
 fn validation_loss(
-    net: &Mlp<f32>,
+    fast: &InferenceNet<f32>,
     ctx: &Context<'_>,
     chunks: &mut [Chunk<f32>],
     idx: &[usize],
+    out: &mut [f64],
 ) -> f64 {
     let per = idx.len().div_ceil(chunks.len());
-    let total: f64 = if chunks.len() == 1 {
-        chunks[0].loss(net, ctx, idx)
+    if chunks.len() == 1 {
+        chunks[0].losses(fast, ctx, idx, out);
     } else {
         chunks
             .par_iter_mut()
-            .zip(idx.par_chunks(per))
-            .map(|(c, part)| c.loss(net, ctx, part))
-            .sum()
-    };
-    total / idx.len() as f64
+            .zip(idx.par_chunks(per).zip(out.par_chunks_mut(per)))
+            .for_each(|(c, (part, out))| c.losses(fast, ctx, part, out));
+    }
+    out.iter().sum::<f64>() / idx.len() as f64
 }
 
 #[cfg(test)]
@@ -702,15 +975,12 @@ mod tests {
         let (im, is) = feature_scaling(&set, &idx);
         let model = Model::new(basis.clone(), Some(&[12, 8]), 3).unwrap();
         let (om, os) = model.output_scaling();
-        let ctx = Context {
-            set: &set,
-            objective: Objective::new(&arm),
-            input_mean: im,
-            input_std: is,
-            output_mean: om.to_vec(),
-            output_std: os.to_vec(),
-            scale: 1.0 / (arm.eta() * arm.marker_count() as f64),
-        };
+        let ctx = Context::new(
+            &set,
+            Objective::new(&arm),
+            (im, is),
+            (om.to_vec(), os.to_vec()),
+        );
         let mut net: Mlp<f64> = model.network().cast();
         // move away from the initialisation so that every layer matters
         let mut rng = ChaCha8Rng::seed_from_u64(9);
@@ -719,8 +989,8 @@ mod tests {
         }
         let mut chunk = Chunk::new(&net, &ctx, 6);
         let w = 1.0 / 6.0;
-        let loss = |n: &Mlp<f64>, c: &mut Chunk<f64>| c.loss(n, &ctx, &idx) * w;
-        let l0 = chunk.loss_and_gradient(&net, &ctx, &idx, w) * w;
+        let loss = |n: &Mlp<f64>, c: &mut Chunk<f64>| c.loss(&InferenceNet::new(n), &ctx, &idx) * w;
+        let l0 = chunk.loss_and_gradient(&net, &InferenceNet::new(&net), &ctx, &idx, w) * w;
         assert!((l0 - loss(&net, &mut chunk)).abs() < 1e-12 * l0.abs());
         let g = chunk.grad.clone();
         let count = net.params().len();
@@ -740,6 +1010,73 @@ mod tests {
             worst < 1e-6,
             "{arm_name}: worst error {worst:e} of max |g| {gmax:e}"
         );
+    }
+
+    /// The `f32` physics of a training step against the `f64` physics of validation, for
+    /// the same `f32` network: the summed loss to single precision, and the parameter
+    /// gradient against the same step of the network in `f64` with `f64` physics.
+    fn f32_agrees_with_f64(arm_name: &str) {
+        let arm = fastrod_core::Arm::preset(arm_name).unwrap();
+        let ds = if arm_name == "br2" {
+            br2_like(&arm, 8, 10, 1)
+        } else {
+            random_modes(&arm, 40, 4, OCTOPUS_SCALE, 1)
+        };
+        let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
+        let count = 100; // twelve full lane groups of eight and a partial one
+        let set = sample(
+            &basis,
+            &SampleOptions {
+                count,
+                ..SampleOptions::default()
+            },
+        )
+        .unwrap();
+        let idx: Vec<usize> = (0..count).collect();
+        let (im, is) = feature_scaling(&set, &idx);
+        let model = Model::new(basis.clone(), None, 3).unwrap();
+        let (om, os) = model.output_scaling();
+        let ctx = Context::new(
+            &set,
+            Objective::new(&arm),
+            (im, is),
+            (om.to_vec(), os.to_vec()),
+        );
+        let net = model.network().clone();
+        let fast = InferenceNet::new(&net);
+        let mut c32 = Chunk::new(&net, &ctx, count);
+        let l32 = c32.loss_and_gradient(&net, &fast, &ctx, &idx, 1.0);
+        let mut per = vec![0.0; count];
+        c32.losses(&fast, &ctx, &idx, &mut per);
+        let l64: f64 = per.iter().sum();
+        let net64: Mlp<f64> = net.cast();
+        let mut c64 = Chunk::new(&net64, &ctx, count);
+        let l64b = c64.loss_and_gradient(&net64, &InferenceNet::new(&net64), &ctx, &idx, 1.0);
+        let gmax = c64.grad.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let gerr = c32
+            .grad
+            .iter()
+            .zip(&c64.grad)
+            .map(|(a, b)| (f64::from(*a) - b).abs())
+            .fold(0.0, f64::max)
+            / gmax;
+        let jerr = (l32 - l64).abs() / l64;
+        eprintln!(
+            "{arm_name}: f32 physics J {jerr:.1e} from f64 (f64 network: {:.1e}), gradient {gerr:.1e}",
+            (l64b - l64).abs() / l64
+        );
+        assert!(jerr < 1e-5, "{arm_name}: J {jerr:e}");
+        assert!(gerr < 1e-3, "{arm_name}: gradient {gerr:e}");
+    }
+
+    #[test]
+    fn f32_training_physics_agrees_with_f64_br2() {
+        f32_agrees_with_f64("br2");
+    }
+
+    #[test]
+    fn f32_training_physics_agrees_with_f64_octopus() {
+        f32_agrees_with_f64("octopus");
     }
 
     #[test]
