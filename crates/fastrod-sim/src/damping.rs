@@ -117,7 +117,7 @@ fn exp_small(x: f64) -> f64 {
 /// `c^e` for a coefficient `c = e^λ` and a dilatation `e` near 1, as `c·e^{(e − 1) ln c}`:
 /// equal to `powf(c, e)` to round-off, without a `pow` call per element and axis.
 #[inline(always)]
-fn pow_near_one(c: f64, ln_c: f64, e: f64) -> f64 {
+pub(crate) fn pow_near_one(c: f64, ln_c: f64, e: f64) -> f64 {
     let x = (e - 1.0) * ln_c;
     if x.abs() <= 0.0625 {
         c * exp_small(x)

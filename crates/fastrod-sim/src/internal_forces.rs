@@ -24,9 +24,18 @@ use crate::rotations::{Fidelity, inv_rotate};
 /// ```
 /// with the difference `Δʰ` and the trapezoid `Aʰ` of [`operators`](crate::operators)
 /// (m values → m + 1 points). Writes every field of [`RodFields`].
-/// Allocation-free. With [`Fidelity::Fast`] the divisions by `l`, `l0`, `D0`, `e` become
-/// multiplications by reciprocals. `trig` chooses how `arccos` and `sin` are evaluated ([`Fidelity`]).
+///
+/// With [`Fidelity::Exact`] this is PyElastica's code operation for operation (the functions
+/// below: libm `arccos` and `sin`, true divisions, PyElastica's order), bit for bit, and
+/// allocation-free. With [`Fidelity::Fast`] the same equations are evaluated by the
+/// vectorised kernels of the fast stepper (four elements per instruction, reciprocals for
+/// divisions, a series for `θ/sin θ`), which agree to round-off; that path allocates its
+/// scratch (a [`Stepper`](crate::Stepper) keeps its own).
 pub fn compute_internal_forces_and_torques(rod: &mut Rod, trig: Fidelity) {
+    if trig == Fidelity::Fast {
+        crate::fast::internal_forces(rod);
+        return;
+    }
     let Rod {
         constants: c,
         position: x,
@@ -35,60 +44,25 @@ pub fn compute_internal_forces_and_torques(rod: &mut Rod, trig: Fidelity) {
         omega: w,
         fields: f,
     } = rod;
-    match trig {
-        Fidelity::Exact => {
-            shear_stretch::<true>(c, x, q, f);
-            bend_twist::<true>(c, q, f, trig);
-            torques::<true>(c, x, v, w, f);
-        }
-        Fidelity::Fast => {
-            shear_stretch::<false>(c, x, q, f);
-            bend_twist::<false>(c, q, f, trig);
-            torques::<false>(c, x, v, w, f);
-        }
-    }
-}
-
-/// `a/b` as PyElastica divides (`EXACT`), or `a·(1/b)` with the reciprocal given.
-#[inline(always)]
-fn div<const EXACT: bool>(a: f64, b: f64, inv_b: f64) -> f64 {
-    if EXACT { a / b } else { a * inv_b }
+    shear_stretch(c, x, q, f);
+    bend_twist(c, q, f);
+    torques(c, x, v, w, f);
 }
 
 /// Geometry, dilatations, `σ`, `n_L` and the internal forces `Δʰ(Qᵀ n_L / e)`
 /// (`_compute_internal_forces`, `_compute_all_dilatations`, `_compute_shear_stretch_strains`).
 #[inline]
-fn shear_stretch<const EXACT: bool>(
-    c: &RodConstants,
-    x: &[Vec3],
-    q: &[fastrod_core::Mat3],
-    f: &mut RodFields,
-) {
+fn shear_stretch(c: &RodConstants, x: &[Vec3], q: &[fastrod_core::Mat3], f: &mut RodFields) {
     let n = c.rest_lengths.len();
     for k in 0..n {
         let d = x[k + 1] - x[k];
         let [d0, d1, d2] = d.0;
         let l = (d0 * d0 + d1 * d1 + d2 * d2).sqrt() + 1e-14;
-        let inv_l = if EXACT { 0.0 } else { 1.0 / l };
-        let t = Vec3::new(
-            div::<EXACT>(d0, l, inv_l),
-            div::<EXACT>(d1, l, inv_l),
-            div::<EXACT>(d2, l, inv_l),
-        );
+        let t = Vec3::new(d0 / l, d1 / l, d2 / l);
         f.lengths[k] = l;
         f.tangents[k] = t;
-        f.radius[k] = if EXACT {
-            (c.volume[k] / l / PI).sqrt()
-        } else {
-            (c.volume[k] * inv_l * (1.0 / PI)).sqrt()
-        };
-        let e = div::<EXACT>(l, c.rest_lengths[k], c.inv_rest_lengths[k]);
-        let inv_e = if EXACT {
-            0.0
-        } else {
-            c.rest_lengths[k] * inv_l
-        };
-        f.inv_dilatation[k] = inv_e;
+        f.radius[k] = (c.volume[k] / l / PI).sqrt();
+        let e = l / c.rest_lengths[k];
         f.dilatation[k] = e;
         let qt = q[k] * t;
         f.q_tangent[k] = qt;
@@ -99,18 +73,11 @@ fn shear_stretch<const EXACT: bool>(
         let nl = Vec3::new(s[0] * ds[0], s[1] * ds[1], s[2] * ds[2]);
         f.internal_stress[k] = nl;
         let lab = q[k].transpose_mul_vec(nl);
-        f.lab_stress[k] = Vec3::new(
-            div::<EXACT>(lab[0], e, inv_e),
-            div::<EXACT>(lab[1], e, inv_e),
-            div::<EXACT>(lab[2], e, inv_e),
-        );
+        f.lab_stress[k] = Vec3::new(lab[0] / e, lab[1] / e, lab[2] / e);
     }
     for i in 0..n - 1 {
-        f.voronoi_dilatation[i] = div::<EXACT>(
-            0.5 * (f.lengths[i + 1] + f.lengths[i]),
-            c.rest_voronoi_lengths[i],
-            c.inv_rest_voronoi_lengths[i],
-        );
+        f.voronoi_dilatation[i] =
+            0.5 * (f.lengths[i + 1] + f.lengths[i]) / c.rest_voronoi_lengths[i];
     }
     crate::operators::difference(&f.lab_stress, &mut f.internal_forces);
 }
@@ -118,22 +85,12 @@ fn shear_stretch<const EXACT: bool>(
 /// `κ`, `m_L` and the Voronoi terms of the torque (`_compute_bending_twist_strains`,
 /// `_compute_internal_bending_twist_stresses_from_model`).
 #[inline]
-fn bend_twist<const EXACT: bool>(
-    c: &RodConstants,
-    q: &[fastrod_core::Mat3],
-    f: &mut RodFields,
-    trig: Fidelity,
-) {
+fn bend_twist(c: &RodConstants, q: &[fastrod_core::Mat3], f: &mut RodFields) {
     let nv = c.rest_voronoi_lengths.len();
     for i in 0..nv {
         let d0 = c.rest_voronoi_lengths[i];
-        let inv_d0 = c.inv_rest_voronoi_lengths[i];
-        let r = inv_rotate(&q[i], &q[i + 1], trig);
-        let kappa = Vec3::new(
-            div::<EXACT>(r[0], d0, inv_d0),
-            div::<EXACT>(r[1], d0, inv_d0),
-            div::<EXACT>(r[2], d0, inv_d0),
-        );
+        let r = inv_rotate(&q[i], &q[i + 1], Fidelity::Exact);
+        let kappa = Vec3::new(r[0] / d0, r[1] / d0, r[2] / d0);
         f.kappa[i] = kappa;
         let dk = kappa - c.rest_kappa[i];
         let b = c.bend_matrix[i];
@@ -149,13 +106,7 @@ fn bend_twist<const EXACT: bool>(
 /// Dilatation rate and the element torques (`_compute_dilatation_rate`,
 /// `_compute_internal_torques`).
 #[inline]
-fn torques<const EXACT: bool>(
-    c: &RodConstants,
-    x: &[Vec3],
-    v: &[Vec3],
-    w: &[Vec3],
-    f: &mut RodFields,
-) {
+fn torques(c: &RodConstants, x: &[Vec3], v: &[Vec3], w: &[Vec3], f: &mut RodFields) {
     let n = c.rest_lengths.len();
     let nv = n - 1;
     for k in 0..n {
@@ -165,13 +116,7 @@ fn torques<const EXACT: bool>(
         let r1_dot_v = x[k + 1].dot(v[k]);
         let l = f.lengths[k];
         let sum = r_dot_v + r1_dot_v1 - r_dot_v1 - r1_dot_v;
-        let inv_e = f.inv_dilatation[k];
-        let edot = if EXACT {
-            sum / l / c.rest_lengths[k]
-        } else {
-            // 1/(l l0) = (l0/l)/l0² = inv_e · inv_l0²
-            sum * (inv_e * c.inv_rest_lengths[k] * c.inv_rest_lengths[k])
-        };
+        let edot = sum / l / c.rest_lengths[k];
         f.dilatation_rate[k] = edot;
 
         // Δʰ(m_L/e_v³) and Aʰ((κ × m_L) D0/e_v³) at element k
@@ -189,16 +134,12 @@ fn torques<const EXACT: bool>(
         let e = f.dilatation[k];
         let j = c.mass_second_moment[k];
         let wk = w[k];
-        let j_omega_upon_e = Vec3::new(
-            div::<EXACT>(j[0] * wk[0], e, inv_e),
-            div::<EXACT>(j[1] * wk[1], e, inv_e),
-            div::<EXACT>(j[2] * wk[2], e, inv_e),
-        );
+        let j_omega_upon_e = Vec3::new(j[0] * wk[0] / e, j[1] * wk[1] / e, j[2] * wk[2] / e);
         let lagrangian_transport = j_omega_upon_e.cross(wk);
         let unsteady_dilatation = Vec3::new(
-            div::<EXACT>(j_omega_upon_e[0] * edot, e, inv_e),
-            div::<EXACT>(j_omega_upon_e[1] * edot, e, inv_e),
-            div::<EXACT>(j_omega_upon_e[2] * edot, e, inv_e),
+            j_omega_upon_e[0] * edot / e,
+            j_omega_upon_e[1] * edot / e,
+            j_omega_upon_e[2] * edot / e,
         );
         f.internal_torques[k] =
             couple_2d + couple_3d + shear_couple + lagrangian_transport + unsteady_dilatation;

@@ -37,6 +37,7 @@ pub mod actuators;
 mod boundary;
 mod damping;
 mod error;
+mod fast;
 mod forcing;
 pub mod internal_forces;
 mod model;
@@ -47,6 +48,7 @@ pub mod rotations;
 mod run;
 mod schedule;
 mod setup;
+mod simd;
 mod stepper;
 
 pub use actuators::{

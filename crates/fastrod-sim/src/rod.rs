@@ -2,6 +2,7 @@
 
 use fastrod_core::{Arm, Mat3, Posture, Vec3};
 
+use crate::fast::soa::SoaConstants;
 use crate::internal_forces::compute_internal_forces_and_torques;
 use crate::rotations::Fidelity;
 
@@ -53,6 +54,8 @@ pub(crate) struct RodConstants {
     pub(crate) inv_rest_lengths: Vec<f64>,
     pub(crate) inv_rest_voronoi_lengths: Vec<f64>,
     pub(crate) inv_mass: Vec<f64>,
+    /// The same (and more reciprocals) as padded arrays for the fast kernels.
+    pub(crate) soa: SoaConstants,
 }
 
 impl RodConstants {
@@ -121,7 +124,7 @@ impl RodConstants {
         let rest_voronoi_lengths: Vec<f64> = l0.windows(2).map(|w| 0.5 * (w[1] + w[0])).collect();
         let rest = arm.rest_strain();
         let recip = |v: &[f64]| v.iter().map(|x| 1.0 / x).collect::<Vec<f64>>();
-        RodConstants {
+        let mut c = RodConstants {
             inv_rest_lengths: recip(&l0),
             inv_rest_voronoi_lengths: recip(&rest_voronoi_lengths),
             inv_mass: recip(&mass),
@@ -136,7 +139,10 @@ impl RodConstants {
             rest_sigma: rest.nu.iter().map(|v| *v - Vec3::Z).collect(),
             rest_kappa: rest.kappa.clone(),
             rest_radius: r.to_vec(),
-        }
+            soa: SoaConstants::empty(),
+        };
+        c.soa = SoaConstants::new(&c);
+        c
     }
 }
 
@@ -173,8 +179,6 @@ pub struct RodFields {
     pub(crate) q_tangent: Vec<Vec3>,
     /// Scratch: `Q_kᵀ n_L,k / e_k` (n).
     pub(crate) lab_stress: Vec<Vec3>,
-    /// Scratch: `1/e_k` (n).
-    pub(crate) inv_dilatation: Vec<f64>,
     /// Scratch: `m_L,i / e_v,i³` (n − 1).
     pub(crate) scaled_couple: Vec<Vec3>,
     /// Scratch: `(κ_i × m_L,i) D0_i / e_v,i³` (n − 1).
@@ -198,7 +202,6 @@ impl RodFields {
             internal_torques: vec![Vec3::ZERO; n],
             q_tangent: vec![Vec3::ZERO; n],
             lab_stress: vec![Vec3::ZERO; n],
-            inv_dilatation: vec![1.0; n],
             scaled_couple: vec![Vec3::ZERO; n - 1],
             bend_twist_3d: vec![Vec3::ZERO; n - 1],
         }

@@ -1,10 +1,13 @@
 //! PyElastica's position-Verlet step (`elastica/timestepper/symplectic_steppers.py`,
 //! `elastica/rod/data_structures.py`; `models.md` §3.7).
 
+use std::sync::OnceLock;
+
 use fastrod_core::Vec3;
 
 use crate::actuators::{InternalStress, add_internal_stress_loads};
 use crate::damping::Damper;
+use crate::fast::{FastStepper, StepArgs};
 use crate::forcing::ExternalLoads;
 use crate::internal_forces::compute_internal_forces_and_torques;
 use crate::model::Model;
@@ -14,9 +17,15 @@ use crate::rotations::{Fidelity, rotation_matrix};
 /// Advances a rod by PyElastica's `PositionVerlet`, keeping its own scratch space (external
 /// loads, actuator stresses, accelerations, damper coefficients). Its [`step`](Stepper::step)
 /// takes everything it touches.
+///
+/// With [`Fidelity::Exact`] the step is PyElastica's, array operation by array operation
+/// (this file, [`internal_forces`](crate::internal_forces)). With [`Fidelity::Fast`] (the
+/// default) the same step runs as a few fused, vectorised passes (the crate's `fast`
+/// module), to round-off the same.
 #[derive(Debug)]
 pub struct Stepper {
     dt: f64,
+    elements: usize,
     loads: ExternalLoads,
     stress: InternalStress,
     acceleration: Vec<Vec3>,
@@ -24,6 +33,13 @@ pub struct Stepper {
     dampers: Vec<Damper>,
     clamped_inputs: Vec<f64>,
     trig: Fidelity,
+    fast: FastStepper,
+    /// Whether the last step was a fast one: its accelerations and loads are then in the
+    /// fast scratch, converted on request into the caches below.
+    last_fast: bool,
+    fast_acceleration: OnceLock<Vec<Vec3>>,
+    fast_alpha: OnceLock<Vec<Vec3>>,
+    fast_loads: OnceLock<ExternalLoads>,
 }
 
 impl Stepper {
@@ -37,15 +53,22 @@ impl Stepper {
     pub fn new(rod: &Rod, model: &Model, dt: f64) -> Stepper {
         assert!(dt.is_finite() && dt > 0.0, "dt must be positive, got {dt}");
         let n = rod.elements();
+        let dampers: Vec<Damper> = model.dampers.iter().map(|d| d.build(rod, dt)).collect();
         Stepper {
             dt,
+            elements: n,
             loads: ExternalLoads::zeros(n),
             stress: InternalStress::zeros(n),
             acceleration: vec![Vec3::ZERO; n + 1],
             alpha: vec![Vec3::ZERO; n],
-            dampers: model.dampers.iter().map(|d| d.build(rod, dt)).collect(),
+            fast: FastStepper::new(rod, &dampers),
+            dampers,
             clamped_inputs: vec![0.0; model.actuators.len()],
             trig: Fidelity::default(),
+            last_fast: false,
+            fast_acceleration: OnceLock::new(),
+            fast_alpha: OnceLock::new(),
+            fast_loads: OnceLock::new(),
         }
     }
 
@@ -66,19 +89,34 @@ impl Stepper {
     /// Nodal accelerations of the last step (lab) [m/s²].
     #[must_use]
     pub fn acceleration(&self) -> &[Vec3] {
-        &self.acceleration
+        if self.last_fast {
+            self.fast_acceleration
+                .get_or_init(|| self.fast.acceleration(self.elements + 1))
+        } else {
+            &self.acceleration
+        }
     }
 
     /// Element angular accelerations of the last step (material) [rad/s²].
     #[must_use]
     pub fn alpha(&self) -> &[Vec3] {
-        &self.alpha
+        if self.last_fast {
+            self.fast_alpha
+                .get_or_init(|| self.fast.alpha(self.elements))
+        } else {
+            &self.alpha
+        }
     }
 
     /// External loads of the last force evaluation.
     #[must_use]
     pub fn loads(&self) -> &ExternalLoads {
-        &self.loads
+        if self.last_fast {
+            self.fast_loads
+                .get_or_init(|| self.fast.loads(self.elements))
+        } else {
+            &self.loads
+        }
     }
 
     /// One position-Verlet step from `time`, with the actuator inputs `inputs` (one per
@@ -95,21 +133,65 @@ impl Stepper {
     /// The time advances as PyElastica's does, by two additions of `½dt`.
     ///
     /// # Panics
-    /// If `inputs` does not have one value per actuator.
+    /// If `inputs` does not have one value per actuator, or `rod` not the number of elements
+    /// of the rod the stepper was made for.
     pub fn step(&mut self, rod: &mut Rod, model: &Model, inputs: &[f64], time: f64) -> f64 {
         assert_eq!(
             inputs.len(),
             model.actuators.len(),
             "one input per actuator"
         );
+        assert_eq!(
+            rod.elements(),
+            self.elements,
+            "the stepper was made for a rod of {} elements",
+            self.elements
+        );
+        if self.clamped_inputs.len() != inputs.len() {
+            self.clamped_inputs.resize(inputs.len(), 0.0);
+        }
+        for ((a, &u), c) in model
+            .actuators
+            .iter()
+            .zip(inputs)
+            .zip(&mut self.clamped_inputs)
+        {
+            let (lo, hi) = a.input_range();
+            *c = u.clamp(lo, hi);
+        }
+        match self.trig {
+            Fidelity::Exact => {
+                self.last_fast = false;
+                self.step_exact(rod, model, time)
+            }
+            Fidelity::Fast => {
+                self.last_fast = true;
+                self.fast_acceleration = OnceLock::new();
+                self.fast_alpha = OnceLock::new();
+                self.fast_loads = OnceLock::new();
+                let args = StepArgs {
+                    dt: self.dt,
+                    time,
+                    inputs: &self.clamped_inputs,
+                    dampers: &self.dampers,
+                    loads: &mut self.loads,
+                    stress: &mut self.stress,
+                };
+                crate::fast::step(&mut self.fast, rod, model, args)
+            }
+        }
+    }
+
+    /// [`Stepper::step`] with PyElastica's operations, one array operation at a time.
+    fn step_exact(&mut self, rod: &mut Rod, model: &Model, time: f64) -> f64 {
         let dt = self.dt;
         let half = 0.5 * dt;
-        drift(rod, half, self.trig);
+        drift(rod, half);
         let mut t = time + half;
         if let Some(bc) = &model.boundary {
             bc.constrain_values(rod);
         }
-        compute_internal_forces_and_torques(rod, self.trig);
+        compute_internal_forces_and_torques(rod, Fidelity::Exact);
 
         self.loads.clear();
         for forcing in &model.forcings {
@@ -120,24 +202,19 @@ impl Stepper {
         }
         if !model.actuators.is_empty() {
             self.stress.clear();
-            for ((a, &u), c) in model
-                .actuators
-                .iter()
-                .zip(inputs)
-                .zip(&mut self.clamped_inputs)
-            {
-                let (lo, hi) = a.input_range();
-                *c = u.clamp(lo, hi);
-                a.add_internal_stress(rod, *c, &mut self.stress);
+            for (a, &c) in model.actuators.iter().zip(&self.clamped_inputs) {
+                a.add_internal_stress(rod, c, &mut self.stress);
             }
             add_internal_stress_loads(rod, &self.stress, &mut self.loads);
         }
 
-        let (loads, acc, alpha) = (&self.loads, &mut self.acceleration, &mut self.alpha);
-        match self.trig {
-            Fidelity::Exact => kick::<true>(rod, loads, acc, alpha, dt),
-            Fidelity::Fast => kick::<false>(rod, loads, acc, alpha, dt),
-        }
+        kick(
+            rod,
+            &self.loads,
+            &mut self.acceleration,
+            &mut self.alpha,
+            dt,
+        );
         if let Some(bc) = &model.boundary {
             bc.constrain_rates(rod);
         }
@@ -145,7 +222,7 @@ impl Stepper {
             d.dampen_rates(rod);
         }
 
-        drift(rod, half, self.trig);
+        drift(rod, half);
         t += half;
         if let Some(bc) = &model.boundary {
             bc.constrain_values(rod);
@@ -160,12 +237,12 @@ impl Stepper {
 /// ```
 /// with [`rotation_matrix`] (`_get_rotation_matrix`).
 #[inline]
-fn drift(rod: &mut Rod, h: f64, trig: Fidelity) {
+fn drift(rod: &mut Rod, h: f64) {
     for (x, v) in rod.position.iter_mut().zip(&rod.velocity) {
         *x = Vec3::new(x[0] + h * v[0], x[1] + h * v[1], x[2] + h * v[2]);
     }
     for (q, w) in rod.material_from_lab.iter_mut().zip(&rod.omega) {
-        *q = rotation_matrix(h, *w, trig) * *q;
+        *q = rotation_matrix(h, *w, Fidelity::Exact) * *q;
     }
 }
 
@@ -175,25 +252,13 @@ fn drift(rod: &mut Rod, h: f64, trig: Fidelity) {
 /// a_j = (F_int + F_ext)_j / m_j,   α_k = (J_k⁻¹ (τ_int + τ_ext)_k) e_k
 /// v_j += dt a_j,                   ω_k += dt α_k
 /// ```
-/// (`EXACT = false`: `·(1/m_j)` for `/m_j`.)
 #[inline]
-fn kick<const EXACT: bool>(
-    rod: &mut Rod,
-    loads: &ExternalLoads,
-    acc: &mut [Vec3],
-    alpha: &mut [Vec3],
-    dt: f64,
-) {
+fn kick(rod: &mut Rod, loads: &ExternalLoads, acc: &mut [Vec3], alpha: &mut [Vec3], dt: f64) {
     let m = &rod.constants.mass;
-    let inv_m = &rod.constants.inv_mass;
     let fi = &rod.fields.internal_forces;
     for j in 0..rod.velocity.len() {
         let f = fi[j] + loads.forces[j];
-        let a = if EXACT {
-            Vec3::new(f[0] / m[j], f[1] / m[j], f[2] / m[j])
-        } else {
-            f * inv_m[j]
-        };
+        let a = Vec3::new(f[0] / m[j], f[1] / m[j], f[2] / m[j]);
         acc[j] = a;
         let v = &mut rod.velocity[j];
         *v = Vec3::new(v[0] + dt * a[0], v[1] + dt * a[1], v[2] + dt * a[2]);

@@ -1,6 +1,6 @@
 //! The actuator trait: internal stresses from the rod's state and a scalar input.
 
-use super::InternalStress;
+use super::{FreeChamber, InternalStress};
 use crate::rod::Rod;
 
 /// An actuator that acts through internal stresses: from the rod's mid-step state and its
@@ -26,4 +26,11 @@ pub trait Actuator: Send + Sync + std::fmt::Debug {
     /// [`input_range`](Actuator::input_range)) to `stress`; `rod.fields` holds the
     /// mid-step strains.
     fn add_internal_stress(&self, rod: &Rod, input: f64, stress: &mut InternalStress);
+
+    /// This actuator as a [`FreeChamber`], if it is one: the [`Fidelity::Fast`](crate::Fidelity)
+    /// stepper then evaluates all chambers together in one pass instead of calling
+    /// [`add_internal_stress`](Actuator::add_internal_stress). (default: `None`)
+    fn as_free_chamber(&self) -> Option<&FreeChamber> {
+        None
+    }
 }

@@ -76,6 +76,10 @@ impl Actuator for FreeChamber {
         "psi"
     }
 
+    fn as_free_chamber(&self) -> Option<&FreeChamber> {
+        Some(self)
+    }
+
     fn add_internal_stress(&self, rod: &Rod, pressure: f64, stress: &mut InternalStress) {
         let kf = self.force_per_psi * pressure;
         let kc = self.couple_per_psi * pressure;

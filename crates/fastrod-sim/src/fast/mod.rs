@@ -1,0 +1,841 @@
+//! The [`Fidelity::Fast`](crate::Fidelity) step: PyElastica's position-Verlet step
+//! (`models.md` §3.2–3.8, the same equations as [`internal_forces`](crate::internal_forces)
+//! and [`Stepper`](crate::Stepper) document) restructured for speed.
+//!
+//! # Why it is laid out this way
+//!
+//! PyElastica evaluates the step as some thirty whole-array operations (lengths, tangents,
+//! dilatations, σ, κ, stresses, the `Δʰ`/`Aʰ` operators, each torque term, the kick, each
+//! damper, each actuator…), each a pass over memory. Here the step is five passes, each
+//! evaluating everything that lives on one grid at once, four elements per instruction
+//! ([`Lanes`]: AVX2 + FMA when the CPU has them, chosen at run time, portable otherwise):
+//!
+//! ```text
+//! 1. drift_in     nodes, elements:  x += ½dt v,  Q ← exp(−½dt[ω]×) Q,  clamp
+//! 2. elements     l, t, r, e, σ, n_L, Qᵀn_L/e, ė, and the element torque terms
+//!                 (Qt × n_L) l0 + (Jω/e) × ω + (Jω/e) ė/e
+//!    voronoi      κ, m_L, e_v, m_L/e_v³, (κ × m_L) D0/e_v³
+//! 3. actuators    all FREE chambers summed: f_k, c_k, then C_i and the load-operator terms
+//!                 (linear in (f, C), so applied once to the sums)
+//! 4. kick_drift   Δʰ, Aʰ, external loads, a = F/m, α = e J⁻¹ τ, v += dt a, ω += dt α,
+//!                 dampers, x += ½dt v, Q ← exp(−½dt[ω]×) Q
+//! ```
+//!
+//! Between passes the data lives in structure-of-arrays scratch ([`soa`]); the rod's own
+//! fields (array-of-structures, public) are read at the start, written at the end, and the
+//! [`RodFields`](crate::RodFields) are written as they are computed. Per-rod constants
+//! (reciprocals of masses, inertias, lengths) are made once ([`soa::SoaConstants`]). The
+//! drift rotation and the curvature use series without `sqrt`, divisions or libm
+//! ([`kernels`]), and multiplications by reciprocals replace PyElastica's divisions: every
+//! result differs from PyElastica's (and [`Fidelity::Exact`](crate::Fidelity)) at round-off
+//! only, which the reference tests bound.
+//!
+//! Forcings and actuators other than the built-in FREE chambers run through their traits on
+//! the rod's array-of-structures state, which is then written at the middle of the step as
+//! the traits expect.
+//!
+//! Setting the environment variable `FASTROD_SIM_PORTABLE` (to anything) selects the
+//! portable lanes even on CPUs with AVX2 (for testing the fallback).
+
+pub(crate) mod kernels;
+pub(crate) mod soa;
+
+use std::sync::OnceLock;
+
+use fastrod_core::Vec3;
+
+use crate::actuators::InternalStress;
+use crate::boundary::OneEndFixed;
+use crate::damping::Damper;
+use crate::forcing::ExternalLoads;
+use crate::model::Model;
+use crate::rod::{Rod, RodFields};
+use crate::simd::{LANES, Lanes, Portable};
+use kernels::{cross, dot, mat_t_vec, mat_vec, pow_near_one, rotate, row, theta_over_sin};
+use soa::{
+    Field, Scratch, SoaConstants, groups, keep, ld, load_mat3, load_vec3, st, store_f64,
+    store_mat3, store_vec3, view, view_mut, views, views_mut, zero_tail,
+};
+
+/// Whether the AVX2 + FMA lanes are used (detected once).
+fn use_avx() -> bool {
+    static CHOICE: OnceLock<bool> = OnceLock::new();
+    *CHOICE.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::env::var_os("FASTROD_SIM_PORTABLE").is_none()
+                && std::is_x86_feature_detected!("avx2")
+                && std::is_x86_feature_detected!("fma")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}
+
+/// One FREE chamber at its pressure of the step.
+#[derive(Clone, Copy, Debug)]
+struct Chamber {
+    offset: Vec3,
+    force: f64,
+    couple: f64,
+}
+
+/// The analytical dampers of a model combined into one per-step factor per node and per
+/// element axis (in `Fast`, `c₂(c₁ v) = (c₁c₂) v` and `c₂^e (c₁^e ω) = (c₁c₂)^e ω`).
+#[derive(Clone, Debug, Default)]
+struct FastDamping {
+    /// `v ← c v`: one value or one per node (padded).
+    translational: Option<Translational>,
+    /// `ω_i ← c_i^e ω_i`: `(c, ln c)`, and whether axes 0 and 1 share their coefficient.
+    powered: Option<(Field<3>, Field<3>, bool)>,
+    /// `ω_i ← c_i ω_i`.
+    plain: Option<Field<3>>,
+}
+
+#[derive(Clone, Debug)]
+enum Translational {
+    Uniform(f64),
+    PerNode(Vec<f64>),
+}
+
+impl FastDamping {
+    fn new(dampers: &[Damper], n: usize, padded: usize) -> FastDamping {
+        let mut d = FastDamping::default();
+        for damper in dampers {
+            let Damper::Analytical {
+                translational,
+                rotational,
+                ln_rotational,
+                dilatation_power,
+            } = damper
+            else {
+                continue; // legacy ν damping: loads, see `Stepper`
+            };
+            let t = if translational.len() == 1 {
+                Translational::Uniform(translational[0])
+            } else {
+                let mut c = vec![1.0; padded];
+                c[..translational.len()].copy_from_slice(translational);
+                Translational::PerNode(c)
+            };
+            d.translational = Some(match (d.translational.take(), t) {
+                (None, t) => t,
+                (Some(Translational::Uniform(a)), Translational::Uniform(b)) => {
+                    Translational::Uniform(a * b)
+                }
+                (Some(a), b) => {
+                    let per = |t: &Translational, j: usize| match t {
+                        Translational::Uniform(c) => *c,
+                        Translational::PerNode(c) => c[j],
+                    };
+                    Translational::PerNode((0..padded).map(|j| per(&a, j) * per(&b, j)).collect())
+                }
+            });
+            let value = |k: usize, a: usize, v: &[Vec3]| v[if v.len() == 1 { 0 } else { k }][a];
+            if *dilatation_power {
+                let (mut c, mut l, _) = d.powered.take().unwrap_or_else(|| {
+                    (
+                        core::array::from_fn(|_| vec![1.0; padded]),
+                        core::array::from_fn(|_| vec![0.0; padded]),
+                        true,
+                    )
+                });
+                for (a, (ca, la)) in c.iter_mut().zip(l.iter_mut()).enumerate() {
+                    for (k, (ck, lk)) in ca.iter_mut().zip(la.iter_mut()).take(n).enumerate() {
+                        *ck *= value(k, a, rotational);
+                        *lk += value(k, a, ln_rotational);
+                    }
+                }
+                let share = (0..n).all(|k| c[0][k] == c[1][k] && l[0][k] == l[1][k]);
+                d.powered = Some((c, l, share));
+            } else {
+                let mut c = d
+                    .plain
+                    .take()
+                    .unwrap_or_else(|| core::array::from_fn(|_| vec![1.0; padded]));
+                for (a, ca) in c.iter_mut().enumerate() {
+                    for (k, ck) in ca.iter_mut().take(n).enumerate() {
+                        *ck *= value(k, a, rotational);
+                    }
+                }
+                d.plain = Some(c);
+            }
+        }
+        d
+    }
+}
+
+/// The fast stepper's own state: scratch, combined dampers, the chambers of the step.
+#[derive(Clone, Debug)]
+pub(crate) struct FastStepper {
+    scratch: Scratch,
+    damping: FastDamping,
+    chambers: Vec<Chamber>,
+    /// Whether the last step had external loads (else they were zero).
+    had_external: bool,
+}
+
+impl FastStepper {
+    pub(crate) fn new(rod: &Rod, dampers: &[Damper]) -> FastStepper {
+        let n = rod.elements();
+        let scratch = Scratch::new(n);
+        FastStepper {
+            damping: FastDamping::new(dampers, n, scratch.padded),
+            scratch,
+            chambers: Vec::new(),
+            had_external: false,
+        }
+    }
+
+    /// Nodal accelerations of the last step.
+    pub(crate) fn acceleration(&self, nodes: usize) -> Vec<Vec3> {
+        soa::to_vec3s(&self.scratch.acceleration, nodes)
+    }
+
+    /// Angular accelerations of the last step.
+    pub(crate) fn alpha(&self, elements: usize) -> Vec<Vec3> {
+        soa::to_vec3s(&self.scratch.alpha, elements)
+    }
+
+    /// External loads of the last step.
+    pub(crate) fn loads(&self, elements: usize) -> ExternalLoads {
+        if self.had_external {
+            ExternalLoads {
+                forces: soa::to_vec3s(&self.scratch.ext_force, elements + 1),
+                torques: soa::to_vec3s(&self.scratch.ext_torque, elements),
+            }
+        } else {
+            ExternalLoads::zeros(elements)
+        }
+    }
+}
+
+/// What a step needs besides the rod and the model.
+pub(crate) struct StepArgs<'a> {
+    pub(crate) dt: f64,
+    pub(crate) time: f64,
+    /// Actuator inputs, clamped to their ranges.
+    pub(crate) inputs: &'a [f64],
+    /// All dampers (the legacy ν ones add loads).
+    pub(crate) dampers: &'a [Damper],
+    /// Scratch for the loads of forcings and legacy dampers.
+    pub(crate) loads: &'a mut ExternalLoads,
+    /// Scratch for the stresses of actuators other than FREE chambers.
+    pub(crate) stress: &'a mut InternalStress,
+}
+
+/// One fast step; returns the new time (see [`Stepper::step`](crate::Stepper::step)).
+pub(crate) fn step(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: StepArgs) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if use_avx() {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: StepArgs) -> f64 {
+            step_body::<crate::simd::Avx>(fs, rod, model, args)
+        }
+        // SAFETY: the CPU has the features `avx` is compiled for.
+        return unsafe { avx(fs, rod, model, args) };
+    }
+    step_body::<Portable>(fs, rod, model, args)
+}
+
+/// [`compute_internal_forces_and_torques`](crate::internal_forces::compute_internal_forces_and_torques)
+/// with the fast kernels: every field of [`RodFields`] from the rod's state.
+pub(crate) fn internal_forces(rod: &mut Rod) {
+    let mut s = Scratch::new(rod.elements());
+    #[cfg(target_arch = "x86_64")]
+    if use_avx() {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx(rod: &mut Rod, s: &mut Scratch) {
+            internal_forces_body::<crate::simd::Avx>(rod, s);
+        }
+        // SAFETY: the CPU has the features `avx` is compiled for.
+        unsafe { avx(rod, &mut s) };
+        return;
+    }
+    internal_forces_body::<Portable>(rod, &mut s);
+}
+
+#[inline(always)]
+fn internal_forces_body<V: Lanes>(rod: &mut Rod, s: &mut Scratch) {
+    drift_in::<V>(0.0, rod, s, false, None);
+    element_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
+    voronoi_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
+    let n = rod.elements();
+    let gn = groups(n + 1);
+    let lab = [views(&s.lab_stress1, 1, gn), views(&s.lab_stress1, 0, gn)];
+    let sc = [
+        views(&s.scaled_couple1, 1, gn),
+        views(&s.scaled_couple1, 0, gn),
+    ];
+    let bt = [views(&s.bend_twist1, 1, gn), views(&s.bend_twist1, 0, gn)];
+    let te = views(&s.element_torque, 0, gn);
+    let half = V::splat(0.5);
+    for g in 0..gn {
+        let k = LANES * g;
+        let fint = sub3(ld::<V, 3>(&lab[0], g), ld(&lab[1], g));
+        store_vec3(&mut rod.fields.internal_forces, k, fint);
+        if k < n {
+            let tint = internal_torque(&sc, &bt, &te, g, half);
+            store_vec3(&mut rod.fields.internal_torques, k, tint);
+        }
+    }
+}
+
+/// `a·b` as PyElastica sums it, `(a0 b0 + a1 b1) + a2 b2`, unfused.
+#[inline(always)]
+fn dot_unfused<V: Lanes>(a: [V; 3], b: [V; 3]) -> V {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn add3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+
+#[inline(always)]
+fn sub3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn scale3<V: Lanes>(a: [V; 3], s: V) -> [V; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+type Views<'a, const C: usize> = [&'a [[f64; LANES]]; C];
+
+/// `τ_int,k = Δʰ(m_L/e_v³)_k + Aʰ((κ × m_L) D0/e_v³)_k + (element terms)_k` from the shifted
+/// Voronoi arrays (`[0]` at `k + 1` = value `k`, `[1]` at `k` = value `k − 1`).
+#[inline(always)]
+fn internal_torque<V: Lanes>(
+    sc: &[Views<3>; 2],
+    bt: &[Views<3>; 2],
+    te: &Views<3>,
+    g: usize,
+    half: V,
+) -> [V; 3] {
+    let (sc0, sc1) = (ld::<V, 3>(&sc[0], g), ld::<V, 3>(&sc[1], g));
+    let (bt0, bt1) = (ld::<V, 3>(&bt[0], g), ld::<V, 3>(&bt[1], g));
+    let te = ld::<V, 3>(te, g);
+    core::array::from_fn(|a| (bt0[a] + bt1[a]).mul_add(half, sc0[a] - sc1[a]) + te[a])
+}
+
+#[inline(always)]
+fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: StepArgs) -> f64 {
+    let StepArgs {
+        dt,
+        time,
+        inputs,
+        dampers,
+        loads,
+        stress,
+    } = args;
+    let half = 0.5 * dt;
+    let t_mid = time + half;
+
+    // what acts besides the rod's elasticity
+    fs.chambers.clear();
+    let mut generic_actuators = false;
+    for (a, &u) in model.actuators.iter().zip(inputs) {
+        match a.as_free_chamber() {
+            Some(c) => {
+                let (force, couple) = (c.force_per_psi * u, c.couple_per_psi * u);
+                if force != 0.0 || couple != 0.0 {
+                    fs.chambers.push(Chamber {
+                        offset: c.offset,
+                        force,
+                        couple,
+                    });
+                }
+            }
+            None => generic_actuators = true,
+        }
+    }
+    let legacy = dampers.iter().any(|d| matches!(d, Damper::LegacyNu { .. }));
+    let generic_loads = !model.forcings.is_empty() || legacy;
+    let mid_state = !model.forcings.is_empty() || generic_actuators;
+    let actuated = !fs.chambers.is_empty() || generic_actuators;
+
+    let s = &mut fs.scratch;
+    drift_in::<V>(half, rod, s, mid_state, model.boundary.as_ref());
+    element_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
+    voronoi_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
+
+    if generic_loads {
+        loads.clear();
+        for forcing in &model.forcings {
+            forcing.apply(rod, t_mid, loads);
+        }
+        for d in dampers {
+            d.apply_loads(rod, loads);
+        }
+    }
+    if generic_actuators {
+        stress.clear();
+        for (a, &u) in model.actuators.iter().zip(inputs) {
+            if a.as_free_chamber().is_none() {
+                a.add_internal_stress(rod, u, stress);
+            }
+        }
+    }
+    if actuated {
+        actuator_pass::<V>(
+            &rod.constants.soa,
+            s,
+            &fs.chambers,
+            generic_actuators.then_some(&*stress),
+        );
+    }
+    fs.had_external = generic_loads || actuated;
+    kick_drift::<V>(
+        rod,
+        s,
+        &fs.damping,
+        Kick {
+            dt,
+            half,
+            loads: generic_loads.then_some(&*loads),
+            actuated,
+        },
+    );
+    if let Some(bc) = &model.boundary {
+        // constrain_rates before the dampers and the drift, which then leave v_0 = ω_0 = 0
+        // and x_0, Q_0 unchanged: the same as constraining at the end
+        rod.velocity[0] = Vec3::ZERO;
+        rod.omega[0] = Vec3::ZERO;
+        bc.constrain_values(rod);
+    }
+    t_mid + half
+}
+
+/// Pass 1, the kinematic half step into the scratch (`overload_operator_kinematic_numba`):
+/// ```text
+/// x_j += h v_j,   Q_k ← exp(−h [ω_k]×) Q_k,   then the clamp's constrain_values
+/// ```
+/// keeping `v`, `ω` for the later passes. `mid_state`: also writes the mid-step `x`, `Q`
+/// to the rod, for forcings and actuators that read them through their traits.
+#[inline(always)]
+fn drift_in<V: Lanes>(
+    h: f64,
+    rod: &mut Rod,
+    s: &mut Scratch,
+    mid_state: bool,
+    bc: Option<&OneEndFixed>,
+) {
+    let n = rod.elements();
+    let gn = groups(n + 1);
+    let ge = groups(n);
+    {
+        let mut x = views_mut(&mut s.x, 0, gn);
+        let mut v = views_mut(&mut s.v, 0, gn);
+        let hv = V::splat(h);
+        for g in 0..gn {
+            let k = LANES * g;
+            let x0 = load_vec3::<V>(&rod.position, k, Vec3::ZERO);
+            let v0 = load_vec3::<V>(&rod.velocity, k, Vec3::ZERO);
+            let xm = core::array::from_fn(|a| v0[a].mul_add(hv, x0[a]));
+            st(&mut x, g, xm);
+            st(&mut v, g, v0);
+            if mid_state {
+                store_vec3(&mut rod.position, k, xm);
+            }
+        }
+    }
+    {
+        let mut q = views_mut(&mut s.q, 0, ge);
+        let mut w = views_mut(&mut s.w, 0, ge);
+        for g in 0..ge {
+            let k = LANES * g;
+            let w0 = load_vec3::<V>(&rod.omega, k, Vec3::ZERO);
+            let q0 = load_mat3::<V>(&rod.material_from_lab, k);
+            let qm = rotate(h, w0, &q0);
+            st(&mut q, g, qm);
+            st(&mut w, g, w0);
+            if mid_state {
+                store_mat3(&mut rod.material_from_lab, k, &qm);
+            }
+        }
+    }
+    if let Some(bc) = bc {
+        for a in 0..3 {
+            s.x[a][0] = bc.position[a];
+        }
+        for e in 0..9 {
+            s.q[e][0] = bc.material_from_lab.0[e / 3][e % 3];
+        }
+        if mid_state {
+            bc.constrain_values(rod);
+        }
+    }
+}
+
+/// Pass 2a, everything on elements (`_compute_geometry_from_state`, `_compute_all_dilatations`,
+/// `_compute_dilatation_rate`, `_compute_shear_stretch_strains`, `_compute_internal_shear_stretch_stresses_from_model`,
+/// the element terms of `_compute_internal_torques`; `models.md` §3.2–3.4):
+/// ```text
+/// l = |x_{k+1} − x_k| + 1e-14,  t = (x_{k+1} − x_k)/l,  r = √(V/(π l)),  e = l/l0
+/// σ = e Q t − e3,  n_L = S (σ − σ°),  Qᵀ n_L / e
+/// ė = (x_{k+1} − x_k)·(v_{k+1} − v_k)/(l l0)
+/// (Q t × n_L) l0 + (J ω/e) × ω + (J ω/e) ė/e
+/// ```
+/// (`ė` as one difference of differences: PyElastica's four dot products are the same sum,
+/// with their cancellation error.) Writes the element fields of the rod.
+#[inline(always)]
+fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
+    let n = c.elements;
+    let ge = groups(n);
+    let (x0, x1) = (views(&s.x, 0, ge), views(&s.x, 1, ge));
+    let (v0, v1) = (views(&s.v, 0, ge), views(&s.v, 1, ge));
+    let q = views(&s.q, 0, ge);
+    let w = views(&s.w, 0, ge);
+    let l0 = view(&c.l0, 0, ge);
+    let il0 = view(&c.inv_l0, 0, ge);
+    let il0sq = view(&c.inv_l0_sq, 0, ge);
+    let vpi = view(&c.volume_over_pi, 0, ge);
+    let shear = views(&c.shear, 0, ge);
+    let sigma0 = views(&c.rest_sigma, 0, ge);
+    let inertia = views(&c.inertia, 0, ge);
+    let l_out = view_mut(&mut s.l, 0, ge);
+    let e_out = view_mut(&mut s.e, 0, ge);
+    let mut sigma_out = views_mut(&mut s.sigma, 0, ge);
+    let mut lab_out = views_mut(&mut s.lab_stress1, 1, ge);
+    let mut torque_out = views_mut(&mut s.element_torque, 0, ge);
+    let one = V::splat(1.0);
+    for g in 0..ge {
+        let k = LANES * g;
+        let d = sub3(ld::<V, 3>(&x1, g), ld(&x0, g));
+        let dd = dot(d, d);
+        let l = dd.sqrt() + V::splat(1e-14);
+        let il = one / l;
+        let t = scale3(d, il);
+        let r = (V::load(&vpi[g]) * il).sqrt();
+        let (l0, il0) = (V::load(&l0[g]), V::load(&il0[g]));
+        let e = l * il0;
+        let ie = l0 * il;
+        let qk = ld::<V, 9>(&q, g);
+        let qt = mat_vec(&qk, t);
+        let sigma = [e * qt[0], e * qt[1], e.mul_sub(qt[2], one)];
+        let s0 = ld::<V, 3>(&sigma0, g);
+        let sh = ld::<V, 3>(&shear, g);
+        let nl: [V; 3] = core::array::from_fn(|a| sh[a] * (sigma[a] - s0[a]));
+        let lab = scale3(mat_t_vec(&qk, nl), ie);
+        let dv = sub3(ld::<V, 3>(&v1, g), ld(&v0, g));
+        let edot = dot(d, dv) * (ie * V::load(&il0sq[g]));
+        let wk = ld::<V, 3>(&w, g);
+        let j = ld::<V, 3>(&inertia, g);
+        let jw: [V; 3] = core::array::from_fn(|a| j[a] * wk[a] * ie);
+        let shear_couple = scale3(cross(qt, nl), l0);
+        let transport = cross(jw, wk);
+        let unsteady = edot * ie;
+        let torque =
+            core::array::from_fn(|a| jw[a].mul_add(unsteady, shear_couple[a] + transport[a]));
+
+        l.store(&mut l_out[g]);
+        e.store(&mut e_out[g]);
+        st(&mut sigma_out, g, sigma);
+        st(&mut lab_out, g, lab);
+        st(&mut torque_out, g, torque);
+        store_f64(&mut f.lengths, k, l);
+        store_vec3(&mut f.tangents, k, t);
+        store_f64(&mut f.radius, k, r);
+        store_f64(&mut f.dilatation, k, e);
+        store_f64(&mut f.dilatation_rate, k, edot);
+        store_vec3(&mut f.sigma, k, sigma);
+        store_vec3(&mut f.internal_stress, k, nl);
+    }
+    // padding lanes: e = 1 (inert in the damper power), Qᵀn/e past the last element = 0 (Δʰ)
+    s.e[n..].fill(1.0);
+    zero_tail(&mut s.lab_stress1, n + 1);
+}
+
+/// Pass 2b, everything on Voronoi points (`_compute_bending_twist_strains`,
+/// `_compute_internal_bending_twist_stresses_from_model`, the Voronoi terms of
+/// `_compute_internal_torques`; `models.md` §3.2, §3.4):
+/// ```text
+/// v = (R₂₁ − R₁₂, R₀₂ − R₂₀, R₁₀ − R₀₁),  R = Q_{i+1} Q_iᵀ,  s² = (3 − tr R)/4 = sin²(θ/2)
+/// κ = −θ/(2 sin θ) v / D0,   m_L = B (κ − κ°),   e_v = (l_i + l_{i+1})/(2 D0)
+/// m_L/e_v³,   (κ × m_L) D0/e_v³
+/// ```
+/// with `θ/sin θ` from [`theta_over_sin`]. Writes the Voronoi fields of the rod.
+#[inline(always)]
+fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
+    let nv = c.elements - 1;
+    let gv = groups(nv);
+    let (qb, qa) = (views(&s.q, 0, gv), views(&s.q, 1, gv));
+    let (la, lb) = (view(&s.l, 0, gv), view(&s.l, 1, gv));
+    let d0 = view(&c.d0, 0, gv);
+    let id0 = view(&c.inv_d0, 0, gv);
+    let hid0 = view(&c.half_inv_d0, 0, gv);
+    let bend = views(&c.bend, 0, gv);
+    let kappa0 = views(&c.rest_kappa, 0, gv);
+    let mut kappa_out = views_mut(&mut s.kappa1, 1, gv);
+    let mut sc_out = views_mut(&mut s.scaled_couple1, 1, gv);
+    let mut bt_out = views_mut(&mut s.bend_twist1, 1, gv);
+    let one = V::splat(1.0);
+    for g in 0..gv {
+        let i = LANES * g;
+        let a = ld::<V, 9>(&qa, g); // Q_{i+1}
+        let b = ld::<V, 9>(&qb, g); // Q_i
+        let (a0, a1, a2) = (row(&a, 0), row(&a, 1), row(&a, 2));
+        let (b0, b1, b2) = (row(&b, 0), row(&b, 1), row(&b, 2));
+        let v = [
+            dot_unfused(a2, b1) - dot_unfused(a1, b2),
+            dot_unfused(a0, b2) - dot_unfused(a2, b0),
+            dot_unfused(a1, b0) - dot_unfused(a0, b1),
+        ];
+        let trace = dot_unfused(a0, b0) + dot_unfused(a1, b1) + dot_unfused(a2, b2);
+        let s2 = keep((V::splat(3.0) - trace) * V::splat(0.25), nv - i);
+        let factor = theta_over_sin(s2, trace) * (V::splat(-0.5) * V::load(&id0[g]));
+        let kappa = scale3(v, factor);
+        let bk = ld::<V, 3>(&bend, g);
+        let k0 = ld::<V, 3>(&kappa0, g);
+        let m: [V; 3] = core::array::from_fn(|a| bk[a] * (kappa[a] - k0[a]));
+        let ev = (V::load(&la[g]) + V::load(&lb[g])) * V::load(&hid0[g]);
+        let inv_cube = one / (ev * ev * ev);
+        let sc = scale3(m, inv_cube);
+        let bt = scale3(cross(kappa, m), V::load(&d0[g]) * inv_cube);
+
+        st(&mut kappa_out, g, kappa);
+        st(&mut sc_out, g, sc);
+        st(&mut bt_out, g, bt);
+        store_vec3(&mut f.kappa, i, kappa);
+        store_vec3(&mut f.internal_couple, i, m);
+        store_f64(&mut f.voronoi_dilatation, i, ev);
+    }
+    // Δʰ and Aʰ read zeros before the first and past the last Voronoi point
+    zero_tail(&mut s.kappa1, nv + 1);
+    zero_tail(&mut s.scaled_couple1, nv + 1);
+    zero_tail(&mut s.bend_twist1, nv + 1);
+}
+
+/// Pass 3, the actuators' internal stress and its load-operator terms (`models.md` §1.2,
+/// §3.6; [`FreeChamber`](crate::FreeChamber), [`add_internal_stress_loads`](crate::actuators::add_internal_stress_loads)):
+/// ```text
+/// per chamber a:  ν_a,k = ν_k + ½(κ_{k−1} + κ_k) × r_a,  t_a = ν_a/|ν_a|
+///                 f_k += k_f t_a,   c_k += r_a × (k_f t_a) + (0, 0, k_c t_a·e3)
+/// C_i = ½(c_i + c_{i+1})  (+ other actuators' f, C)
+/// then, once for the sums:  Qᵀ f,  (ν × f) l0,  C,  (κ × C) D0
+/// ```
+/// (`κ_{−1} = κ_{n−1} = 0`). The load operator is linear in `(f, C)`, so summing the
+/// chambers first applies it once instead of once per chamber.
+#[inline(always)]
+fn actuator_pass<V: Lanes>(
+    c: &SoaConstants,
+    s: &mut Scratch,
+    chambers: &[Chamber],
+    other: Option<&InternalStress>,
+) {
+    let n = c.elements;
+    let ge = groups(n);
+    {
+        let sigma = views(&s.sigma, 0, ge);
+        let (kp, kn) = (views(&s.kappa1, 0, ge), views(&s.kappa1, 1, ge));
+        let q = views(&s.q, 0, ge);
+        let l0 = view(&c.l0, 0, ge);
+        let mut couple_out = views_mut(&mut s.act_couple, 0, ge);
+        let mut lab_out = views_mut(&mut s.act_lab_force1, 1, ge);
+        let mut torque_out = views_mut(&mut s.act_element_torque, 0, ge);
+        let (zero, one, half) = (V::splat(0.0), V::splat(1.0), V::splat(0.5));
+        for (g, l0) in l0.iter().enumerate() {
+            let k = LANES * g;
+            let sg = ld::<V, 3>(&sigma, g);
+            let nu = [sg[0], sg[1], sg[2] + one];
+            let ks = add3(ld::<V, 3>(&kp, g), ld(&kn, g));
+            let mut f = [zero; 3];
+            let mut cpl = [zero; 3];
+            for ch in chambers {
+                let r = [0, 1, 2].map(|a| V::splat(ch.offset[a]));
+                let qa = cross(ks, r);
+                let na: [V; 3] = core::array::from_fn(|a| qa[a].mul_add(half, nu[a]));
+                let inv = one / dot(na, na).sqrt();
+                let ta = scale3(na, inv);
+                if ch.force != 0.0 {
+                    let fa = scale3(ta, V::splat(ch.force));
+                    f = add3(f, fa);
+                    cpl = add3(cpl, cross(r, fa));
+                }
+                if ch.couple != 0.0 {
+                    cpl[2] = ta[2].mul_add(V::splat(ch.couple), cpl[2]);
+                }
+            }
+            if let Some(o) = other {
+                f = add3(f, load_vec3(&o.force, k, Vec3::ZERO));
+            }
+            let qk = ld::<V, 9>(&q, g);
+            st(&mut lab_out, g, mat_t_vec(&qk, f));
+            st(&mut torque_out, g, scale3(cross(nu, f), V::load(l0)));
+            st(&mut couple_out, g, cpl);
+        }
+    }
+    zero_tail(&mut s.act_lab_force1, n + 1);
+    let nv = n - 1;
+    let gv = groups(nv);
+    {
+        let (c0, c1) = (views(&s.act_couple, 0, gv), views(&s.act_couple, 1, gv));
+        let kappa = views(&s.kappa1, 1, gv);
+        let d0 = view(&c.d0, 0, gv);
+        let mut cv_out = views_mut(&mut s.act_voronoi_couple1, 1, gv);
+        let mut bt_out = views_mut(&mut s.act_bend_twist1, 1, gv);
+        let half = V::splat(0.5);
+        for (g, d0) in d0.iter().enumerate() {
+            let mut cv = scale3(add3(ld::<V, 3>(&c0, g), ld(&c1, g)), half);
+            if let Some(o) = other {
+                cv = add3(cv, load_vec3(&o.couple, LANES * g, Vec3::ZERO));
+            }
+            let bt = scale3(cross(ld::<V, 3>(&kappa, g), cv), V::load(d0));
+            st(&mut cv_out, g, cv);
+            st(&mut bt_out, g, bt);
+        }
+    }
+    zero_tail(&mut s.act_voronoi_couple1, nv + 1);
+    zero_tail(&mut s.act_bend_twist1, nv + 1);
+}
+
+struct Kick<'a> {
+    dt: f64,
+    half: f64,
+    /// Loads of forcings and legacy dampers, if any.
+    loads: Option<&'a ExternalLoads>,
+    /// Whether the actuator pass ran.
+    actuated: bool,
+}
+
+/// Pass 4, assembly, kick, dampers and the second half drift (`_compute_internal_forces`,
+/// `_compute_internal_torques`, `_update_accelerations`, `overload_operator_dynamic_numba`,
+/// `AnalyticalLinearDamper`, `overload_operator_kinematic_numba`; `models.md` §3.3–3.8):
+/// ```text
+/// F_int = Δʰ(Qᵀ n_L/e),   τ_int = Δʰ(m_L/e_v³) + Aʰ((κ × m_L) D0/e_v³) + element terms
+/// F_ext = forcings + Δʰ(Qᵀ f),   τ_ext = forcings + Δʰ(C) + Aʰ((κ × C) D0) + (ν × f) l0
+/// a = (F_int + F_ext)/m,   α = e J⁻¹(τ_int + τ_ext)
+/// v ← c_t (v + dt a),   ω ← c_r^e (ω + dt α),   x ← x + ½dt v,   Q ← exp(−½dt [ω]×) Q
+/// ```
+/// node `j` and element `k = j` in the same group, so that the state is read and written
+/// once. Writes the rod's state and `internal_forces`, `internal_torques`.
+#[inline(always)]
+fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, kick: Kick) {
+    let n = rod.elements();
+    let gn = groups(n + 1);
+    let c = &rod.constants.soa;
+    let f = &mut rod.fields;
+    let lab = [views(&s.lab_stress1, 1, gn), views(&s.lab_stress1, 0, gn)];
+    let sc = [
+        views(&s.scaled_couple1, 1, gn),
+        views(&s.scaled_couple1, 0, gn),
+    ];
+    let bt = [views(&s.bend_twist1, 1, gn), views(&s.bend_twist1, 0, gn)];
+    let te = views(&s.element_torque, 0, gn);
+    let alab = [
+        views(&s.act_lab_force1, 1, gn),
+        views(&s.act_lab_force1, 0, gn),
+    ];
+    let acv = [
+        views(&s.act_voronoi_couple1, 1, gn),
+        views(&s.act_voronoi_couple1, 0, gn),
+    ];
+    let abt = [
+        views(&s.act_bend_twist1, 1, gn),
+        views(&s.act_bend_twist1, 0, gn),
+    ];
+    let ate = views(&s.act_element_torque, 0, gn);
+    let (xm, vs) = (views(&s.x, 0, gn), views(&s.v, 0, gn));
+    let (qm, ws) = (views(&s.q, 0, gn), views(&s.w, 0, gn));
+    let e = view(&s.e, 0, gn);
+    let im = view(&c.inv_mass, 0, gn);
+    let ij = views(&c.inv_inertia, 0, gn);
+    let mut acc = views_mut(&mut s.acceleration, 0, gn);
+    let mut alpha = views_mut(&mut s.alpha, 0, gn);
+    let mut fext_out = views_mut(&mut s.ext_force, 0, gn);
+    let mut text_out = views_mut(&mut s.ext_torque, 0, gn);
+    let external = kick.loads.is_some() || kick.actuated;
+    let ct_node = match &damping.translational {
+        Some(Translational::PerNode(c)) => Some(view(c, 0, gn)),
+        _ => None,
+    };
+    let ct_uniform = match damping.translational {
+        Some(Translational::Uniform(c)) => Some(V::splat(c)),
+        _ => None,
+    };
+    let powered = damping
+        .powered
+        .as_ref()
+        .map(|(c, l, share)| (views(c, 0, gn), views(l, 0, gn), *share));
+    let plain = damping.plain.as_ref().map(|c| views(c, 0, gn));
+    let (dt, half) = (V::splat(kick.dt), V::splat(0.5));
+    let zero = V::splat(0.0);
+    for g in 0..gn {
+        let k = LANES * g;
+        // nodes
+        let fint = sub3(ld::<V, 3>(&lab[0], g), ld(&lab[1], g));
+        store_vec3(&mut f.internal_forces, k, fint);
+        let mut fext = [zero; 3];
+        if let Some(l) = kick.loads {
+            fext = load_vec3(&l.forces, k, Vec3::ZERO);
+        }
+        if kick.actuated {
+            fext = add3(fext, sub3(ld(&alab[0], g), ld(&alab[1], g)));
+        }
+        if external {
+            st(&mut fext_out, g, fext);
+        }
+        let a = scale3(add3(fint, fext), V::load(&im[g]));
+        st(&mut acc, g, a);
+        let v0 = ld::<V, 3>(&vs, g);
+        let mut v: [V; 3] = core::array::from_fn(|i| a[i].mul_add(dt, v0[i]));
+        if let Some(c) = ct_uniform {
+            v = scale3(v, c);
+        }
+        if let Some(c) = ct_node {
+            v = scale3(v, V::load(&c[g]));
+        }
+        let x0 = ld::<V, 3>(&xm, g);
+        let x = core::array::from_fn(|i| v[i].mul_add(V::splat(kick.half), x0[i]));
+        store_vec3(&mut rod.velocity, k, v);
+        store_vec3(&mut rod.position, k, x);
+        if k >= n {
+            continue;
+        }
+        // elements
+        let tint = internal_torque(&sc, &bt, &te, g, half);
+        store_vec3(&mut f.internal_torques, k, tint);
+        let mut text = [zero; 3];
+        if let Some(l) = kick.loads {
+            text = load_vec3(&l.torques, k, Vec3::ZERO);
+        }
+        if kick.actuated {
+            let act = internal_torque(&acv, &abt, &ate, g, half);
+            text = add3(text, act);
+        }
+        if external {
+            st(&mut text_out, g, text);
+        }
+        let ek = V::load(&e[g]);
+        let ijk = ld::<V, 3>(&ij, g);
+        let tau = add3(tint, text);
+        let al: [V; 3] = core::array::from_fn(|i| ijk[i] * tau[i] * ek);
+        st(&mut alpha, g, al);
+        let w0 = ld::<V, 3>(&ws, g);
+        let mut w: [V; 3] = core::array::from_fn(|i| al[i].mul_add(dt, w0[i]));
+        if let Some((c, l, share)) = &powered {
+            // (padding lanes have e = 1: inert)
+            let (c, l) = (ld::<V, 3>(c, g), ld::<V, 3>(l, g));
+            let f0 = pow_near_one(c[0], l[0], ek);
+            // the two bending axes of a round section share their coefficient
+            let f1 = if *share {
+                f0
+            } else {
+                pow_near_one(c[1], l[1], ek)
+            };
+            let f2 = pow_near_one(c[2], l[2], ek);
+            w = [w[0] * f0, w[1] * f1, w[2] * f2];
+        }
+        if let Some(c) = &plain {
+            let c = ld::<V, 3>(c, g);
+            w = [w[0] * c[0], w[1] * c[1], w[2] * c[2]];
+        }
+        let q = rotate(kick.half, w, &ld::<V, 9>(&qm, g));
+        store_vec3(&mut rod.omega, k, w);
+        store_mat3(&mut rod.material_from_lab, k, &q);
+    }
+}
