@@ -38,6 +38,13 @@ pub trait Forcing: Send + Sync + std::fmt::Debug {
     /// Adds this load to `loads`; `time` is the simulation time of the force evaluation
     /// (the middle of the step) \[s\], `rod` holds the mid-step state and its fields.
     fn apply(&self, rod: &Rod, time: f64, loads: &mut ExternalLoads);
+
+    /// This forcing as [`Gravity`], if it is: the [`Fidelity::Fast`](crate::Fidelity)
+    /// stepper then adds `m_j g` within its kick instead of calling
+    /// [`apply`](Forcing::apply). (default: `None`)
+    fn as_gravity(&self) -> Option<&Gravity> {
+        None
+    }
 }
 
 /// `GravityForces(acc_gravity)`: `F_j += m_j g`.
@@ -53,6 +60,10 @@ impl Forcing for Gravity {
         for (f, &m) in loads.forces.iter_mut().zip(rod.mass()) {
             *f += Vec3::new(g[0] * m, g[1] * m, g[2] * m);
         }
+    }
+
+    fn as_gravity(&self) -> Option<&Gravity> {
+        Some(self)
     }
 }
 

@@ -42,7 +42,7 @@ pub(crate) mod soa;
 
 use std::sync::OnceLock;
 
-use fastrod_core::Vec3;
+use fastrod_core::{Mat3, Vec3};
 
 use crate::actuators::InternalStress;
 use crate::boundary::OneEndFixed;
@@ -53,8 +53,8 @@ use crate::rod::{Rod, RodFields};
 use crate::simd::{LANES, Lanes, Portable};
 use kernels::{cross, dot, mat_t_vec, mat_vec, pow_near_one, rotate, row, theta_over_sin};
 use soa::{
-    Field, Scratch, SoaConstants, groups, keep, ld, load_mat3, load_vec3, st, store_f64,
-    store_mat3, store_vec3, view, view_mut, views, views_mut, zero_tail,
+    Aos, AosMut, Field, G, Scratch, SoaConstants, View, groups, keep, ld, st, with_groups,
+    zero_tail,
 };
 
 /// Whether the AVX2 + FMA lanes are used (detected once).
@@ -263,24 +263,28 @@ fn internal_forces_body<V: Lanes>(rod: &mut Rod, s: &mut Scratch) {
     element_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
     voronoi_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
     let n = rod.elements();
-    let gn = groups(n + 1);
-    let lab = [views(&s.lab_stress1, 1, gn), views(&s.lab_stress1, 0, gn)];
-    let sc = [
-        views(&s.scaled_couple1, 1, gn),
-        views(&s.scaled_couple1, 0, gn),
-    ];
-    let bt = [views(&s.bend_twist1, 1, gn), views(&s.bend_twist1, 0, gn)];
-    let te = views(&s.element_torque, 0, gn);
-    let half = V::splat(0.5);
-    for g in 0..gn {
-        let k = LANES * g;
-        let fint = sub3(ld::<V, 3>(&lab[0], g), ld(&lab[1], g));
-        store_vec3(&mut rod.fields.internal_forces, k, fint);
-        if k < n {
-            let tint = internal_torque(&sc, &bt, &te, g, half);
-            store_vec3(&mut rod.fields.internal_torques, k, tint);
-        }
-    }
+    with_groups(
+        groups(n + 1),
+        #[inline(always)]
+        |gs| {
+            let lab = Shifted::new(gs.views(&s.lab_stress1, 1), gs.views(&s.lab_stress1, 0));
+            let sc = Shifted::new(
+                gs.views(&s.scaled_couple1, 1),
+                gs.views(&s.scaled_couple1, 0),
+            );
+            let bt = Shifted::new(gs.views(&s.bend_twist1, 1), gs.views(&s.bend_twist1, 0));
+            let te = gs.views(&s.element_torque, 0);
+            let mut forces = AosMut::new(&mut rod.fields.internal_forces, Vec3::ZERO);
+            let mut torques = AosMut::new(&mut rod.fields.internal_torques, Vec3::ZERO);
+            for g in gs.iter() {
+                V::store_vec3(lab.difference(g), forces.at(g));
+                if LANES * g.index() < n {
+                    let tint = add3(sc.difference(g), bt.trapezoid(g));
+                    V::store_vec3(add3(tint, ld(&te, g)), torques.at(g));
+                }
+            }
+        },
+    );
 }
 
 /// `a·b` as PyElastica sums it, `(a0 b0 + a1 b1) + a2 b2`, unfused.
@@ -304,22 +308,30 @@ fn scale3<V: Lanes>(a: [V; 3], s: V) -> [V; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
-type Views<'a, const C: usize> = [&'a [[f64; LANES]]; C];
+/// A shifted array (value `i` stored at `i + 1`, zeros around) read at `j + 1` and `j`: the
+/// two inputs of the staggered-grid operators at output point `j`.
+struct Shifted<'a, 'id> {
+    at: [View<'a, 'id>; 3],
+    before: [View<'a, 'id>; 3],
+}
 
-/// `τ_int,k = Δʰ(m_L/e_v³)_k + Aʰ((κ × m_L) D0/e_v³)_k + (element terms)_k` from the shifted
-/// Voronoi arrays (`[0]` at `k + 1` = value `k`, `[1]` at `k` = value `k − 1`).
-#[inline(always)]
-fn internal_torque<V: Lanes>(
-    sc: &[Views<3>; 2],
-    bt: &[Views<3>; 2],
-    te: &Views<3>,
-    g: usize,
-    half: V,
-) -> [V; 3] {
-    let (sc0, sc1) = (ld::<V, 3>(&sc[0], g), ld::<V, 3>(&sc[1], g));
-    let (bt0, bt1) = (ld::<V, 3>(&bt[0], g), ld::<V, 3>(&bt[1], g));
-    let te = ld::<V, 3>(te, g);
-    core::array::from_fn(|a| (bt0[a] + bt1[a]).mul_add(half, sc0[a] - sc1[a]) + te[a])
+impl<'a, 'id> Shifted<'a, 'id> {
+    #[inline(always)]
+    fn new(at: [View<'a, 'id>; 3], before: [View<'a, 'id>; 3]) -> Self {
+        Shifted { at, before }
+    }
+
+    /// `Δʰ(in)_j = in_j − in_{j−1}` (`operators::difference`, ends included by the zeros).
+    #[inline(always)]
+    fn difference<V: Lanes>(&self, g: G<'id>) -> [V; 3] {
+        sub3(ld(&self.at, g), ld(&self.before, g))
+    }
+
+    /// `Aʰ(in)_j = ½(in_j + in_{j−1})` (`operators::trapezoid`).
+    #[inline(always)]
+    fn trapezoid<V: Lanes>(&self, g: G<'id>) -> [V; 3] {
+        scale3(add3(ld(&self.at, g), ld(&self.before, g)), V::splat(0.5))
+    }
 }
 
 #[inline(always)]
@@ -353,9 +365,17 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
             None => generic_actuators = true,
         }
     }
+    let mut gravity = None::<Vec3>;
+    let mut generic_forcings = false;
+    for f in &model.forcings {
+        match f.as_gravity() {
+            Some(g) => gravity = Some(gravity.unwrap_or(Vec3::ZERO) + g.acceleration),
+            None => generic_forcings = true,
+        }
+    }
     let legacy = dampers.iter().any(|d| matches!(d, Damper::LegacyNu { .. }));
-    let generic_loads = !model.forcings.is_empty() || legacy;
-    let mid_state = !model.forcings.is_empty() || generic_actuators;
+    let generic_loads = generic_forcings || legacy;
+    let mid_state = generic_forcings || generic_actuators;
     let actuated = !fs.chambers.is_empty() || generic_actuators;
 
     let s = &mut fs.scratch;
@@ -366,7 +386,9 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
     if generic_loads {
         loads.clear();
         for forcing in &model.forcings {
-            forcing.apply(rod, t_mid, loads);
+            if forcing.as_gravity().is_none() {
+                forcing.apply(rod, t_mid, loads);
+            }
         }
         for d in dampers {
             d.apply_loads(rod, loads);
@@ -388,7 +410,7 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
             generic_actuators.then_some(&*stress),
         );
     }
-    fs.had_external = generic_loads || actuated;
+    fs.had_external = generic_loads || actuated || gravity.is_some();
     kick_drift::<V>(
         rod,
         s,
@@ -397,6 +419,7 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
             dt,
             half,
             loads: generic_loads.then_some(&*loads),
+            gravity,
             actuated,
         },
     );
@@ -425,39 +448,46 @@ fn drift_in<V: Lanes>(
     bc: Option<&OneEndFixed>,
 ) {
     let n = rod.elements();
-    let gn = groups(n + 1);
-    let ge = groups(n);
-    {
-        let mut x = views_mut(&mut s.x, 0, gn);
-        let mut v = views_mut(&mut s.v, 0, gn);
-        let hv = V::splat(h);
-        for g in 0..gn {
-            let k = LANES * g;
-            let x0 = load_vec3::<V>(&rod.position, k, Vec3::ZERO);
-            let v0 = load_vec3::<V>(&rod.velocity, k, Vec3::ZERO);
-            let xm = core::array::from_fn(|a| v0[a].mul_add(hv, x0[a]));
-            st(&mut x, g, xm);
-            st(&mut v, g, v0);
-            if mid_state {
-                store_vec3(&mut rod.position, k, xm);
+    with_groups(
+        groups(n + 1),
+        #[inline(always)]
+        |gs| {
+            let mut x = gs.views_mut(&mut s.x, 0);
+            let mut v = gs.views_mut(&mut s.v, 0);
+            let mut pos = AosMut::new(&mut rod.position, Vec3::ZERO);
+            let vel = Aos::new(&rod.velocity, Vec3::ZERO);
+            let hv = V::splat(h);
+            for g in gs.iter() {
+                let x0 = V::load_vec3(pos.at(g));
+                let v0 = V::load_vec3(vel.at(g));
+                let xm = core::array::from_fn(|a| v0[a].mul_add(hv, x0[a]));
+                st(&mut x, g, xm);
+                st(&mut v, g, v0);
+                if mid_state {
+                    V::store_vec3(xm, pos.at(g));
+                }
             }
-        }
-    }
-    {
-        let mut q = views_mut(&mut s.q, 0, ge);
-        let mut w = views_mut(&mut s.w, 0, ge);
-        for g in 0..ge {
-            let k = LANES * g;
-            let w0 = load_vec3::<V>(&rod.omega, k, Vec3::ZERO);
-            let q0 = load_mat3::<V>(&rod.material_from_lab, k);
-            let qm = rotate(h, w0, &q0);
-            st(&mut q, g, qm);
-            st(&mut w, g, w0);
-            if mid_state {
-                store_mat3(&mut rod.material_from_lab, k, &qm);
+        },
+    );
+    with_groups(
+        groups(n),
+        #[inline(always)]
+        |gs| {
+            let mut q = gs.views_mut(&mut s.q, 0);
+            let mut w = gs.views_mut(&mut s.w, 0);
+            let mut dirs = AosMut::new(&mut rod.material_from_lab, Mat3::IDENTITY);
+            let omega = Aos::new(&rod.omega, Vec3::ZERO);
+            for g in gs.iter() {
+                let w0 = V::load_vec3(omega.at(g));
+                let qm = rotate(h, w0, &V::load_mat3(dirs.at(g)));
+                st(&mut q, g, qm);
+                st(&mut w, g, w0);
+                if mid_state {
+                    V::store_mat3(&qm, dirs.at(g));
+                }
             }
-        }
-    }
+        },
+    );
     if let Some(bc) = bc {
         for a in 0..3 {
             s.x[a][0] = bc.position[a];
@@ -472,8 +502,9 @@ fn drift_in<V: Lanes>(
 }
 
 /// Pass 2a, everything on elements (`_compute_geometry_from_state`, `_compute_all_dilatations`,
-/// `_compute_dilatation_rate`, `_compute_shear_stretch_strains`, `_compute_internal_shear_stretch_stresses_from_model`,
-/// the element terms of `_compute_internal_torques`; `models.md` §3.2–3.4):
+/// `_compute_dilatation_rate`, `_compute_shear_stretch_strains`,
+/// `_compute_internal_shear_stretch_stresses_from_model`, the element terms of
+/// `_compute_internal_torques`; `models.md` §3.2–3.4):
 /// ```text
 /// l = |x_{k+1} − x_k| + 1e-14,  t = (x_{k+1} − x_k)/l,  r = √(V/(π l)),  e = l/l0
 /// σ = e Q t − e3,  n_L = S (σ − σ°),  Qᵀ n_L / e
@@ -485,66 +516,78 @@ fn drift_in<V: Lanes>(
 #[inline(always)]
 fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
     let n = c.elements;
-    let ge = groups(n);
-    let (x0, x1) = (views(&s.x, 0, ge), views(&s.x, 1, ge));
-    let (v0, v1) = (views(&s.v, 0, ge), views(&s.v, 1, ge));
-    let q = views(&s.q, 0, ge);
-    let w = views(&s.w, 0, ge);
-    let l0 = view(&c.l0, 0, ge);
-    let il0 = view(&c.inv_l0, 0, ge);
-    let il0sq = view(&c.inv_l0_sq, 0, ge);
-    let vpi = view(&c.volume_over_pi, 0, ge);
-    let shear = views(&c.shear, 0, ge);
-    let sigma0 = views(&c.rest_sigma, 0, ge);
-    let inertia = views(&c.inertia, 0, ge);
-    let l_out = view_mut(&mut s.l, 0, ge);
-    let e_out = view_mut(&mut s.e, 0, ge);
-    let mut sigma_out = views_mut(&mut s.sigma, 0, ge);
-    let mut lab_out = views_mut(&mut s.lab_stress1, 1, ge);
-    let mut torque_out = views_mut(&mut s.element_torque, 0, ge);
-    let one = V::splat(1.0);
-    for g in 0..ge {
-        let k = LANES * g;
-        let d = sub3(ld::<V, 3>(&x1, g), ld(&x0, g));
-        let dd = dot(d, d);
-        let l = dd.sqrt() + V::splat(1e-14);
-        let il = one / l;
-        let t = scale3(d, il);
-        let r = (V::load(&vpi[g]) * il).sqrt();
-        let (l0, il0) = (V::load(&l0[g]), V::load(&il0[g]));
-        let e = l * il0;
-        let ie = l0 * il;
-        let qk = ld::<V, 9>(&q, g);
-        let qt = mat_vec(&qk, t);
-        let sigma = [e * qt[0], e * qt[1], e.mul_sub(qt[2], one)];
-        let s0 = ld::<V, 3>(&sigma0, g);
-        let sh = ld::<V, 3>(&shear, g);
-        let nl: [V; 3] = core::array::from_fn(|a| sh[a] * (sigma[a] - s0[a]));
-        let lab = scale3(mat_t_vec(&qk, nl), ie);
-        let dv = sub3(ld::<V, 3>(&v1, g), ld(&v0, g));
-        let edot = dot(d, dv) * (ie * V::load(&il0sq[g]));
-        let wk = ld::<V, 3>(&w, g);
-        let j = ld::<V, 3>(&inertia, g);
-        let jw: [V; 3] = core::array::from_fn(|a| j[a] * wk[a] * ie);
-        let shear_couple = scale3(cross(qt, nl), l0);
-        let transport = cross(jw, wk);
-        let unsteady = edot * ie;
-        let torque =
-            core::array::from_fn(|a| jw[a].mul_add(unsteady, shear_couple[a] + transport[a]));
+    with_groups(
+        groups(n),
+        #[inline(always)]
+        |gs| {
+            let (x0, x1) = (gs.views(&s.x, 0), gs.views(&s.x, 1));
+            let (v0, v1) = (gs.views(&s.v, 0), gs.views(&s.v, 1));
+            let q = gs.views(&s.q, 0);
+            let w = gs.views(&s.w, 0);
+            let l0 = gs.view(&c.l0, 0);
+            let il0 = gs.view(&c.inv_l0, 0);
+            let il0sq = gs.view(&c.inv_l0_sq, 0);
+            let vpi = gs.view(&c.volume_over_pi, 0);
+            let shear = gs.views(&c.shear, 0);
+            let sigma0 = gs.views(&c.rest_sigma, 0);
+            let inertia = gs.views(&c.inertia, 0);
+            let mut l_out = gs.view_mut(&mut s.l, 0);
+            let mut e_out = gs.view_mut(&mut s.e, 0);
+            let mut sigma_out = gs.views_mut(&mut s.sigma, 0);
+            let mut lab_out = gs.views_mut(&mut s.lab_stress1, 1);
+            let mut torque_out = gs.views_mut(&mut s.element_torque, 0);
+            let mut lengths = AosMut::new(&mut f.lengths, 0.0);
+            let mut tangents = AosMut::new(&mut f.tangents, Vec3::ZERO);
+            let mut radius = AosMut::new(&mut f.radius, 0.0);
+            let mut dilatation = AosMut::new(&mut f.dilatation, 0.0);
+            let mut dilatation_rate = AosMut::new(&mut f.dilatation_rate, 0.0);
+            let mut sigma_f = AosMut::new(&mut f.sigma, Vec3::ZERO);
+            let mut stress_f = AosMut::new(&mut f.internal_stress, Vec3::ZERO);
+            let one = V::splat(1.0);
+            for g in gs.iter() {
+                let d = sub3(ld::<V, 3>(&x1, g), ld(&x0, g));
+                let dd = dot(d, d);
+                let l = dd.sqrt() + V::splat(1e-14);
+                let il = one / l;
+                let t = scale3(d, il);
+                let r = (vpi.ld::<V>(g) * il).sqrt();
+                let (l0, il0) = (l0.ld::<V>(g), il0.ld::<V>(g));
+                let e = l * il0;
+                let ie = l0 * il;
+                let qk = ld::<V, 9>(&q, g);
+                let qt = mat_vec(&qk, t);
+                let sigma = [e * qt[0], e * qt[1], e.mul_sub(qt[2], one)];
+                let s0 = ld::<V, 3>(&sigma0, g);
+                let sh = ld::<V, 3>(&shear, g);
+                let nl: [V; 3] = core::array::from_fn(|a| sh[a] * (sigma[a] - s0[a]));
+                let lab = scale3(mat_t_vec(&qk, nl), ie);
+                let dv = sub3(ld::<V, 3>(&v1, g), ld(&v0, g));
+                let edot = dot(d, dv) * (ie * il0sq.ld::<V>(g));
+                let wk = ld::<V, 3>(&w, g);
+                let j = ld::<V, 3>(&inertia, g);
+                let jw: [V; 3] = core::array::from_fn(|a| j[a] * wk[a] * ie);
+                let shear_couple = scale3(cross(qt, nl), l0);
+                let transport = cross(jw, wk);
+                let unsteady = edot * ie;
+                let torque = core::array::from_fn(|a| {
+                    jw[a].mul_add(unsteady, shear_couple[a] + transport[a])
+                });
 
-        l.store(&mut l_out[g]);
-        e.store(&mut e_out[g]);
-        st(&mut sigma_out, g, sigma);
-        st(&mut lab_out, g, lab);
-        st(&mut torque_out, g, torque);
-        store_f64(&mut f.lengths, k, l);
-        store_vec3(&mut f.tangents, k, t);
-        store_f64(&mut f.radius, k, r);
-        store_f64(&mut f.dilatation, k, e);
-        store_f64(&mut f.dilatation_rate, k, edot);
-        store_vec3(&mut f.sigma, k, sigma);
-        store_vec3(&mut f.internal_stress, k, nl);
-    }
+                l_out.st(g, l);
+                e_out.st(g, e);
+                st(&mut sigma_out, g, sigma);
+                st(&mut lab_out, g, lab);
+                st(&mut torque_out, g, torque);
+                l.store(lengths.at(g));
+                V::store_vec3(t, tangents.at(g));
+                r.store(radius.at(g));
+                e.store(dilatation.at(g));
+                edot.store(dilatation_rate.at(g));
+                V::store_vec3(sigma, sigma_f.at(g));
+                V::store_vec3(nl, stress_f.at(g));
+            }
+        },
+    );
     // padding lanes: e = 1 (inert in the damper power), Qᵀn/e past the last element = 0 (Δʰ)
     s.e[n..].fill(1.0);
     zero_tail(&mut s.lab_stress1, n + 1);
@@ -558,52 +601,66 @@ fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
 /// κ = −θ/(2 sin θ) v / D0,   m_L = B (κ − κ°),   e_v = (l_i + l_{i+1})/(2 D0)
 /// m_L/e_v³,   (κ × m_L) D0/e_v³
 /// ```
-/// with `θ/sin θ` from [`theta_over_sin`]. Writes the Voronoi fields of the rod.
+/// with `θ/sin θ` from [`theta_over_sin`]. `v` is the difference of nearly equal products,
+/// whose round-off, relative to `κ`, is amplified by `1/θ`: its products are summed
+/// unfused in PyElastica's order, so that `κ` follows PyElastica's to round-off also on
+/// nearly straight rods (case d2). Writes the Voronoi fields of the rod.
 #[inline(always)]
 fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
     let nv = c.elements - 1;
-    let gv = groups(nv);
-    let (qb, qa) = (views(&s.q, 0, gv), views(&s.q, 1, gv));
-    let (la, lb) = (view(&s.l, 0, gv), view(&s.l, 1, gv));
-    let d0 = view(&c.d0, 0, gv);
-    let id0 = view(&c.inv_d0, 0, gv);
-    let hid0 = view(&c.half_inv_d0, 0, gv);
-    let bend = views(&c.bend, 0, gv);
-    let kappa0 = views(&c.rest_kappa, 0, gv);
-    let mut kappa_out = views_mut(&mut s.kappa1, 1, gv);
-    let mut sc_out = views_mut(&mut s.scaled_couple1, 1, gv);
-    let mut bt_out = views_mut(&mut s.bend_twist1, 1, gv);
-    let one = V::splat(1.0);
-    for g in 0..gv {
-        let i = LANES * g;
-        let a = ld::<V, 9>(&qa, g); // Q_{i+1}
-        let b = ld::<V, 9>(&qb, g); // Q_i
-        let (a0, a1, a2) = (row(&a, 0), row(&a, 1), row(&a, 2));
-        let (b0, b1, b2) = (row(&b, 0), row(&b, 1), row(&b, 2));
-        let v = [
-            dot_unfused(a2, b1) - dot_unfused(a1, b2),
-            dot_unfused(a0, b2) - dot_unfused(a2, b0),
-            dot_unfused(a1, b0) - dot_unfused(a0, b1),
-        ];
-        let trace = dot_unfused(a0, b0) + dot_unfused(a1, b1) + dot_unfused(a2, b2);
-        let s2 = keep((V::splat(3.0) - trace) * V::splat(0.25), nv - i);
-        let factor = theta_over_sin(s2, trace) * (V::splat(-0.5) * V::load(&id0[g]));
-        let kappa = scale3(v, factor);
-        let bk = ld::<V, 3>(&bend, g);
-        let k0 = ld::<V, 3>(&kappa0, g);
-        let m: [V; 3] = core::array::from_fn(|a| bk[a] * (kappa[a] - k0[a]));
-        let ev = (V::load(&la[g]) + V::load(&lb[g])) * V::load(&hid0[g]);
-        let inv_cube = one / (ev * ev * ev);
-        let sc = scale3(m, inv_cube);
-        let bt = scale3(cross(kappa, m), V::load(&d0[g]) * inv_cube);
+    with_groups(
+        groups(nv),
+        #[inline(always)]
+        |gs| {
+            let (qb, qa) = (gs.views(&s.q, 0), gs.views(&s.q, 1));
+            let (la, lb) = (gs.view(&s.l, 0), gs.view(&s.l, 1));
+            let d0 = gs.view(&c.d0, 0);
+            let id0 = gs.view(&c.inv_d0, 0);
+            let hid0 = gs.view(&c.half_inv_d0, 0);
+            let bend = gs.views(&c.bend, 0);
+            let kappa0 = gs.views(&c.rest_kappa, 0);
+            let mut kappa_out = gs.views_mut(&mut s.kappa1, 1);
+            let mut sc_out = gs.views_mut(&mut s.scaled_couple1, 1);
+            let mut bt_out = gs.views_mut(&mut s.bend_twist1, 1);
+            let mut kappa_f = AosMut::new(&mut f.kappa, Vec3::ZERO);
+            let mut couple_f = AosMut::new(&mut f.internal_couple, Vec3::ZERO);
+            let mut ev_f = AosMut::new(&mut f.voronoi_dilatation, 0.0);
+            let one = V::splat(1.0);
+            for g in gs.iter() {
+                let a = ld::<V, 9>(&qa, g); // Q_{i+1}
+                let b = ld::<V, 9>(&qb, g); // Q_i
+                let (a0, a1, a2) = (row(&a, 0), row(&a, 1), row(&a, 2));
+                let (b0, b1, b2) = (row(&b, 0), row(&b, 1), row(&b, 2));
+                let v = [
+                    dot_unfused(a2, b1) - dot_unfused(a1, b2),
+                    dot_unfused(a0, b2) - dot_unfused(a2, b0),
+                    dot_unfused(a1, b0) - dot_unfused(a0, b1),
+                ];
+                let trace = dot_unfused(a0, b0) + dot_unfused(a1, b1) + dot_unfused(a2, b2);
+                // padding lanes (past the last Voronoi point) do not pick the series
+                let s2 = keep(
+                    (V::splat(3.0) - trace) * V::splat(0.25),
+                    nv - LANES * g.index(),
+                );
+                let factor = theta_over_sin(s2, trace) * (V::splat(-0.5) * id0.ld::<V>(g));
+                let kappa = scale3(v, factor);
+                let bk = ld::<V, 3>(&bend, g);
+                let k0 = ld::<V, 3>(&kappa0, g);
+                let m: [V; 3] = core::array::from_fn(|a| bk[a] * (kappa[a] - k0[a]));
+                let ev = (la.ld::<V>(g) + lb.ld::<V>(g)) * hid0.ld::<V>(g);
+                let inv_cube = one / (ev * ev * ev);
+                let sc = scale3(m, inv_cube);
+                let bt = scale3(cross(kappa, m), d0.ld::<V>(g) * inv_cube);
 
-        st(&mut kappa_out, g, kappa);
-        st(&mut sc_out, g, sc);
-        st(&mut bt_out, g, bt);
-        store_vec3(&mut f.kappa, i, kappa);
-        store_vec3(&mut f.internal_couple, i, m);
-        store_f64(&mut f.voronoi_dilatation, i, ev);
-    }
+                st(&mut kappa_out, g, kappa);
+                st(&mut sc_out, g, sc);
+                st(&mut bt_out, g, bt);
+                V::store_vec3(kappa, kappa_f.at(g));
+                V::store_vec3(m, couple_f.at(g));
+                ev.store(ev_f.at(g));
+            }
+        },
+    );
     // Δʰ and Aʰ read zeros before the first and past the last Voronoi point
     zero_tail(&mut s.kappa1, nv + 1);
     zero_tail(&mut s.scaled_couple1, nv + 1);
@@ -611,7 +668,8 @@ fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
 }
 
 /// Pass 3, the actuators' internal stress and its load-operator terms (`models.md` §1.2,
-/// §3.6; [`FreeChamber`](crate::FreeChamber), [`add_internal_stress_loads`](crate::actuators::add_internal_stress_loads)):
+/// §3.6; [`FreeChamber`](crate::FreeChamber),
+/// [`add_internal_stress_loads`](crate::actuators::add_internal_stress_loads)):
 /// ```text
 /// per chamber a:  ν_a,k = ν_k + ½(κ_{k−1} + κ_k) × r_a,  t_a = ν_a/|ν_a|
 ///                 f_k += k_f t_a,   c_k += r_a × (k_f t_a) + (0, 0, k_c t_a·e3)
@@ -628,67 +686,75 @@ fn actuator_pass<V: Lanes>(
     other: Option<&InternalStress>,
 ) {
     let n = c.elements;
-    let ge = groups(n);
-    {
-        let sigma = views(&s.sigma, 0, ge);
-        let (kp, kn) = (views(&s.kappa1, 0, ge), views(&s.kappa1, 1, ge));
-        let q = views(&s.q, 0, ge);
-        let l0 = view(&c.l0, 0, ge);
-        let mut couple_out = views_mut(&mut s.act_couple, 0, ge);
-        let mut lab_out = views_mut(&mut s.act_lab_force1, 1, ge);
-        let mut torque_out = views_mut(&mut s.act_element_torque, 0, ge);
-        let (zero, one, half) = (V::splat(0.0), V::splat(1.0), V::splat(0.5));
-        for (g, l0) in l0.iter().enumerate() {
-            let k = LANES * g;
-            let sg = ld::<V, 3>(&sigma, g);
-            let nu = [sg[0], sg[1], sg[2] + one];
-            let ks = add3(ld::<V, 3>(&kp, g), ld(&kn, g));
-            let mut f = [zero; 3];
-            let mut cpl = [zero; 3];
-            for ch in chambers {
-                let r = [0, 1, 2].map(|a| V::splat(ch.offset[a]));
-                let qa = cross(ks, r);
-                let na: [V; 3] = core::array::from_fn(|a| qa[a].mul_add(half, nu[a]));
-                let inv = one / dot(na, na).sqrt();
-                let ta = scale3(na, inv);
-                if ch.force != 0.0 {
-                    let fa = scale3(ta, V::splat(ch.force));
-                    f = add3(f, fa);
-                    cpl = add3(cpl, cross(r, fa));
+    with_groups(
+        groups(n),
+        #[inline(always)]
+        |gs| {
+            let sigma = gs.views(&s.sigma, 0);
+            let kappa = Shifted::new(gs.views(&s.kappa1, 1), gs.views(&s.kappa1, 0));
+            let q = gs.views(&s.q, 0);
+            let l0 = gs.view(&c.l0, 0);
+            let mut couple_out = gs.views_mut(&mut s.act_couple, 0);
+            let mut lab_out = gs.views_mut(&mut s.act_lab_force1, 1);
+            let mut torque_out = gs.views_mut(&mut s.act_element_torque, 0);
+            let (zero, one, half) = (V::splat(0.0), V::splat(1.0), V::splat(0.5));
+            let other_force = other.map(|o| Aos::new(&o.force, Vec3::ZERO));
+            for g in gs.iter() {
+                let sg = ld::<V, 3>(&sigma, g);
+                let nu = [sg[0], sg[1], sg[2] + one];
+                // (κ_{k−1} + κ_k) × r_a = 2 Aʰ(κ × r_a)_k
+                let ks = add3(ld::<V, 3>(&kappa.at, g), ld(&kappa.before, g));
+                let mut f = [zero; 3];
+                let mut cpl = [zero; 3];
+                for ch in chambers {
+                    let r = [0, 1, 2].map(|a| V::splat(ch.offset[a]));
+                    let qa = cross(ks, r);
+                    let na: [V; 3] = core::array::from_fn(|a| qa[a].mul_add(half, nu[a]));
+                    let inv = one / dot(na, na).sqrt();
+                    let ta = scale3(na, inv);
+                    if ch.force != 0.0 {
+                        let fa = scale3(ta, V::splat(ch.force));
+                        f = add3(f, fa);
+                        cpl = add3(cpl, cross(r, fa));
+                    }
+                    if ch.couple != 0.0 {
+                        cpl[2] = ta[2].mul_add(V::splat(ch.couple), cpl[2]);
+                    }
                 }
-                if ch.couple != 0.0 {
-                    cpl[2] = ta[2].mul_add(V::splat(ch.couple), cpl[2]);
+                if let Some(o) = &other_force {
+                    f = add3(f, V::load_vec3(o.at(g)));
                 }
+                let qk = ld::<V, 9>(&q, g);
+                st(&mut lab_out, g, mat_t_vec(&qk, f));
+                st(&mut torque_out, g, scale3(cross(nu, f), l0.ld(g)));
+                st(&mut couple_out, g, cpl);
             }
-            if let Some(o) = other {
-                f = add3(f, load_vec3(&o.force, k, Vec3::ZERO));
-            }
-            let qk = ld::<V, 9>(&q, g);
-            st(&mut lab_out, g, mat_t_vec(&qk, f));
-            st(&mut torque_out, g, scale3(cross(nu, f), V::load(l0)));
-            st(&mut couple_out, g, cpl);
-        }
-    }
+        },
+    );
     zero_tail(&mut s.act_lab_force1, n + 1);
     let nv = n - 1;
-    let gv = groups(nv);
-    {
-        let (c0, c1) = (views(&s.act_couple, 0, gv), views(&s.act_couple, 1, gv));
-        let kappa = views(&s.kappa1, 1, gv);
-        let d0 = view(&c.d0, 0, gv);
-        let mut cv_out = views_mut(&mut s.act_voronoi_couple1, 1, gv);
-        let mut bt_out = views_mut(&mut s.act_bend_twist1, 1, gv);
-        let half = V::splat(0.5);
-        for (g, d0) in d0.iter().enumerate() {
-            let mut cv = scale3(add3(ld::<V, 3>(&c0, g), ld(&c1, g)), half);
-            if let Some(o) = other {
-                cv = add3(cv, load_vec3(&o.couple, LANES * g, Vec3::ZERO));
+    with_groups(
+        groups(nv),
+        #[inline(always)]
+        |gs| {
+            let (c0, c1) = (gs.views(&s.act_couple, 0), gs.views(&s.act_couple, 1));
+            let kappa = gs.views(&s.kappa1, 1);
+            let d0 = gs.view(&c.d0, 0);
+            let mut cv_out = gs.views_mut(&mut s.act_voronoi_couple1, 1);
+            let mut bt_out = gs.views_mut(&mut s.act_bend_twist1, 1);
+            let half = V::splat(0.5);
+            let other_couple = other.map(|o| Aos::new(&o.couple, Vec3::ZERO));
+            for g in gs.iter() {
+                let mut cv = scale3(add3(ld::<V, 3>(&c0, g), ld(&c1, g)), half);
+                if let Some(o) = &other_couple {
+                    cv = add3(cv, V::load_vec3(o.at(g)));
+                }
+                let bt = scale3(cross(ld::<V, 3>(&kappa, g), cv), d0.ld(g));
+                st(&mut cv_out, g, cv);
+                st(&mut bt_out, g, bt);
             }
-            let bt = scale3(cross(ld::<V, 3>(&kappa, g), cv), V::load(d0));
-            st(&mut cv_out, g, cv);
-            st(&mut bt_out, g, bt);
-        }
-    }
+        },
+    );
     zero_tail(&mut s.act_voronoi_couple1, nv + 1);
     zero_tail(&mut s.act_bend_twist1, nv + 1);
 }
@@ -698,6 +764,8 @@ struct Kick<'a> {
     half: f64,
     /// Loads of forcings and legacy dampers, if any.
     loads: Option<&'a ExternalLoads>,
+    /// The sum of the model's gravity forcings, if any (`F_j += m_j g`).
+    gravity: Option<Vec3>,
     /// Whether the actuator pass ran.
     actuated: bool,
 }
@@ -707,7 +775,7 @@ struct Kick<'a> {
 /// `AnalyticalLinearDamper`, `overload_operator_kinematic_numba`; `models.md` §3.3–3.8):
 /// ```text
 /// F_int = Δʰ(Qᵀ n_L/e),   τ_int = Δʰ(m_L/e_v³) + Aʰ((κ × m_L) D0/e_v³) + element terms
-/// F_ext = forcings + Δʰ(Qᵀ f),   τ_ext = forcings + Δʰ(C) + Aʰ((κ × C) D0) + (ν × f) l0
+/// F_ext = m g + forcings + Δʰ(Qᵀ f),   τ_ext = forcings + Δʰ(C) + Aʰ((κ × C) D0) + (ν × f) l0
 /// a = (F_int + F_ext)/m,   α = e J⁻¹(τ_int + τ_ext)
 /// v ← c_t (v + dt a),   ω ← c_r^e (ω + dt α),   x ← x + ½dt v,   Q ← exp(−½dt [ω]×) Q
 /// ```
@@ -716,126 +784,144 @@ struct Kick<'a> {
 #[inline(always)]
 fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, kick: Kick) {
     let n = rod.elements();
-    let gn = groups(n + 1);
     let c = &rod.constants.soa;
     let f = &mut rod.fields;
-    let lab = [views(&s.lab_stress1, 1, gn), views(&s.lab_stress1, 0, gn)];
-    let sc = [
-        views(&s.scaled_couple1, 1, gn),
-        views(&s.scaled_couple1, 0, gn),
-    ];
-    let bt = [views(&s.bend_twist1, 1, gn), views(&s.bend_twist1, 0, gn)];
-    let te = views(&s.element_torque, 0, gn);
-    let alab = [
-        views(&s.act_lab_force1, 1, gn),
-        views(&s.act_lab_force1, 0, gn),
-    ];
-    let acv = [
-        views(&s.act_voronoi_couple1, 1, gn),
-        views(&s.act_voronoi_couple1, 0, gn),
-    ];
-    let abt = [
-        views(&s.act_bend_twist1, 1, gn),
-        views(&s.act_bend_twist1, 0, gn),
-    ];
-    let ate = views(&s.act_element_torque, 0, gn);
-    let (xm, vs) = (views(&s.x, 0, gn), views(&s.v, 0, gn));
-    let (qm, ws) = (views(&s.q, 0, gn), views(&s.w, 0, gn));
-    let e = view(&s.e, 0, gn);
-    let im = view(&c.inv_mass, 0, gn);
-    let ij = views(&c.inv_inertia, 0, gn);
-    let mut acc = views_mut(&mut s.acceleration, 0, gn);
-    let mut alpha = views_mut(&mut s.alpha, 0, gn);
-    let mut fext_out = views_mut(&mut s.ext_force, 0, gn);
-    let mut text_out = views_mut(&mut s.ext_torque, 0, gn);
-    let external = kick.loads.is_some() || kick.actuated;
-    let ct_node = match &damping.translational {
-        Some(Translational::PerNode(c)) => Some(view(c, 0, gn)),
-        _ => None,
-    };
-    let ct_uniform = match damping.translational {
-        Some(Translational::Uniform(c)) => Some(V::splat(c)),
-        _ => None,
-    };
-    let powered = damping
-        .powered
-        .as_ref()
-        .map(|(c, l, share)| (views(c, 0, gn), views(l, 0, gn), *share));
-    let plain = damping.plain.as_ref().map(|c| views(c, 0, gn));
-    let (dt, half) = (V::splat(kick.dt), V::splat(0.5));
-    let zero = V::splat(0.0);
-    for g in 0..gn {
-        let k = LANES * g;
-        // nodes
-        let fint = sub3(ld::<V, 3>(&lab[0], g), ld(&lab[1], g));
-        store_vec3(&mut f.internal_forces, k, fint);
-        let mut fext = [zero; 3];
-        if let Some(l) = kick.loads {
-            fext = load_vec3(&l.forces, k, Vec3::ZERO);
-        }
-        if kick.actuated {
-            fext = add3(fext, sub3(ld(&alab[0], g), ld(&alab[1], g)));
-        }
-        if external {
-            st(&mut fext_out, g, fext);
-        }
-        let a = scale3(add3(fint, fext), V::load(&im[g]));
-        st(&mut acc, g, a);
-        let v0 = ld::<V, 3>(&vs, g);
-        let mut v: [V; 3] = core::array::from_fn(|i| a[i].mul_add(dt, v0[i]));
-        if let Some(c) = ct_uniform {
-            v = scale3(v, c);
-        }
-        if let Some(c) = ct_node {
-            v = scale3(v, V::load(&c[g]));
-        }
-        let x0 = ld::<V, 3>(&xm, g);
-        let x = core::array::from_fn(|i| v[i].mul_add(V::splat(kick.half), x0[i]));
-        store_vec3(&mut rod.velocity, k, v);
-        store_vec3(&mut rod.position, k, x);
-        if k >= n {
-            continue;
-        }
-        // elements
-        let tint = internal_torque(&sc, &bt, &te, g, half);
-        store_vec3(&mut f.internal_torques, k, tint);
-        let mut text = [zero; 3];
-        if let Some(l) = kick.loads {
-            text = load_vec3(&l.torques, k, Vec3::ZERO);
-        }
-        if kick.actuated {
-            let act = internal_torque(&acv, &abt, &ate, g, half);
-            text = add3(text, act);
-        }
-        if external {
-            st(&mut text_out, g, text);
-        }
-        let ek = V::load(&e[g]);
-        let ijk = ld::<V, 3>(&ij, g);
-        let tau = add3(tint, text);
-        let al: [V; 3] = core::array::from_fn(|i| ijk[i] * tau[i] * ek);
-        st(&mut alpha, g, al);
-        let w0 = ld::<V, 3>(&ws, g);
-        let mut w: [V; 3] = core::array::from_fn(|i| al[i].mul_add(dt, w0[i]));
-        if let Some((c, l, share)) = &powered {
-            // (padding lanes have e = 1: inert)
-            let (c, l) = (ld::<V, 3>(c, g), ld::<V, 3>(l, g));
-            let f0 = pow_near_one(c[0], l[0], ek);
-            // the two bending axes of a round section share their coefficient
-            let f1 = if *share {
-                f0
-            } else {
-                pow_near_one(c[1], l[1], ek)
+    with_groups(
+        groups(n + 1),
+        #[inline(always)]
+        |gs| {
+            let lab = Shifted::new(gs.views(&s.lab_stress1, 1), gs.views(&s.lab_stress1, 0));
+            let sc = Shifted::new(
+                gs.views(&s.scaled_couple1, 1),
+                gs.views(&s.scaled_couple1, 0),
+            );
+            let bt = Shifted::new(gs.views(&s.bend_twist1, 1), gs.views(&s.bend_twist1, 0));
+            let te = gs.views(&s.element_torque, 0);
+            let alab = Shifted::new(
+                gs.views(&s.act_lab_force1, 1),
+                gs.views(&s.act_lab_force1, 0),
+            );
+            let acv = Shifted::new(
+                gs.views(&s.act_voronoi_couple1, 1),
+                gs.views(&s.act_voronoi_couple1, 0),
+            );
+            let abt = Shifted::new(
+                gs.views(&s.act_bend_twist1, 1),
+                gs.views(&s.act_bend_twist1, 0),
+            );
+            let ate = gs.views(&s.act_element_torque, 0);
+            let (xm, vs) = (gs.views(&s.x, 0), gs.views(&s.v, 0));
+            let (qm, ws) = (gs.views(&s.q, 0), gs.views(&s.w, 0));
+            let e = gs.view(&s.e, 0);
+            let im = gs.view(&c.inv_mass, 0);
+            let mass = gs.view(&c.mass, 0);
+            let gravity = kick.gravity.map(|g| g.0.map(V::splat));
+            let ij = gs.views(&c.inv_inertia, 0);
+            let mut acc = gs.views_mut(&mut s.acceleration, 0);
+            let mut alpha = gs.views_mut(&mut s.alpha, 0);
+            let mut fext_out = gs.views_mut(&mut s.ext_force, 0);
+            let mut text_out = gs.views_mut(&mut s.ext_torque, 0);
+            let external = kick.loads.is_some() || kick.actuated || kick.gravity.is_some();
+            let ct_node = match &damping.translational {
+                Some(Translational::PerNode(c)) => Some(gs.view(c, 0)),
+                _ => None,
             };
-            let f2 = pow_near_one(c[2], l[2], ek);
-            w = [w[0] * f0, w[1] * f1, w[2] * f2];
-        }
-        if let Some(c) = &plain {
-            let c = ld::<V, 3>(c, g);
-            w = [w[0] * c[0], w[1] * c[1], w[2] * c[2]];
-        }
-        let q = rotate(kick.half, w, &ld::<V, 9>(&qm, g));
-        store_vec3(&mut rod.omega, k, w);
-        store_mat3(&mut rod.material_from_lab, k, &q);
-    }
+            let ct_uniform = match damping.translational {
+                Some(Translational::Uniform(c)) => Some(V::splat(c)),
+                _ => None,
+            };
+            let powered = damping
+                .powered
+                .as_ref()
+                .map(|(c, l, share)| (gs.views(c, 0), gs.views(l, 0), *share));
+            let plain = damping.plain.as_ref().map(|c| gs.views(c, 0));
+            let (dt, half) = (V::splat(kick.dt), V::splat(kick.half));
+            let zero = V::splat(0.0);
+            let mut forces_f = AosMut::new(&mut f.internal_forces, Vec3::ZERO);
+            let mut torques_f = AosMut::new(&mut f.internal_torques, Vec3::ZERO);
+            let mut pos = AosMut::new(&mut rod.position, Vec3::ZERO);
+            let mut vel = AosMut::new(&mut rod.velocity, Vec3::ZERO);
+            let mut omega = AosMut::new(&mut rod.omega, Vec3::ZERO);
+            let mut dirs = AosMut::new(&mut rod.material_from_lab, Mat3::IDENTITY);
+            let ext_forces = kick.loads.map(|l| Aos::new(&l.forces, Vec3::ZERO));
+            let ext_torques = kick.loads.map(|l| Aos::new(&l.torques, Vec3::ZERO));
+            for g in gs.iter() {
+                // nodes
+                let fint = lab.difference::<V>(g);
+                V::store_vec3(fint, forces_f.at(g));
+                let mut fext = [zero; 3];
+                if let Some(l) = &ext_forces {
+                    fext = V::load_vec3(l.at(g));
+                }
+                if kick.actuated {
+                    fext = add3(fext, alab.difference(g));
+                }
+                if let Some(grav) = gravity {
+                    let m = mass.ld::<V>(g);
+                    fext = core::array::from_fn(|a| grav[a].mul_add(m, fext[a]));
+                }
+                if external {
+                    st(&mut fext_out, g, fext);
+                }
+                let a = scale3(add3(fint, fext), im.ld(g));
+                st(&mut acc, g, a);
+                let v0 = ld::<V, 3>(&vs, g);
+                let mut v: [V; 3] = core::array::from_fn(|i| a[i].mul_add(dt, v0[i]));
+                if let Some(c) = ct_uniform {
+                    v = scale3(v, c);
+                }
+                if let Some(c) = &ct_node {
+                    v = scale3(v, c.ld(g));
+                }
+                let x0 = ld::<V, 3>(&xm, g);
+                let x = core::array::from_fn(|i| v[i].mul_add(half, x0[i]));
+                V::store_vec3(v, vel.at(g));
+                V::store_vec3(x, pos.at(g));
+                if LANES * g.index() >= n {
+                    continue;
+                }
+                // elements
+                let tint = add3(add3(sc.difference(g), bt.trapezoid(g)), ld(&te, g));
+                V::store_vec3(tint, torques_f.at(g));
+                let mut text = [zero; 3];
+                if let Some(l) = &ext_torques {
+                    text = V::load_vec3(l.at(g));
+                }
+                if kick.actuated {
+                    let act = add3(add3(acv.difference(g), abt.trapezoid(g)), ld(&ate, g));
+                    text = add3(text, act);
+                }
+                if external {
+                    st(&mut text_out, g, text);
+                }
+                let ek = e.ld::<V>(g);
+                let ijk = ld::<V, 3>(&ij, g);
+                let tau = add3(tint, text);
+                let al: [V; 3] = core::array::from_fn(|i| ijk[i] * tau[i] * ek);
+                st(&mut alpha, g, al);
+                let w0 = ld::<V, 3>(&ws, g);
+                let mut w: [V; 3] = core::array::from_fn(|i| al[i].mul_add(dt, w0[i]));
+                if let Some((c, l, share)) = &powered {
+                    // (padding lanes have e = 1: inert)
+                    let (c, l) = (ld::<V, 3>(c, g), ld::<V, 3>(l, g));
+                    let f0 = pow_near_one(c[0], l[0], ek);
+                    // the two bending axes of a round section share their coefficient
+                    let f1 = if *share {
+                        f0
+                    } else {
+                        pow_near_one(c[1], l[1], ek)
+                    };
+                    let f2 = pow_near_one(c[2], l[2], ek);
+                    w = [w[0] * f0, w[1] * f1, w[2] * f2];
+                }
+                if let Some(c) = &plain {
+                    let c = ld::<V, 3>(c, g);
+                    w = [w[0] * c[0], w[1] * c[1], w[2] * c[2]];
+                }
+                let q = rotate(kick.half, w, &ld::<V, 9>(&qm, g));
+                V::store_vec3(w, omega.at(g));
+                V::store_mat3(&q, dirs.at(g));
+            }
+        },
+    );
 }

@@ -2,7 +2,9 @@
 //! the scratch of a step, group views without bounds checks in the loops, and the transfers
 //! between the rod's array-of-structures fields and lanes (with the partial last group).
 
-use fastrod_core::{Mat3, Vec3};
+use core::marker::PhantomData;
+
+use fastrod_core::Vec3;
 
 use crate::rod::RodConstants;
 use crate::simd::{LANES, Lanes};
@@ -27,122 +29,242 @@ fn field<const C: usize>(padded: usize, pad: f64) -> Field<C> {
     core::array::from_fn(|_| vec![pad; padded])
 }
 
-/// `groups` groups of `a` from index `offset` (checked once here, not in the loop).
-#[inline(always)]
-pub(crate) fn view(a: &[f64], offset: usize, groups: usize) -> &[[f64; LANES]] {
-    let s = &a[offset..offset + LANES * groups];
-    // SAFETY: `[f64; 4]` is four consecutive `f64` with the alignment of `f64`, and `s`
-    // holds exactly `4·groups` of them.
-    unsafe { core::slice::from_raw_parts(s.as_ptr().cast(), groups) }
+/// An invariant lifetime: the brand that ties group indices to the views of one loop.
+type Brand<'id> = PhantomData<fn(&'id ()) -> &'id ()>;
+
+/// The group loop `0..count` of one pass. Its views ([`Groups::view`], checked once when
+/// made) cover at least `count` groups and its indices ([`Groups::iter`]) are below `count`;
+/// both carry the brand `'id`, unique to the loop ([`with_groups`]), so an index can only
+/// address views of its own loop and the accesses need no bounds check (the `indexing` /
+/// `GhostCell` pattern). This matters because a pass reads some thirty arrays per group.
+#[derive(Clone, Copy)]
+pub(crate) struct Groups<'id> {
+    count: usize,
+    brand: Brand<'id>,
 }
 
-/// [`view`], mutable.
-#[inline(always)]
-pub(crate) fn view_mut(a: &mut [f64], offset: usize, groups: usize) -> &mut [[f64; LANES]] {
-    let s = &mut a[offset..offset + LANES * groups];
-    // SAFETY: as in `view`; the borrow of `a` is carried over.
-    unsafe { core::slice::from_raw_parts_mut(s.as_mut_ptr().cast(), groups) }
+/// A group index of the loop `'id` (below its count).
+#[derive(Clone, Copy)]
+pub(crate) struct G<'id> {
+    g: usize,
+    brand: Brand<'id>,
 }
 
-/// [`view`] of every component.
-#[inline(always)]
-pub(crate) fn views<const C: usize>(
-    a: &Field<C>,
-    offset: usize,
-    groups: usize,
-) -> [&[[f64; LANES]]; C] {
-    core::array::from_fn(|c| view(&a[c], offset, groups))
+impl G<'_> {
+    /// The group's number.
+    #[inline(always)]
+    pub(crate) fn index(self) -> usize {
+        self.g
+    }
 }
 
-/// [`view_mut`] of every component.
+/// `count` groups of four values, read-only (see [`Groups`]).
+pub(crate) struct View<'a, 'id> {
+    ptr: *const [f64; LANES],
+    _data: PhantomData<&'a [f64]>,
+    brand: Brand<'id>,
+}
+
+/// `count` groups of four values (see [`Groups`]).
+pub(crate) struct ViewMut<'a, 'id> {
+    ptr: *mut [f64; LANES],
+    _data: PhantomData<&'a mut [f64]>,
+    brand: Brand<'id>,
+}
+
+/// Runs `f` with the group loop `0..count` under a fresh brand.
 #[inline(always)]
-pub(crate) fn views_mut<const C: usize>(
-    a: &mut Field<C>,
-    offset: usize,
-    groups: usize,
-) -> [&mut [[f64; LANES]]; C] {
-    a.each_mut().map(|a| view_mut(a, offset, groups))
+pub(crate) fn with_groups<R>(count: usize, f: impl for<'id> FnOnce(Groups<'id>) -> R) -> R {
+    f(Groups {
+        count,
+        brand: PhantomData,
+    })
+}
+
+impl<'id> Groups<'id> {
+    /// The indices `0..count`.
+    #[inline(always)]
+    pub(crate) fn iter(self) -> impl Iterator<Item = G<'id>> {
+        (0..self.count).map(move |g| G {
+            g,
+            brand: self.brand,
+        })
+    }
+
+    /// `count` groups of `a` from index `offset`.
+    ///
+    /// # Panics
+    /// If `a` has fewer than `offset + 4·count` values.
+    #[inline(always)]
+    pub(crate) fn view<'a>(self, a: &'a [f64], offset: usize) -> View<'a, 'id> {
+        let s = &a[offset..offset + LANES * self.count];
+        View {
+            ptr: s.as_ptr().cast(),
+            _data: PhantomData,
+            brand: self.brand,
+        }
+    }
+
+    /// [`Groups::view`], mutable.
+    #[inline(always)]
+    pub(crate) fn view_mut<'a>(self, a: &'a mut [f64], offset: usize) -> ViewMut<'a, 'id> {
+        let s = &mut a[offset..offset + LANES * self.count];
+        ViewMut {
+            ptr: s.as_mut_ptr().cast(),
+            _data: PhantomData,
+            brand: self.brand,
+        }
+    }
+
+    /// [`Groups::view`] of every component.
+    #[inline(always)]
+    pub(crate) fn views<'a, const C: usize>(
+        self,
+        a: &'a Field<C>,
+        offset: usize,
+    ) -> [View<'a, 'id>; C] {
+        a.each_ref().map(|a| self.view(a, offset))
+    }
+
+    /// [`Groups::view_mut`] of every component.
+    #[inline(always)]
+    pub(crate) fn views_mut<'a, const C: usize>(
+        self,
+        a: &'a mut Field<C>,
+        offset: usize,
+    ) -> [ViewMut<'a, 'id>; C] {
+        a.each_mut().map(|a| self.view_mut(a, offset))
+    }
+}
+
+impl<'a, 'id> View<'a, 'id> {
+    /// Group `g`.
+    #[inline(always)]
+    pub(crate) fn get(&self, g: G<'id>) -> &'a [f64; LANES] {
+        // SAFETY: `g < count` and the view covers `count` groups of a slice borrowed for
+        // `'a` (both by the brand `'id`, see `Groups`).
+        unsafe { &*self.ptr.add(g.g) }
+    }
+
+    /// The lanes of group `g`.
+    #[inline(always)]
+    pub(crate) fn ld<V: Lanes>(&self, g: G<'id>) -> V {
+        V::load(self.get(g))
+    }
+}
+
+impl<'id> ViewMut<'_, 'id> {
+    /// Group `g`.
+    #[inline(always)]
+    pub(crate) fn get(&mut self, g: G<'id>) -> &mut [f64; LANES] {
+        // SAFETY: as in `View::get`; the slice is borrowed mutably by this view only.
+        unsafe { &mut *self.ptr.add(g.g) }
+    }
+
+    /// Stores lanes into group `g`.
+    #[inline(always)]
+    pub(crate) fn st<V: Lanes>(&mut self, g: G<'id>, x: V) {
+        x.store(self.get(g));
+    }
 }
 
 /// Lanes of group `g` of every component.
 #[inline(always)]
-pub(crate) fn ld<V: Lanes, const C: usize>(v: &[&[[f64; LANES]]; C], g: usize) -> [V; C] {
-    core::array::from_fn(|c| V::load(&v[c][g]))
+pub(crate) fn ld<'id, V: Lanes, const C: usize>(v: &[View<'_, 'id>; C], g: G<'id>) -> [V; C] {
+    core::array::from_fn(|c| v[c].ld(g))
 }
 
 /// Stores lanes into group `g` of every component.
 #[inline(always)]
-pub(crate) fn st<V: Lanes, const C: usize>(v: &mut [&mut [[f64; LANES]]; C], g: usize, x: [V; C]) {
-    for (c, x) in x.into_iter().enumerate() {
-        x.store(&mut v[c][g]);
+pub(crate) fn st<'id, V: Lanes, const C: usize>(
+    v: &mut [ViewMut<'_, 'id>; C],
+    g: G<'id>,
+    x: [V; C],
+) {
+    for (v, x) in v.iter_mut().zip(x) {
+        v.st(g, x);
     }
 }
 
-/// Lanes `k..k + 4` of a rod field of vectors; missing ones (past the end) are `pad`.
-#[inline(always)]
-pub(crate) fn load_vec3<V: Lanes>(a: &[Vec3], k: usize, pad: Vec3) -> [V; 3] {
-    if let Some(s) = a.get(k..k + LANES) {
-        V::load_vec3(s.try_into().expect("four"))
-    } else {
-        let mut t = [pad; LANES];
-        for (t, v) in t.iter_mut().zip(a.iter().skip(k)) {
-            *t = *v;
-        }
-        V::load_vec3(&t)
-    }
+/// `a` as its full groups of four and the rest.
+fn split_groups<T>(a: &[T]) -> (&[[T; LANES]], &[T]) {
+    let full = a.len() / LANES;
+    let (g, rest) = a.split_at(full * LANES);
+    // SAFETY: `[T; 4]` is four consecutive `T` with the alignment of `T`, and `g` holds
+    // exactly `4·full` of them.
+    (
+        unsafe { core::slice::from_raw_parts(g.as_ptr().cast(), full) },
+        rest,
+    )
 }
 
-/// Stores lanes into `a[k..k + 4]`, the part inside `a`.
-#[inline(always)]
-pub(crate) fn store_vec3<V: Lanes>(a: &mut [Vec3], k: usize, x: [V; 3]) {
-    if let Some(s) = a.get_mut(k..k + LANES) {
-        V::store_vec3(x, s.try_into().expect("four"));
-    } else {
-        let mut t = [Vec3::ZERO; LANES];
-        V::store_vec3(x, &mut t);
-        for (a, t) in a.iter_mut().skip(k).zip(t) {
-            *a = t;
-        }
-    }
+/// [`split_groups`], mutable.
+fn split_groups_mut<T>(a: &mut [T]) -> (&mut [[T; LANES]], &mut [T]) {
+    let full = a.len() / LANES;
+    let (g, rest) = a.split_at_mut(full * LANES);
+    // SAFETY: as in `split_groups`; the borrow of `a` is carried over.
+    (
+        unsafe { core::slice::from_raw_parts_mut(g.as_mut_ptr().cast(), full) },
+        rest,
+    )
 }
 
-/// Lanes `k..k + 4` of a rod field of matrices; missing ones are the identity.
-#[inline(always)]
-pub(crate) fn load_mat3<V: Lanes>(a: &[Mat3], k: usize) -> [V; 9] {
-    if let Some(s) = a.get(k..k + LANES) {
-        V::load_mat3(s.try_into().expect("four"))
-    } else {
-        let mut t = [Mat3::IDENTITY; LANES];
-        for (t, v) in t.iter_mut().zip(a.iter().skip(k)) {
-            *t = *v;
-        }
-        V::load_mat3(&t)
-    }
+/// A rod field (array of structures, read-only) as groups of four: the full groups in place,
+/// the last partial one as a copy padded with a neutral value. Hoists the field's pointer and
+/// length out of the loops and replaces a range check per access by one comparison.
+pub(crate) struct Aos<'a, T: Copy> {
+    full: &'a [[T; LANES]],
+    tail: [T; LANES],
 }
 
-/// Stores lanes into `a[k..k + 4]`, the part inside `a`.
-#[inline(always)]
-pub(crate) fn store_mat3<V: Lanes>(a: &mut [Mat3], k: usize, m: &[V; 9]) {
-    if let Some(s) = a.get_mut(k..k + LANES) {
-        V::store_mat3(m, s.try_into().expect("four"));
-    } else {
-        let mut t = [Mat3::ZERO; LANES];
-        V::store_mat3(m, &mut t);
-        for (a, t) in a.iter_mut().skip(k).zip(t) {
-            *a = t;
+impl<'a, T: Copy> Aos<'a, T> {
+    pub(crate) fn new(a: &'a [T], pad: T) -> Self {
+        let (full, rest) = split_groups(a);
+        let mut tail = [pad; LANES];
+        tail[..rest.len()].copy_from_slice(rest);
+        Aos { full, tail }
+    }
+
+    /// Group `g` (`4g..4g + 4`); past the full groups, the padded copy.
+    #[inline(always)]
+    pub(crate) fn at(&self, g: G<'_>) -> &[T; LANES] {
+        match self.full.get(g.index()) {
+            Some(x) => x,
+            None => &self.tail,
         }
     }
 }
 
-/// Stores lanes into `a[k..k + 4]`, the part inside `a`.
-#[inline(always)]
-pub(crate) fn store_f64<V: Lanes>(a: &mut [f64], k: usize, x: V) {
-    if let Some(s) = a.get_mut(k..k + LANES) {
-        x.store(s.try_into().expect("four"));
-    } else {
-        for (a, t) in a.iter_mut().skip(k).zip(x.to_array()) {
-            *a = t;
+/// [`Aos`] for reading and writing: the padded last group is written back when this is
+/// dropped (the padding lanes are discarded).
+pub(crate) struct AosMut<'a, T: Copy> {
+    full: &'a mut [[T; LANES]],
+    rest: &'a mut [T],
+    tail: [T; LANES],
+}
+
+impl<'a, T: Copy> AosMut<'a, T> {
+    pub(crate) fn new(a: &'a mut [T], pad: T) -> Self {
+        let (full, rest) = split_groups_mut(a);
+        let mut tail = [pad; LANES];
+        tail[..rest.len()].copy_from_slice(rest);
+        AosMut { full, rest, tail }
+    }
+
+    /// Group `g` (`4g..4g + 4`); past the full groups, the padded copy.
+    #[inline(always)]
+    pub(crate) fn at(&mut self, g: G<'_>) -> &mut [T; LANES] {
+        match self.full.get_mut(g.index()) {
+            Some(x) => x,
+            None => &mut self.tail,
         }
+    }
+}
+
+impl<T: Copy> Drop for AosMut<'_, T> {
+    fn drop(&mut self) {
+        let m = self.rest.len();
+        self.rest.copy_from_slice(&self.tail[..m]);
     }
 }
 
@@ -191,6 +313,8 @@ pub(crate) struct SoaConstants {
     pub(crate) bend: Field<3>,
     /// `κ°_i`.
     pub(crate) rest_kappa: Field<3>,
+    /// `m_j`.
+    pub(crate) mass: Vec<f64>,
     /// `1/m_j`.
     pub(crate) inv_mass: Vec<f64>,
 }
@@ -214,6 +338,7 @@ impl SoaConstants {
             half_inv_d0: Vec::new(),
             bend: none(),
             rest_kappa: none(),
+            mass: Vec::new(),
             inv_mass: Vec::new(),
         }
     }
@@ -262,6 +387,7 @@ impl SoaConstants {
             ),
             bend: vectors(&c.bend_matrix, 0.0),
             rest_kappa: vectors(&c.rest_kappa, 0.0),
+            mass: scalars(&c.mass, 0.0),
             inv_mass: scalars(&c.inv_mass, 0.0),
         }
     }
