@@ -2,7 +2,8 @@
 //! and prints the steps per second: `cargo run --release --example step_loop -- 300000`
 //! (append `bare` for the clamped rod alone, `gravity-damper` for the clamp with gravity and
 //! the old-protocol damper; append `moving` to start, as the `sim` bench does, from the BR2
-//! state 20 ms after a fast pressure ramp, so that every rotation has a non-zero angle).
+//! state 20 ms after a fast pressure ramp, so that every rotation has a non-zero angle, and
+//! restart from it every 0.05 s).
 //! Deterministic, for instruction counts:
 //! `valgrind --tool=callgrind target/release/examples/step_loop 2000 bare moving`.
 
@@ -43,7 +44,8 @@ fn main() {
             damping_constant: 0.05,
         });
     }
-    let mut rod = if moving { moving_br2_state() } else { rest };
+    let start_state = if moving { moving_br2_state() } else { rest };
+    let mut rod = start_state.clone();
     let mut stepper = Stepper::new(&rod, &model, 1e-5);
     let actuated = !model.actuators.is_empty();
     let mut t = 0.0_f64;
@@ -56,6 +58,11 @@ fn main() {
         ];
         let inputs: &[f64] = if actuated { &p } else { &[] };
         t = stepper.step(&mut rod, &model, inputs, t);
+        if moving && t > 0.05 {
+            // as the bench: keep the state bounded, restart from the moving state
+            rod = start_state.clone();
+            t = 0.0;
+        }
     }
     let wall = start.elapsed().as_secs_f64();
     println!(
