@@ -7,7 +7,7 @@ use crate::simd::Lanes;
 
 /// `a × b`, fused.
 #[inline(always)]
-pub(crate) fn cross<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+pub(crate) fn cross<V: Lanes<N>, const N: usize>(a: [V; 3], b: [V; 3]) -> [V; 3] {
     [
         a[1].mul_sub(b[2], a[2] * b[1]),
         a[2].mul_sub(b[0], a[0] * b[2]),
@@ -17,13 +17,13 @@ pub(crate) fn cross<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
 
 /// `a·b`, fused.
 #[inline(always)]
-pub(crate) fn dot<V: Lanes>(a: [V; 3], b: [V; 3]) -> V {
+pub(crate) fn dot<V: Lanes<N>, const N: usize>(a: [V; 3], b: [V; 3]) -> V {
     a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))
 }
 
 /// `Q v` for a row-major `Q` (`Q_i · v`).
 #[inline(always)]
-pub(crate) fn mat_vec<V: Lanes>(q: &[V; 9], v: [V; 3]) -> [V; 3] {
+pub(crate) fn mat_vec<V: Lanes<N>, const N: usize>(q: &[V; 9], v: [V; 3]) -> [V; 3] {
     core::array::from_fn(|i| {
         q[3 * i + 2].mul_add(v[2], q[3 * i + 1].mul_add(v[1], q[3 * i] * v[0]))
     })
@@ -31,13 +31,13 @@ pub(crate) fn mat_vec<V: Lanes>(q: &[V; 9], v: [V; 3]) -> [V; 3] {
 
 /// `Qᵀ v` for a row-major `Q`.
 #[inline(always)]
-pub(crate) fn mat_t_vec<V: Lanes>(q: &[V; 9], v: [V; 3]) -> [V; 3] {
+pub(crate) fn mat_t_vec<V: Lanes<N>, const N: usize>(q: &[V; 9], v: [V; 3]) -> [V; 3] {
     core::array::from_fn(|j| q[6 + j].mul_add(v[2], q[3 + j].mul_add(v[1], q[j] * v[0])))
 }
 
 /// Row `r` of a row-major `Q` (`d_(r+1)` in lab coordinates).
 #[inline(always)]
-pub(crate) fn row<V: Lanes>(q: &[V; 9], r: usize) -> [V; 3] {
+pub(crate) fn row<V: Lanes<N>, const N: usize>(q: &[V; 9], r: usize) -> [V; 3] {
     [q[3 * r], q[3 * r + 1], q[3 * r + 2]]
 }
 
@@ -49,7 +49,7 @@ pub(crate) fn row<V: Lanes>(q: &[V; 9], r: usize) -> [V; 3] {
 /// (the first two terms for `u < 1e-8`, truncation below 1e-18; the six for `u < 0.02`,
 /// truncation below 1e-20; libm per lane beyond).
 #[inline(always)]
-pub(crate) fn sinc_and_cosc<V: Lanes>(u: V) -> (V, V) {
+pub(crate) fn sinc_and_cosc<V: Lanes<N>, const N: usize>(u: V) -> (V, V) {
     let s = V::splat;
     if u.all_lt(1e-8) {
         (
@@ -82,7 +82,7 @@ pub(crate) fn sinc_and_cosc<V: Lanes>(u: V) -> (V, V) {
             ),
         )
     } else {
-        let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
+        let (mut a, mut b) = ([0.0; N], [0.0; N]);
         for (i, u) in u.to_array().into_iter().enumerate() {
             (a[i], b[i]) = sinc_and_cosc_scalar(u);
         }
@@ -94,7 +94,7 @@ pub(crate) fn sinc_and_cosc<V: Lanes>(u: V) -> (V, V) {
 #[cold]
 fn sinc_and_cosc_scalar(u: f64) -> (f64, f64) {
     if u < 0.02 {
-        let (s, c) = sinc_and_cosc(crate::simd::Portable::splat(u));
+        let (s, c) = sinc_and_cosc(crate::simd::Portable::<1>::splat(u));
         (s.to_array()[0], c.to_array()[0])
     } else {
         let x = u.sqrt();
@@ -105,7 +105,7 @@ fn sinc_and_cosc_scalar(u: f64) -> (f64, f64) {
 
 /// `c0 + u (c1 + u (c2 + …))`.
 #[inline(always)]
-fn poly<V: Lanes, const N: usize>(u: V, c: &[f64; N]) -> V {
+fn poly<V: Lanes<L>, const L: usize, const N: usize>(u: V, c: &[f64; N]) -> V {
     let mut p = V::splat(c[N - 1]);
     for &ci in c[..N - 1].iter().rev() {
         p = p.mul_add(u, V::splat(ci));
@@ -123,7 +123,7 @@ fn poly<V: Lanes, const N: usize>(u: V, c: &[f64; N]) -> V {
 /// up to `h·1e-14` absolutely (the regularisation), without a square root or a division.
 /// The product is formed as `Q + (R − I) Q`, which rounds the small change, not `R`.
 #[inline(always)]
-pub(crate) fn rotate<V: Lanes>(h: f64, w: [V; 3], q: &[V; 9]) -> [V; 9] {
+pub(crate) fn rotate<V: Lanes<N>, const N: usize>(h: f64, w: [V; 3], q: &[V; 9]) -> [V; 9] {
     let [w0, w1, w2] = w;
     let u = dot(w, w) * V::splat(h * h);
     let (sinc, cosc) = sinc_and_cosc(u);
@@ -165,7 +165,7 @@ pub(crate) fn rotate<V: Lanes>(h: f64, w: [V; 3], q: &[V; 9]) -> [V; 9] {
 /// round-off (`d(θ/sin θ)/dθ = θ/3`), so this is the same factor without `acos`, `sin`, a
 /// square root or a division.
 #[inline(always)]
-pub(crate) fn theta_over_sin<V: Lanes>(s2: V, trace: V) -> V {
+pub(crate) fn theta_over_sin<V: Lanes<N>, const N: usize>(s2: V, trace: V) -> V {
     if s2.all_lt(1e-6) {
         poly(s2, &[1.0, 2.0 / 3.0, 8.0 / 15.0])
     } else if s2.all_lt(0.01) {
@@ -195,7 +195,7 @@ const THETA_OVER_SIN: [f64; 9] = [
 #[cold]
 fn theta_over_sin_scalar(s2: f64, trace: f64) -> f64 {
     if s2 < 0.01 {
-        poly(crate::simd::Portable::splat(s2), &THETA_OVER_SIN).to_array()[0]
+        poly(crate::simd::Portable::<1>::splat(s2), &THETA_OVER_SIN).to_array()[0]
     } else {
         let theta = acos(0.5 * trace.clamp(-1.0, 3.0) - 0.5, Fidelity::Fast) + 1e-14;
         theta / sin(theta, Fidelity::Fast)
@@ -208,7 +208,7 @@ fn theta_over_sin_scalar(s2: f64, trace: f64) -> f64 {
 /// ```
 /// as the scalar [`pow_near_one`](crate::damping) (libm `powf` per lane beyond).
 #[inline(always)]
-pub(crate) fn pow_near_one<V: Lanes>(c: V, ln_c: V, e: V) -> V {
+pub(crate) fn pow_near_one<V: Lanes<N>, const N: usize>(c: V, ln_c: V, e: V) -> V {
     let y = (e - V::splat(1.0)) * ln_c;
     let ay = y.abs();
     if ay.all_lt(2e-3) {
@@ -244,7 +244,9 @@ mod tests {
     use super::*;
     use crate::simd::Portable;
 
-    fn one(x: Portable) -> f64 {
+    type P = Portable<4>;
+
+    fn one(x: P) -> f64 {
         x.to_array()[0]
     }
 
@@ -253,7 +255,7 @@ mod tests {
         for i in 0..=3000 {
             let x = 0.3 * (i as f64 / 3000.0).powi(2);
             let u = x * x;
-            let (s, c) = sinc_and_cosc(Portable::splat(u));
+            let (s, c) = sinc_and_cosc(P::splat(u));
             if x > 1e-3 {
                 let (sl, cl) = x.sin_cos();
                 assert!((one(s) - sl / x).abs() < 2e-16, "sinc {x}");
@@ -264,10 +266,7 @@ mod tests {
             // θ/sin θ from s² = sin²(θ/2)
             let theta = x;
             let s2 = (theta / 2.0).sin().powi(2);
-            let g = one(theta_over_sin(
-                Portable::splat(s2),
-                Portable::splat(3.0 - 4.0 * s2),
-            ));
+            let g = one(theta_over_sin(P::splat(s2), P::splat(3.0 - 4.0 * s2)));
             let want = if theta > 0.0 {
                 theta / theta.sin()
             } else {
@@ -280,11 +279,7 @@ mod tests {
         for &c in &[0.9195_f64, 0.9589, 0.9996] {
             for i in 0..200 {
                 let e = 0.9 + 0.2 * i as f64 / 200.0;
-                let got = one(pow_near_one(
-                    Portable::splat(c),
-                    Portable::splat(c.ln()),
-                    Portable::splat(e),
-                ));
+                let got = one(pow_near_one(P::splat(c), P::splat(c.ln()), P::splat(e)));
                 assert!((got - c.powf(e)).abs() < 4e-16, "{c}^{e}");
             }
         }
@@ -295,8 +290,8 @@ mod tests {
         let w = fastrod_core::Vec3::new(0.3, -1.2, 2.0);
         for h in [1e-5, 0.05, 0.5] {
             let q = fastrod_core::so3::exp(fastrod_core::Vec3::new(0.2, 0.1, -0.4));
-            let lanes: [Portable; 9] = core::array::from_fn(|e| Portable::splat(q.0[e / 3][e % 3]));
-            let got = rotate(h, [0, 1, 2].map(|a| Portable::splat(w[a])), &lanes);
+            let lanes: [P; 9] = core::array::from_fn(|e| P::splat(q.0[e / 3][e % 3]));
+            let got = rotate(h, [0, 1, 2].map(|a| P::splat(w[a])), &lanes);
             let want = fastrod_core::so3::exp(w * -h) * q;
             for (e, got) in got.into_iter().enumerate() {
                 assert!((one(got) - want.0[e / 3][e % 3]).abs() < 1e-15, "h = {h}");

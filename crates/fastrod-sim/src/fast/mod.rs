@@ -34,8 +34,10 @@
 //! the rod's array-of-structures state, which is then written at the middle of the step as
 //! the traits expect.
 //!
-//! Setting the environment variable `FASTROD_SIM_PORTABLE` (to anything) selects the
-//! portable lanes even on CPUs with AVX2 (for testing the fallback).
+//! The lanes are AVX-512F (eight per value) or AVX2 + FMA (four) when the CPU has them,
+//! portable `[f64; 4]` otherwise, detected once; the environment variable
+//! `FASTROD_SIM_SIMD=avx2` or `=portable` selects a narrower set (for testing the
+//! fallbacks, and for profilers such as valgrind, which do not run AVX-512).
 
 pub(crate) mod kernels;
 pub(crate) mod soa;
@@ -50,26 +52,46 @@ use crate::damping::Damper;
 use crate::forcing::ExternalLoads;
 use crate::model::Model;
 use crate::rod::{Rod, RodFields};
-use crate::simd::{LANES, Lanes, Portable};
+use crate::simd::{Lanes, Portable};
 use kernels::{cross, dot, mat_t_vec, mat_vec, pow_near_one, rotate, row, theta_over_sin};
 use soa::{
-    Aos, AosMut, Field, G, Scratch, SoaConstants, View, groups, keep, ld, st, with_groups,
-    zero_tail,
+    Aos, AosMut, Buf, Field, G, Scratch, SoaConstants, View, keep, ld, st, with_groups, zero_tail,
 };
 
-/// Whether the AVX2 + FMA lanes are used (detected once).
-fn use_avx() -> bool {
-    static CHOICE: OnceLock<bool> = OnceLock::new();
+/// The instruction set of the fast kernels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Isa {
+    /// AVX-512F (with AVX2, FMA): eight lanes.
+    Avx512,
+    /// AVX2 + FMA: four lanes.
+    Avx2,
+    /// Portable `[f64; 4]` arithmetic, no fusion.
+    Portable,
+}
+
+/// The best instruction set of this CPU (detected once), or a narrower one named by the
+/// environment variable `FASTROD_SIM_SIMD` (`avx2`, `portable`; for tests and profilers).
+fn isa() -> Isa {
+    static CHOICE: OnceLock<Isa> = OnceLock::new();
     *CHOICE.get_or_init(|| {
+        let wanted = std::env::var("FASTROD_SIM_SIMD").unwrap_or_default();
         #[cfg(target_arch = "x86_64")]
         {
-            std::env::var_os("FASTROD_SIM_PORTABLE").is_none()
-                && std::is_x86_feature_detected!("avx2")
-                && std::is_x86_feature_detected!("fma")
+            let avx2 =
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+            let avx512 = avx2 && std::is_x86_feature_detected!("avx512f");
+            match wanted.as_str() {
+                "portable" => Isa::Portable,
+                "avx2" if avx2 => Isa::Avx2,
+                _ if avx512 => Isa::Avx512,
+                _ if avx2 => Isa::Avx2,
+                _ => Isa::Portable,
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            false
+            let _ = wanted;
+            Isa::Portable
         }
     })
 }
@@ -97,7 +119,7 @@ struct FastDamping {
 #[derive(Clone, Debug)]
 enum Translational {
     Uniform(f64),
-    PerNode(Vec<f64>),
+    PerNode(Buf),
 }
 
 impl FastDamping {
@@ -116,7 +138,7 @@ impl FastDamping {
             let t = if translational.len() == 1 {
                 Translational::Uniform(translational[0])
             } else {
-                let mut c = vec![1.0; padded];
+                let mut c = Buf::new(padded, 1.0);
                 c[..translational.len()].copy_from_slice(translational);
                 Translational::PerNode(c)
             };
@@ -130,18 +152,19 @@ impl FastDamping {
                         Translational::Uniform(c) => *c,
                         Translational::PerNode(c) => c[j],
                     };
-                    Translational::PerNode((0..padded).map(|j| per(&a, j) * per(&b, j)).collect())
+                    let mut c = Buf::new(padded, 1.0);
+                    for (j, c) in c.iter_mut().enumerate() {
+                        *c = per(&a, j) * per(&b, j);
+                    }
+                    Translational::PerNode(c)
                 }
             });
             let value = |k: usize, a: usize, v: &[Vec3]| v[if v.len() == 1 { 0 } else { k }][a];
             if *dilatation_power {
-                let (mut c, mut l, _) = d.powered.take().unwrap_or_else(|| {
-                    (
-                        core::array::from_fn(|_| vec![1.0; padded]),
-                        core::array::from_fn(|_| vec![0.0; padded]),
-                        true,
-                    )
-                });
+                let (mut c, mut l, _) = d
+                    .powered
+                    .take()
+                    .unwrap_or_else(|| (soa::field(padded, 1.0), soa::field(padded, 0.0), true));
                 for (a, (ca, la)) in c.iter_mut().zip(l.iter_mut()).enumerate() {
                     for (k, (ck, lk)) in ca.iter_mut().zip(la.iter_mut()).take(n).enumerate() {
                         *ck *= value(k, a, rotational);
@@ -151,10 +174,7 @@ impl FastDamping {
                 let share = (0..n).all(|k| c[0][k] == c[1][k] && l[0][k] == l[1][k]);
                 d.powered = Some((c, l, share));
             } else {
-                let mut c = d
-                    .plain
-                    .take()
-                    .unwrap_or_else(|| core::array::from_fn(|_| vec![1.0; padded]));
+                let mut c = d.plain.take().unwrap_or_else(|| soa::field(padded, 1.0));
                 for (a, ca) in c.iter_mut().enumerate() {
                     for (k, ck) in ca.iter_mut().take(n).enumerate() {
                         *ck *= value(k, a, rotational);
@@ -229,15 +249,36 @@ pub(crate) struct StepArgs<'a> {
 /// One fast step; returns the new time (see [`Stepper::step`](crate::Stepper::step)).
 pub(crate) fn step(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: StepArgs) -> f64 {
     #[cfg(target_arch = "x86_64")]
-    if use_avx() {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn avx(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: StepArgs) -> f64 {
-            step_body::<crate::simd::Avx>(fs, rod, model, args)
+    match isa() {
+        Isa::Avx512 => {
+            #[target_feature(enable = "avx512f,avx2,fma")]
+            unsafe fn avx512(
+                fs: &mut FastStepper,
+                rod: &mut Rod,
+                model: &Model,
+                args: StepArgs,
+            ) -> f64 {
+                step_body::<crate::simd::Avx512, 8>(fs, rod, model, args)
+            }
+            // SAFETY: the CPU has the features `avx512` is compiled for.
+            return unsafe { avx512(fs, rod, model, args) };
         }
-        // SAFETY: the CPU has the features `avx` is compiled for.
-        return unsafe { avx(fs, rod, model, args) };
+        Isa::Avx2 => {
+            #[target_feature(enable = "avx2,fma")]
+            unsafe fn avx2(
+                fs: &mut FastStepper,
+                rod: &mut Rod,
+                model: &Model,
+                args: StepArgs,
+            ) -> f64 {
+                step_body::<crate::simd::Avx, 4>(fs, rod, model, args)
+            }
+            // SAFETY: the CPU has the features `avx2` is compiled for.
+            return unsafe { avx2(fs, rod, model, args) };
+        }
+        Isa::Portable => {}
     }
-    step_body::<Portable>(fs, rod, model, args)
+    step_body::<Portable<4>, 4>(fs, rod, model, args)
 }
 
 /// [`compute_internal_forces_and_torques`](crate::internal_forces::compute_internal_forces_and_torques)
@@ -245,26 +286,38 @@ pub(crate) fn step(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: Ste
 pub(crate) fn internal_forces(rod: &mut Rod) {
     let mut s = Scratch::new(rod.elements());
     #[cfg(target_arch = "x86_64")]
-    if use_avx() {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn avx(rod: &mut Rod, s: &mut Scratch) {
-            internal_forces_body::<crate::simd::Avx>(rod, s);
+    match isa() {
+        Isa::Avx512 => {
+            #[target_feature(enable = "avx512f,avx2,fma")]
+            unsafe fn avx512(rod: &mut Rod, s: &mut Scratch) {
+                internal_forces_body::<crate::simd::Avx512, 8>(rod, s);
+            }
+            // SAFETY: the CPU has the features `avx512` is compiled for.
+            unsafe { avx512(rod, &mut s) };
+            return;
         }
-        // SAFETY: the CPU has the features `avx` is compiled for.
-        unsafe { avx(rod, &mut s) };
-        return;
+        Isa::Avx2 => {
+            #[target_feature(enable = "avx2,fma")]
+            unsafe fn avx2(rod: &mut Rod, s: &mut Scratch) {
+                internal_forces_body::<crate::simd::Avx, 4>(rod, s);
+            }
+            // SAFETY: the CPU has the features `avx2` is compiled for.
+            unsafe { avx2(rod, &mut s) };
+            return;
+        }
+        Isa::Portable => {}
     }
-    internal_forces_body::<Portable>(rod, &mut s);
+    internal_forces_body::<Portable<4>, 4>(rod, &mut s);
 }
 
 #[inline(always)]
-fn internal_forces_body<V: Lanes>(rod: &mut Rod, s: &mut Scratch) {
-    drift_in::<V>(0.0, rod, s, false, None);
-    element_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
-    voronoi_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
+fn internal_forces_body<V: Lanes<N>, const N: usize>(rod: &mut Rod, s: &mut Scratch) {
+    drift_in::<V, N>(0.0, rod, s, false, None);
+    element_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
+    voronoi_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
     let n = rod.elements();
-    with_groups(
-        groups(n + 1),
+    with_groups::<N, _>(
+        n + 1,
         #[inline(always)]
         |gs| {
             let lab = Shifted::new(gs.views(&s.lab_stress1, 1), gs.views(&s.lab_stress1, 0));
@@ -278,7 +331,7 @@ fn internal_forces_body<V: Lanes>(rod: &mut Rod, s: &mut Scratch) {
             let mut torques = AosMut::new(&mut rod.fields.internal_torques, Vec3::ZERO);
             for g in gs.iter() {
                 V::store_vec3(lab.difference(g), forces.at(g));
-                if LANES * g.index() < n {
+                if g.first() < n {
                     let tint = add3(sc.difference(g), bt.trapezoid(g));
                     V::store_vec3(add3(tint, ld(&te, g)), torques.at(g));
                 }
@@ -289,53 +342,58 @@ fn internal_forces_body<V: Lanes>(rod: &mut Rod, s: &mut Scratch) {
 
 /// `a·b` as PyElastica sums it, `(a0 b0 + a1 b1) + a2 b2`, unfused.
 #[inline(always)]
-fn dot_unfused<V: Lanes>(a: [V; 3], b: [V; 3]) -> V {
+fn dot_unfused<V: Lanes<N>, const N: usize>(a: [V; 3], b: [V; 3]) -> V {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 #[inline(always)]
-fn add3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+fn add3<V: Lanes<N>, const N: usize>(a: [V; 3], b: [V; 3]) -> [V; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
 #[inline(always)]
-fn sub3<V: Lanes>(a: [V; 3], b: [V; 3]) -> [V; 3] {
+fn sub3<V: Lanes<N>, const N: usize>(a: [V; 3], b: [V; 3]) -> [V; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 #[inline(always)]
-fn scale3<V: Lanes>(a: [V; 3], s: V) -> [V; 3] {
+fn scale3<V: Lanes<N>, const N: usize>(a: [V; 3], s: V) -> [V; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 
 /// A shifted array (value `i` stored at `i + 1`, zeros around) read at `j + 1` and `j`: the
 /// two inputs of the staggered-grid operators at output point `j`.
-struct Shifted<'a, 'id> {
-    at: [View<'a, 'id>; 3],
-    before: [View<'a, 'id>; 3],
+struct Shifted<'a, 'id, const N: usize> {
+    at: [View<'a, 'id, N>; 3],
+    before: [View<'a, 'id, N>; 3],
 }
 
-impl<'a, 'id> Shifted<'a, 'id> {
+impl<'a, 'id, const N: usize> Shifted<'a, 'id, N> {
     #[inline(always)]
-    fn new(at: [View<'a, 'id>; 3], before: [View<'a, 'id>; 3]) -> Self {
+    fn new(at: [View<'a, 'id, N>; 3], before: [View<'a, 'id, N>; 3]) -> Self {
         Shifted { at, before }
     }
 
     /// `Δʰ(in)_j = in_j − in_{j−1}` (`operators::difference`, ends included by the zeros).
     #[inline(always)]
-    fn difference<V: Lanes>(&self, g: G<'id>) -> [V; 3] {
+    fn difference<V: Lanes<N>>(&self, g: G<'id, N>) -> [V; 3] {
         sub3(ld(&self.at, g), ld(&self.before, g))
     }
 
     /// `Aʰ(in)_j = ½(in_j + in_{j−1})` (`operators::trapezoid`).
     #[inline(always)]
-    fn trapezoid<V: Lanes>(&self, g: G<'id>) -> [V; 3] {
+    fn trapezoid<V: Lanes<N>>(&self, g: G<'id, N>) -> [V; 3] {
         scale3(add3(ld(&self.at, g), ld(&self.before, g)), V::splat(0.5))
     }
 }
 
 #[inline(always)]
-fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args: StepArgs) -> f64 {
+fn step_body<V: Lanes<N>, const N: usize>(
+    fs: &mut FastStepper,
+    rod: &mut Rod,
+    model: &Model,
+    args: StepArgs,
+) -> f64 {
     let StepArgs {
         dt,
         time,
@@ -379,9 +437,9 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
     let actuated = !fs.chambers.is_empty() || generic_actuators;
 
     let s = &mut fs.scratch;
-    drift_in::<V>(half, rod, s, mid_state, model.boundary.as_ref());
-    element_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
-    voronoi_pass::<V>(&rod.constants.soa, s, &mut rod.fields);
+    drift_in::<V, N>(half, rod, s, mid_state, model.boundary.as_ref());
+    element_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
+    voronoi_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
 
     if generic_loads {
         loads.clear();
@@ -403,7 +461,7 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
         }
     }
     if actuated {
-        actuator_pass::<V>(
+        actuator_pass::<V, N>(
             &rod.constants.soa,
             s,
             &fs.chambers,
@@ -411,7 +469,7 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
         );
     }
     fs.had_external = generic_loads || actuated || gravity.is_some();
-    kick_drift::<V>(
+    kick_drift::<V, N>(
         rod,
         s,
         &fs.damping,
@@ -440,7 +498,7 @@ fn step_body<V: Lanes>(fs: &mut FastStepper, rod: &mut Rod, model: &Model, args:
 /// keeping `v`, `ω` for the later passes. `mid_state`: also writes the mid-step `x`, `Q`
 /// to the rod, for forcings and actuators that read them through their traits.
 #[inline(always)]
-fn drift_in<V: Lanes>(
+fn drift_in<V: Lanes<N>, const N: usize>(
     h: f64,
     rod: &mut Rod,
     s: &mut Scratch,
@@ -448,8 +506,8 @@ fn drift_in<V: Lanes>(
     bc: Option<&OneEndFixed>,
 ) {
     let n = rod.elements();
-    with_groups(
-        groups(n + 1),
+    with_groups::<N, _>(
+        n + 1,
         #[inline(always)]
         |gs| {
             let mut x = gs.views_mut(&mut s.x, 0);
@@ -469,8 +527,8 @@ fn drift_in<V: Lanes>(
             }
         },
     );
-    with_groups(
-        groups(n),
+    with_groups::<N, _>(
+        n,
         #[inline(always)]
         |gs| {
             let mut q = gs.views_mut(&mut s.q, 0);
@@ -514,10 +572,10 @@ fn drift_in<V: Lanes>(
 /// (`ė` as one difference of differences: PyElastica's four dot products are the same sum,
 /// with their cancellation error.) Writes the element fields of the rod.
 #[inline(always)]
-fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
+fn element_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
     let n = c.elements;
-    with_groups(
-        groups(n),
+    with_groups::<N, _>(
+        n,
         #[inline(always)]
         |gs| {
             let (x0, x1) = (gs.views(&s.x, 0), gs.views(&s.x, 1));
@@ -545,7 +603,7 @@ fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
             let mut stress_f = AosMut::new(&mut f.internal_stress, Vec3::ZERO);
             let one = V::splat(1.0);
             for g in gs.iter() {
-                let d = sub3(ld::<V, 3>(&x1, g), ld(&x0, g));
+                let d = sub3(ld::<V, 3, N>(&x1, g), ld(&x0, g));
                 let dd = dot(d, d);
                 let l = dd.sqrt() + V::splat(1e-14);
                 let il = one / l;
@@ -554,17 +612,17 @@ fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
                 let (l0, il0) = (l0.ld::<V>(g), il0.ld::<V>(g));
                 let e = l * il0;
                 let ie = l0 * il;
-                let qk = ld::<V, 9>(&q, g);
+                let qk = ld::<V, 9, N>(&q, g);
                 let qt = mat_vec(&qk, t);
                 let sigma = [e * qt[0], e * qt[1], e.mul_sub(qt[2], one)];
-                let s0 = ld::<V, 3>(&sigma0, g);
-                let sh = ld::<V, 3>(&shear, g);
+                let s0 = ld::<V, 3, N>(&sigma0, g);
+                let sh = ld::<V, 3, N>(&shear, g);
                 let nl: [V; 3] = core::array::from_fn(|a| sh[a] * (sigma[a] - s0[a]));
                 let lab = scale3(mat_t_vec(&qk, nl), ie);
-                let dv = sub3(ld::<V, 3>(&v1, g), ld(&v0, g));
+                let dv = sub3(ld::<V, 3, N>(&v1, g), ld(&v0, g));
                 let edot = dot(d, dv) * (ie * il0sq.ld::<V>(g));
-                let wk = ld::<V, 3>(&w, g);
-                let j = ld::<V, 3>(&inertia, g);
+                let wk = ld::<V, 3, N>(&w, g);
+                let j = ld::<V, 3, N>(&inertia, g);
                 let jw: [V; 3] = core::array::from_fn(|a| j[a] * wk[a] * ie);
                 let shear_couple = scale3(cross(qt, nl), l0);
                 let transport = cross(jw, wk);
@@ -606,10 +664,10 @@ fn element_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
 /// unfused in PyElastica's order, so that `κ` follows PyElastica's to round-off also on
 /// nearly straight rods (case d2). Writes the Voronoi fields of the rod.
 #[inline(always)]
-fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
+fn voronoi_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
     let nv = c.elements - 1;
-    with_groups(
-        groups(nv),
+    with_groups::<N, _>(
+        nv,
         #[inline(always)]
         |gs| {
             let (qb, qa) = (gs.views(&s.q, 0), gs.views(&s.q, 1));
@@ -627,8 +685,8 @@ fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
             let mut ev_f = AosMut::new(&mut f.voronoi_dilatation, 0.0);
             let one = V::splat(1.0);
             for g in gs.iter() {
-                let a = ld::<V, 9>(&qa, g); // Q_{i+1}
-                let b = ld::<V, 9>(&qb, g); // Q_i
+                let a = ld::<V, 9, N>(&qa, g); // Q_{i+1}
+                let b = ld::<V, 9, N>(&qb, g); // Q_i
                 let (a0, a1, a2) = (row(&a, 0), row(&a, 1), row(&a, 2));
                 let (b0, b1, b2) = (row(&b, 0), row(&b, 1), row(&b, 2));
                 let v = [
@@ -638,14 +696,11 @@ fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
                 ];
                 let trace = dot_unfused(a0, b0) + dot_unfused(a1, b1) + dot_unfused(a2, b2);
                 // padding lanes (past the last Voronoi point) do not pick the series
-                let s2 = keep(
-                    (V::splat(3.0) - trace) * V::splat(0.25),
-                    nv - LANES * g.index(),
-                );
+                let s2 = keep((V::splat(3.0) - trace) * V::splat(0.25), nv - g.first());
                 let factor = theta_over_sin(s2, trace) * (V::splat(-0.5) * id0.ld::<V>(g));
                 let kappa = scale3(v, factor);
-                let bk = ld::<V, 3>(&bend, g);
-                let k0 = ld::<V, 3>(&kappa0, g);
+                let bk = ld::<V, 3, N>(&bend, g);
+                let k0 = ld::<V, 3, N>(&kappa0, g);
                 let m: [V; 3] = core::array::from_fn(|a| bk[a] * (kappa[a] - k0[a]));
                 let ev = (la.ld::<V>(g) + lb.ld::<V>(g)) * hid0.ld::<V>(g);
                 let inv_cube = one / (ev * ev * ev);
@@ -679,15 +734,15 @@ fn voronoi_pass<V: Lanes>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) 
 /// (`κ_{−1} = κ_{n−1} = 0`). The load operator is linear in `(f, C)`, so summing the
 /// chambers first applies it once instead of once per chamber.
 #[inline(always)]
-fn actuator_pass<V: Lanes>(
+fn actuator_pass<V: Lanes<N>, const N: usize>(
     c: &SoaConstants,
     s: &mut Scratch,
     chambers: &[Chamber],
     other: Option<&InternalStress>,
 ) {
     let n = c.elements;
-    with_groups(
-        groups(n),
+    with_groups::<N, _>(
+        n,
         #[inline(always)]
         |gs| {
             let sigma = gs.views(&s.sigma, 0);
@@ -700,10 +755,10 @@ fn actuator_pass<V: Lanes>(
             let (zero, one, half) = (V::splat(0.0), V::splat(1.0), V::splat(0.5));
             let other_force = other.map(|o| Aos::new(&o.force, Vec3::ZERO));
             for g in gs.iter() {
-                let sg = ld::<V, 3>(&sigma, g);
+                let sg = ld::<V, 3, N>(&sigma, g);
                 let nu = [sg[0], sg[1], sg[2] + one];
                 // (κ_{k−1} + κ_k) × r_a = 2 Aʰ(κ × r_a)_k
-                let ks = add3(ld::<V, 3>(&kappa.at, g), ld(&kappa.before, g));
+                let ks = add3(ld::<V, 3, N>(&kappa.at, g), ld(&kappa.before, g));
                 let mut f = [zero; 3];
                 let mut cpl = [zero; 3];
                 for ch in chambers {
@@ -724,7 +779,7 @@ fn actuator_pass<V: Lanes>(
                 if let Some(o) = &other_force {
                     f = add3(f, V::load_vec3(o.at(g)));
                 }
-                let qk = ld::<V, 9>(&q, g);
+                let qk = ld::<V, 9, N>(&q, g);
                 st(&mut lab_out, g, mat_t_vec(&qk, f));
                 st(&mut torque_out, g, scale3(cross(nu, f), l0.ld(g)));
                 st(&mut couple_out, g, cpl);
@@ -733,8 +788,8 @@ fn actuator_pass<V: Lanes>(
     );
     zero_tail(&mut s.act_lab_force1, n + 1);
     let nv = n - 1;
-    with_groups(
-        groups(nv),
+    with_groups::<N, _>(
+        nv,
         #[inline(always)]
         |gs| {
             let (c0, c1) = (gs.views(&s.act_couple, 0), gs.views(&s.act_couple, 1));
@@ -745,11 +800,11 @@ fn actuator_pass<V: Lanes>(
             let half = V::splat(0.5);
             let other_couple = other.map(|o| Aos::new(&o.couple, Vec3::ZERO));
             for g in gs.iter() {
-                let mut cv = scale3(add3(ld::<V, 3>(&c0, g), ld(&c1, g)), half);
+                let mut cv = scale3(add3(ld::<V, 3, N>(&c0, g), ld(&c1, g)), half);
                 if let Some(o) = &other_couple {
                     cv = add3(cv, V::load_vec3(o.at(g)));
                 }
-                let bt = scale3(cross(ld::<V, 3>(&kappa, g), cv), d0.ld(g));
+                let bt = scale3(cross(ld::<V, 3, N>(&kappa, g), cv), d0.ld(g));
                 st(&mut cv_out, g, cv);
                 st(&mut bt_out, g, bt);
             }
@@ -782,12 +837,17 @@ struct Kick<'a> {
 /// node `j` and element `k = j` in the same group, so that the state is read and written
 /// once. Writes the rod's state and `internal_forces`, `internal_torques`.
 #[inline(always)]
-fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, kick: Kick) {
+fn kick_drift<V: Lanes<N>, const N: usize>(
+    rod: &mut Rod,
+    s: &mut Scratch,
+    damping: &FastDamping,
+    kick: Kick,
+) {
     let n = rod.elements();
     let c = &rod.constants.soa;
     let f = &mut rod.fields;
-    with_groups(
-        groups(n + 1),
+    with_groups::<N, _>(
+        n + 1,
         #[inline(always)]
         |gs| {
             let lab = Shifted::new(gs.views(&s.lab_stress1, 1), gs.views(&s.lab_stress1, 0));
@@ -865,7 +925,7 @@ fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, k
                 }
                 let a = scale3(add3(fint, fext), im.ld(g));
                 st(&mut acc, g, a);
-                let v0 = ld::<V, 3>(&vs, g);
+                let v0 = ld::<V, 3, N>(&vs, g);
                 let mut v: [V; 3] = core::array::from_fn(|i| a[i].mul_add(dt, v0[i]));
                 if let Some(c) = ct_uniform {
                     v = scale3(v, c);
@@ -873,11 +933,11 @@ fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, k
                 if let Some(c) = &ct_node {
                     v = scale3(v, c.ld(g));
                 }
-                let x0 = ld::<V, 3>(&xm, g);
+                let x0 = ld::<V, 3, N>(&xm, g);
                 let x = core::array::from_fn(|i| v[i].mul_add(half, x0[i]));
                 V::store_vec3(v, vel.at(g));
                 V::store_vec3(x, pos.at(g));
-                if LANES * g.index() >= n {
+                if g.first() >= n {
                     continue;
                 }
                 // elements
@@ -895,15 +955,15 @@ fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, k
                     st(&mut text_out, g, text);
                 }
                 let ek = e.ld::<V>(g);
-                let ijk = ld::<V, 3>(&ij, g);
+                let ijk = ld::<V, 3, N>(&ij, g);
                 let tau = add3(tint, text);
                 let al: [V; 3] = core::array::from_fn(|i| ijk[i] * tau[i] * ek);
                 st(&mut alpha, g, al);
-                let w0 = ld::<V, 3>(&ws, g);
+                let w0 = ld::<V, 3, N>(&ws, g);
                 let mut w: [V; 3] = core::array::from_fn(|i| al[i].mul_add(dt, w0[i]));
                 if let Some((c, l, share)) = &powered {
                     // (padding lanes have e = 1: inert)
-                    let (c, l) = (ld::<V, 3>(c, g), ld::<V, 3>(l, g));
+                    let (c, l) = (ld::<V, 3, N>(c, g), ld::<V, 3, N>(l, g));
                     let f0 = pow_near_one(c[0], l[0], ek);
                     // the two bending axes of a round section share their coefficient
                     let f1 = if *share {
@@ -915,10 +975,10 @@ fn kick_drift<V: Lanes>(rod: &mut Rod, s: &mut Scratch, damping: &FastDamping, k
                     w = [w[0] * f0, w[1] * f1, w[2] * f2];
                 }
                 if let Some(c) = &plain {
-                    let c = ld::<V, 3>(c, g);
+                    let c = ld::<V, 3, N>(c, g);
                     w = [w[0] * c[0], w[1] * c[1], w[2] * c[2]];
                 }
-                let q = rotate(kick.half, w, &ld::<V, 9>(&qm, g));
+                let q = rotate(kick.half, w, &ld::<V, 9, N>(&qm, g));
                 V::store_vec3(w, omega.at(g));
                 V::store_mat3(&q, dirs.at(g));
             }

@@ -7,84 +7,124 @@ use core::marker::PhantomData;
 use fastrod_core::Vec3;
 
 use crate::rod::RodConstants;
-use crate::simd::{LANES, Lanes};
+use crate::simd::{Lanes, MAX_LANES};
+
+/// One cache line of values.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Line([f64; MAX_LANES]);
+
+/// A padded array of values starting on a cache line, so that the group loads and stores
+/// at aligned offsets do not straddle two lines (every eight-lane access would otherwise).
+#[derive(Clone, Debug)]
+pub(crate) struct Buf(Vec<Line>);
+
+impl Buf {
+    /// `len` (a multiple of [`MAX_LANES`]) values `x`.
+    pub(crate) fn new(len: usize, x: f64) -> Buf {
+        assert_eq!(len % MAX_LANES, 0, "a whole number of lines");
+        Buf(vec![Line([x; MAX_LANES]); len / MAX_LANES])
+    }
+}
+
+impl core::ops::Deref for Buf {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        // SAFETY: `Line` is `MAX_LANES` consecutive `f64` (`repr(C)`, its size a multiple of
+        // its alignment, so lines follow each other without gaps).
+        unsafe { core::slice::from_raw_parts(self.0.as_ptr().cast(), self.0.len() * MAX_LANES) }
+    }
+}
+
+impl core::ops::DerefMut for Buf {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        // SAFETY: as in `deref`.
+        unsafe {
+            core::slice::from_raw_parts_mut(self.0.as_mut_ptr().cast(), self.0.len() * MAX_LANES)
+        }
+    }
+}
 
 /// `c` arrays of `padded` values (a 3-vector field: `c = 3`; directors: `c = 9`).
-pub(crate) type Field<const C: usize> = [Vec<f64>; C];
+pub(crate) type Field<const C: usize> = [Buf; C];
 
-/// Number of groups of [`LANES`] that cover `m` values.
-#[inline(always)]
-pub(crate) fn groups(m: usize) -> usize {
-    m.div_ceil(LANES)
-}
-
-/// The padded length of every array of an `n`-element rod: the node groups and two spare
-/// groups, so that the neighbour (`+1`) and shifted (`+1` storage) accesses of the last group
-/// stay inside.
+/// The padded length of every array of an `n`-element rod: the node groups of the widest
+/// lanes and two spare groups, so that the neighbour (`+1`) and shifted (`+1` storage)
+/// accesses of a last group stay inside, for any lane count.
 pub(crate) fn padded_len(elements: usize) -> usize {
-    LANES * (groups(elements + 1) + 2)
+    MAX_LANES * ((elements + 1).div_ceil(MAX_LANES) + 2)
 }
 
-fn field<const C: usize>(padded: usize, pad: f64) -> Field<C> {
-    core::array::from_fn(|_| vec![pad; padded])
+pub(crate) fn field<const C: usize>(padded: usize, pad: f64) -> Field<C> {
+    core::array::from_fn(|_| Buf::new(padded, pad))
 }
 
 /// An invariant lifetime: the brand that ties group indices to the views of one loop.
 type Brand<'id> = PhantomData<fn(&'id ()) -> &'id ()>;
 
-/// The group loop `0..count` of one pass. Its views ([`Groups::view`], checked once when
+/// The group loop `0..count` of one pass, `N` values per group. Its views ([`Groups::view`], checked once when
 /// made) cover at least `count` groups and its indices ([`Groups::iter`]) are below `count`;
 /// both carry the brand `'id`, unique to the loop ([`with_groups`]), so an index can only
 /// address views of its own loop and the accesses need no bounds check (the `indexing` /
 /// `GhostCell` pattern). This matters because a pass reads some thirty arrays per group.
 #[derive(Clone, Copy)]
-pub(crate) struct Groups<'id> {
+pub(crate) struct Groups<'id, const N: usize> {
     count: usize,
     brand: Brand<'id>,
 }
 
 /// A group index of the loop `'id` (below its count).
 #[derive(Clone, Copy)]
-pub(crate) struct G<'id> {
+pub(crate) struct G<'id, const N: usize> {
     g: usize,
     brand: Brand<'id>,
 }
 
-impl G<'_> {
+impl<const N: usize> G<'_, N> {
     /// The group's number.
     #[inline(always)]
     pub(crate) fn index(self) -> usize {
         self.g
     }
+
+    /// The index of the group's first value, `N·g`.
+    #[inline(always)]
+    pub(crate) fn first(self) -> usize {
+        N * self.g
+    }
 }
 
-/// `count` groups of four values, read-only (see [`Groups`]).
-pub(crate) struct View<'a, 'id> {
-    ptr: *const [f64; LANES],
+/// `count` groups of `N` values, read-only (see [`Groups`]).
+pub(crate) struct View<'a, 'id, const N: usize> {
+    ptr: *const [f64; N],
     _data: PhantomData<&'a [f64]>,
     brand: Brand<'id>,
 }
 
-/// `count` groups of four values (see [`Groups`]).
-pub(crate) struct ViewMut<'a, 'id> {
-    ptr: *mut [f64; LANES],
+/// `count` groups of `N` values (see [`Groups`]).
+pub(crate) struct ViewMut<'a, 'id, const N: usize> {
+    ptr: *mut [f64; N],
     _data: PhantomData<&'a mut [f64]>,
     brand: Brand<'id>,
 }
 
-/// Runs `f` with the group loop `0..count` under a fresh brand.
+/// Runs `f` with the loop over the groups of `N` that cover `values` values, under a fresh
+/// brand.
 #[inline(always)]
-pub(crate) fn with_groups<R>(count: usize, f: impl for<'id> FnOnce(Groups<'id>) -> R) -> R {
+pub(crate) fn with_groups<const N: usize, R>(
+    values: usize,
+    f: impl for<'id> FnOnce(Groups<'id, N>) -> R,
+) -> R {
     f(Groups {
-        count,
+        count: values.div_ceil(N),
         brand: PhantomData,
     })
 }
 
-impl<'id> Groups<'id> {
+impl<'id, const N: usize> Groups<'id, N> {
     /// The indices `0..count`.
     #[inline(always)]
-    pub(crate) fn iter(self) -> impl Iterator<Item = G<'id>> {
+    pub(crate) fn iter(self) -> impl Iterator<Item = G<'id, N>> {
         (0..self.count).map(move |g| G {
             g,
             brand: self.brand,
@@ -94,10 +134,10 @@ impl<'id> Groups<'id> {
     /// `count` groups of `a` from index `offset`.
     ///
     /// # Panics
-    /// If `a` has fewer than `offset + 4·count` values.
+    /// If `a` has fewer than `offset + N·count` values.
     #[inline(always)]
-    pub(crate) fn view<'a>(self, a: &'a [f64], offset: usize) -> View<'a, 'id> {
-        let s = &a[offset..offset + LANES * self.count];
+    pub(crate) fn view<'a>(self, a: &'a [f64], offset: usize) -> View<'a, 'id, N> {
+        let s = &a[offset..offset + N * self.count];
         View {
             ptr: s.as_ptr().cast(),
             _data: PhantomData,
@@ -107,8 +147,8 @@ impl<'id> Groups<'id> {
 
     /// [`Groups::view`], mutable.
     #[inline(always)]
-    pub(crate) fn view_mut<'a>(self, a: &'a mut [f64], offset: usize) -> ViewMut<'a, 'id> {
-        let s = &mut a[offset..offset + LANES * self.count];
+    pub(crate) fn view_mut<'a>(self, a: &'a mut [f64], offset: usize) -> ViewMut<'a, 'id, N> {
+        let s = &mut a[offset..offset + N * self.count];
         ViewMut {
             ptr: s.as_mut_ptr().cast(),
             _data: PhantomData,
@@ -122,7 +162,7 @@ impl<'id> Groups<'id> {
         self,
         a: &'a Field<C>,
         offset: usize,
-    ) -> [View<'a, 'id>; C] {
+    ) -> [View<'a, 'id, N>; C] {
         a.each_ref().map(|a| self.view(a, offset))
     }
 
@@ -132,15 +172,15 @@ impl<'id> Groups<'id> {
         self,
         a: &'a mut Field<C>,
         offset: usize,
-    ) -> [ViewMut<'a, 'id>; C] {
+    ) -> [ViewMut<'a, 'id, N>; C] {
         a.each_mut().map(|a| self.view_mut(a, offset))
     }
 }
 
-impl<'a, 'id> View<'a, 'id> {
+impl<'a, 'id, const N: usize> View<'a, 'id, N> {
     /// Group `g`.
     #[inline(always)]
-    pub(crate) fn get(&self, g: G<'id>) -> &'a [f64; LANES] {
+    pub(crate) fn get(&self, g: G<'id, N>) -> &'a [f64; N] {
         // SAFETY: `g < count` and the view covers `count` groups of a slice borrowed for
         // `'a` (both by the brand `'id`, see `Groups`).
         unsafe { &*self.ptr.add(g.g) }
@@ -148,37 +188,40 @@ impl<'a, 'id> View<'a, 'id> {
 
     /// The lanes of group `g`.
     #[inline(always)]
-    pub(crate) fn ld<V: Lanes>(&self, g: G<'id>) -> V {
+    pub(crate) fn ld<V: Lanes<N>>(&self, g: G<'id, N>) -> V {
         V::load(self.get(g))
     }
 }
 
-impl<'id> ViewMut<'_, 'id> {
+impl<'id, const N: usize> ViewMut<'_, 'id, N> {
     /// Group `g`.
     #[inline(always)]
-    pub(crate) fn get(&mut self, g: G<'id>) -> &mut [f64; LANES] {
+    pub(crate) fn get(&mut self, g: G<'id, N>) -> &mut [f64; N] {
         // SAFETY: as in `View::get`; the slice is borrowed mutably by this view only.
         unsafe { &mut *self.ptr.add(g.g) }
     }
 
     /// Stores lanes into group `g`.
     #[inline(always)]
-    pub(crate) fn st<V: Lanes>(&mut self, g: G<'id>, x: V) {
+    pub(crate) fn st<V: Lanes<N>>(&mut self, g: G<'id, N>, x: V) {
         x.store(self.get(g));
     }
 }
 
 /// Lanes of group `g` of every component.
 #[inline(always)]
-pub(crate) fn ld<'id, V: Lanes, const C: usize>(v: &[View<'_, 'id>; C], g: G<'id>) -> [V; C] {
+pub(crate) fn ld<'id, V: Lanes<N>, const C: usize, const N: usize>(
+    v: &[View<'_, 'id, N>; C],
+    g: G<'id, N>,
+) -> [V; C] {
     core::array::from_fn(|c| v[c].ld(g))
 }
 
 /// Stores lanes into group `g` of every component.
 #[inline(always)]
-pub(crate) fn st<'id, V: Lanes, const C: usize>(
-    v: &mut [ViewMut<'_, 'id>; C],
-    g: G<'id>,
+pub(crate) fn st<'id, V: Lanes<N>, const C: usize, const N: usize>(
+    v: &mut [ViewMut<'_, 'id, N>; C],
+    g: G<'id, N>,
     x: [V; C],
 ) {
     for (v, x) in v.iter_mut().zip(x) {
@@ -186,12 +229,12 @@ pub(crate) fn st<'id, V: Lanes, const C: usize>(
     }
 }
 
-/// `a` as its full groups of four and the rest.
-fn split_groups<T>(a: &[T]) -> (&[[T; LANES]], &[T]) {
-    let full = a.len() / LANES;
-    let (g, rest) = a.split_at(full * LANES);
-    // SAFETY: `[T; 4]` is four consecutive `T` with the alignment of `T`, and `g` holds
-    // exactly `4·full` of them.
+/// `a` as its full groups of `N` and the rest.
+fn split_groups<T, const N: usize>(a: &[T]) -> (&[[T; N]], &[T]) {
+    let full = a.len() / N;
+    let (g, rest) = a.split_at(full * N);
+    // SAFETY: `[T; N]` is `N` consecutive `T` with the alignment of `T`, and `g` holds
+    // exactly `N·full` of them.
     (
         unsafe { core::slice::from_raw_parts(g.as_ptr().cast(), full) },
         rest,
@@ -199,9 +242,9 @@ fn split_groups<T>(a: &[T]) -> (&[[T; LANES]], &[T]) {
 }
 
 /// [`split_groups`], mutable.
-fn split_groups_mut<T>(a: &mut [T]) -> (&mut [[T; LANES]], &mut [T]) {
-    let full = a.len() / LANES;
-    let (g, rest) = a.split_at_mut(full * LANES);
+fn split_groups_mut<T, const N: usize>(a: &mut [T]) -> (&mut [[T; N]], &mut [T]) {
+    let full = a.len() / N;
+    let (g, rest) = a.split_at_mut(full * N);
     // SAFETY: as in `split_groups`; the borrow of `a` is carried over.
     (
         unsafe { core::slice::from_raw_parts_mut(g.as_mut_ptr().cast(), full) },
@@ -209,25 +252,25 @@ fn split_groups_mut<T>(a: &mut [T]) -> (&mut [[T; LANES]], &mut [T]) {
     )
 }
 
-/// A rod field (array of structures, read-only) as groups of four: the full groups in place,
+/// A rod field (array of structures, read-only) as groups of `N`: the full groups in place,
 /// the last partial one as a copy padded with a neutral value. Hoists the field's pointer and
 /// length out of the loops and replaces a range check per access by one comparison.
-pub(crate) struct Aos<'a, T: Copy> {
-    full: &'a [[T; LANES]],
-    tail: [T; LANES],
+pub(crate) struct Aos<'a, T: Copy, const N: usize> {
+    full: &'a [[T; N]],
+    tail: [T; N],
 }
 
-impl<'a, T: Copy> Aos<'a, T> {
+impl<'a, T: Copy, const N: usize> Aos<'a, T, N> {
     pub(crate) fn new(a: &'a [T], pad: T) -> Self {
         let (full, rest) = split_groups(a);
-        let mut tail = [pad; LANES];
+        let mut tail = [pad; N];
         tail[..rest.len()].copy_from_slice(rest);
         Aos { full, tail }
     }
 
-    /// Group `g` (`4g..4g + 4`); past the full groups, the padded copy.
+    /// Group `g` (`Ng..Ng + N`); past the full groups, the padded copy.
     #[inline(always)]
-    pub(crate) fn at(&self, g: G<'_>) -> &[T; LANES] {
+    pub(crate) fn at(&self, g: G<'_, N>) -> &[T; N] {
         match self.full.get(g.index()) {
             Some(x) => x,
             None => &self.tail,
@@ -237,23 +280,23 @@ impl<'a, T: Copy> Aos<'a, T> {
 
 /// [`Aos`] for reading and writing: the padded last group is written back when this is
 /// dropped (the padding lanes are discarded).
-pub(crate) struct AosMut<'a, T: Copy> {
-    full: &'a mut [[T; LANES]],
+pub(crate) struct AosMut<'a, T: Copy, const N: usize> {
+    full: &'a mut [[T; N]],
     rest: &'a mut [T],
-    tail: [T; LANES],
+    tail: [T; N],
 }
 
-impl<'a, T: Copy> AosMut<'a, T> {
+impl<'a, T: Copy, const N: usize> AosMut<'a, T, N> {
     pub(crate) fn new(a: &'a mut [T], pad: T) -> Self {
         let (full, rest) = split_groups_mut(a);
-        let mut tail = [pad; LANES];
+        let mut tail = [pad; N];
         tail[..rest.len()].copy_from_slice(rest);
         AosMut { full, rest, tail }
     }
 
-    /// Group `g` (`4g..4g + 4`); past the full groups, the padded copy.
+    /// Group `g` (`Ng..Ng + N`); past the full groups, the padded copy.
     #[inline(always)]
-    pub(crate) fn at(&mut self, g: G<'_>) -> &mut [T; LANES] {
+    pub(crate) fn at(&mut self, g: G<'_, N>) -> &mut [T; N] {
         match self.full.get_mut(g.index()) {
             Some(x) => x,
             None => &mut self.tail,
@@ -261,7 +304,7 @@ impl<'a, T: Copy> AosMut<'a, T> {
     }
 }
 
-impl<T: Copy> Drop for AosMut<'_, T> {
+impl<T: Copy, const N: usize> Drop for AosMut<'_, T, N> {
     fn drop(&mut self) {
         let m = self.rest.len();
         self.rest.copy_from_slice(&self.tail[..m]);
@@ -270,8 +313,8 @@ impl<T: Copy> Drop for AosMut<'_, T> {
 
 /// `x` with the lanes from `valid` on set to zero (the padding lanes of a last group).
 #[inline(always)]
-pub(crate) fn keep<V: Lanes>(x: V, valid: usize) -> V {
-    if valid >= LANES {
+pub(crate) fn keep<V: Lanes<N>, const N: usize>(x: V, valid: usize) -> V {
+    if valid >= N {
         return x;
     }
     let mut a = x.to_array();
@@ -288,13 +331,13 @@ pub(crate) struct SoaConstants {
     /// Elements `n`.
     pub(crate) elements: usize,
     /// `l0_k`.
-    pub(crate) l0: Vec<f64>,
+    pub(crate) l0: Buf,
     /// `1/l0_k`.
-    pub(crate) inv_l0: Vec<f64>,
+    pub(crate) inv_l0: Buf,
     /// `1/l0_k²`.
-    pub(crate) inv_l0_sq: Vec<f64>,
+    pub(crate) inv_l0_sq: Buf,
     /// `V_k/π` (the radius is `√(V/(π l))`).
-    pub(crate) volume_over_pi: Vec<f64>,
+    pub(crate) volume_over_pi: Buf,
     /// Diagonal of `S_k`.
     pub(crate) shear: Field<3>,
     /// `σ°_k`.
@@ -304,42 +347,42 @@ pub(crate) struct SoaConstants {
     /// Diagonal of `J_k⁻¹`.
     pub(crate) inv_inertia: Field<3>,
     /// `D0_i`.
-    pub(crate) d0: Vec<f64>,
+    pub(crate) d0: Buf,
     /// `1/D0_i`.
-    pub(crate) inv_d0: Vec<f64>,
+    pub(crate) inv_d0: Buf,
     /// `1/(2 D0_i)` (`e_v = (l_i + l_{i+1})/(2 D0_i)`).
-    pub(crate) half_inv_d0: Vec<f64>,
+    pub(crate) half_inv_d0: Buf,
     /// Diagonal of `B_i`.
     pub(crate) bend: Field<3>,
     /// `κ°_i`.
     pub(crate) rest_kappa: Field<3>,
     /// `m_j`.
-    pub(crate) mass: Vec<f64>,
+    pub(crate) mass: Buf,
     /// `1/m_j`.
-    pub(crate) inv_mass: Vec<f64>,
+    pub(crate) inv_mass: Buf,
 }
 
 impl SoaConstants {
     /// A placeholder before [`SoaConstants::new`].
     pub(crate) fn empty() -> SoaConstants {
-        let none = || core::array::from_fn(|_| Vec::new());
+        let none = || core::array::from_fn(|_| Buf(Vec::new()));
         SoaConstants {
             elements: 0,
-            l0: Vec::new(),
-            inv_l0: Vec::new(),
-            inv_l0_sq: Vec::new(),
-            volume_over_pi: Vec::new(),
+            l0: Buf(Vec::new()),
+            inv_l0: Buf(Vec::new()),
+            inv_l0_sq: Buf(Vec::new()),
+            volume_over_pi: Buf(Vec::new()),
             shear: none(),
             rest_sigma: none(),
             inertia: none(),
             inv_inertia: none(),
-            d0: Vec::new(),
-            inv_d0: Vec::new(),
-            half_inv_d0: Vec::new(),
+            d0: Buf(Vec::new()),
+            inv_d0: Buf(Vec::new()),
+            half_inv_d0: Buf(Vec::new()),
             bend: none(),
             rest_kappa: none(),
-            mass: Vec::new(),
-            inv_mass: Vec::new(),
+            mass: Buf(Vec::new()),
+            inv_mass: Buf(Vec::new()),
         }
     }
 
@@ -347,7 +390,7 @@ impl SoaConstants {
         let n = c.rest_lengths.len();
         let p = padded_len(n);
         let scalars = |values: &[f64], pad: f64| {
-            let mut v = vec![pad; p];
+            let mut v = Buf::new(p, pad);
             v[..values.len()].copy_from_slice(values);
             v
         };
@@ -408,9 +451,9 @@ pub(crate) struct Scratch {
     /// Angular velocities at the start of the step (elements).
     pub(crate) w: Field<3>,
     /// `l_k`.
-    pub(crate) l: Vec<f64>,
+    pub(crate) l: Buf,
     /// `e_k` (1 in padding lanes).
-    pub(crate) e: Vec<f64>,
+    pub(crate) e: Buf,
     /// `σ_k`.
     pub(crate) sigma: Field<3>,
     /// `Q_kᵀ n_L,k / e_k`, shifted.
@@ -452,8 +495,8 @@ impl Scratch {
             v: field(p, 0.0),
             q: field(p, 0.0),
             w: field(p, 0.0),
-            l: vec![1.0; p],
-            e: vec![1.0; p],
+            l: Buf::new(p, 1.0),
+            e: Buf::new(p, 1.0),
             sigma: field(p, 0.0),
             lab_stress1: field(p, 0.0),
             element_torque: field(p, 0.0),
