@@ -313,8 +313,8 @@ pub(crate) fn internal_forces(rod: &mut Rod) {
 #[inline(always)]
 fn internal_forces_body<V: Lanes<N>, const N: usize>(rod: &mut Rod, s: &mut Scratch) {
     drift_in::<V, N>(0.0, rod, s, false, None);
-    element_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
-    voronoi_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
+    element_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields, false);
+    voronoi_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields, false);
     let n = rod.elements();
     with_groups::<N, _>(
         n + 1,
@@ -438,8 +438,9 @@ fn step_body<V: Lanes<N>, const N: usize>(
 
     let s = &mut fs.scratch;
     drift_in::<V, N>(half, rod, s, mid_state, model.boundary.as_ref());
-    element_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
-    voronoi_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields);
+    // σ, κ are kept in the scratch only for the actuators
+    element_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields, actuated);
+    voronoi_pass::<V, N>(&rod.constants.soa, s, &mut rod.fields, actuated);
 
     if generic_loads {
         loads.clear();
@@ -572,7 +573,12 @@ fn drift_in<V: Lanes<N>, const N: usize>(
 /// (`ė` as one difference of differences: PyElastica's four dot products are the same sum,
 /// with their cancellation error.) Writes the element fields of the rod.
 #[inline(always)]
-fn element_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
+fn element_pass<V: Lanes<N>, const N: usize>(
+    c: &SoaConstants,
+    s: &mut Scratch,
+    f: &mut RodFields,
+    keep_strains: bool,
+) {
     let n = c.elements;
     with_groups::<N, _>(
         n,
@@ -584,10 +590,10 @@ fn element_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, 
             let w = gs.views(&s.w, 0);
             let l0 = gs.view(&c.l0, 0);
             let il0 = gs.view(&c.inv_l0, 0);
-            let il0sq = gs.view(&c.inv_l0_sq, 0);
+
             let vpi = gs.view(&c.volume_over_pi, 0);
             let shear = gs.views(&c.shear, 0);
-            let sigma0 = gs.views(&c.rest_sigma, 0);
+            let sigma0 = c.rest_sigma.as_ref().map(|r| gs.views(r, 0));
             let inertia = gs.views(&c.inertia, 0);
             let mut l_out = gs.view_mut(&mut s.l, 0);
             let mut e_out = gs.view_mut(&mut s.e, 0);
@@ -615,12 +621,15 @@ fn element_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, 
                 let qk = ld::<V, 9, N>(&q, g);
                 let qt = mat_vec(&qk, t);
                 let sigma = [e * qt[0], e * qt[1], e.mul_sub(qt[2], one)];
-                let s0 = ld::<V, 3, N>(&sigma0, g);
                 let sh = ld::<V, 3, N>(&shear, g);
-                let nl: [V; 3] = core::array::from_fn(|a| sh[a] * (sigma[a] - s0[a]));
+                let strain = match &sigma0 {
+                    Some(s0) => sub3(sigma, ld(s0, g)),
+                    None => sigma,
+                };
+                let nl: [V; 3] = core::array::from_fn(|a| sh[a] * strain[a]);
                 let lab = scale3(mat_t_vec(&qk, nl), ie);
                 let dv = sub3(ld::<V, 3, N>(&v1, g), ld(&v0, g));
-                let edot = dot(d, dv) * (ie * il0sq.ld::<V>(g));
+                let edot = dot(d, dv) * (ie * il0 * il0);
                 let wk = ld::<V, 3, N>(&w, g);
                 let j = ld::<V, 3, N>(&inertia, g);
                 let jw: [V; 3] = core::array::from_fn(|a| j[a] * wk[a] * ie);
@@ -633,7 +642,9 @@ fn element_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, 
 
                 l_out.st(g, l);
                 e_out.st(g, e);
-                st(&mut sigma_out, g, sigma);
+                if keep_strains {
+                    st(&mut sigma_out, g, sigma);
+                }
                 st(&mut lab_out, g, lab);
                 st(&mut torque_out, g, torque);
                 l.store(lengths.at(g));
@@ -664,7 +675,12 @@ fn element_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, 
 /// unfused in PyElastica's order, so that `κ` follows PyElastica's to round-off also on
 /// nearly straight rods (case d2). Writes the Voronoi fields of the rod.
 #[inline(always)]
-fn voronoi_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, f: &mut RodFields) {
+fn voronoi_pass<V: Lanes<N>, const N: usize>(
+    c: &SoaConstants,
+    s: &mut Scratch,
+    f: &mut RodFields,
+    keep_strains: bool,
+) {
     let nv = c.elements - 1;
     with_groups::<N, _>(
         nv,
@@ -676,7 +692,7 @@ fn voronoi_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, 
             let id0 = gs.view(&c.inv_d0, 0);
             let hid0 = gs.view(&c.half_inv_d0, 0);
             let bend = gs.views(&c.bend, 0);
-            let kappa0 = gs.views(&c.rest_kappa, 0);
+            let kappa0 = c.rest_kappa.as_ref().map(|r| gs.views(r, 0));
             let mut kappa_out = gs.views_mut(&mut s.kappa1, 1);
             let mut sc_out = gs.views_mut(&mut s.scaled_couple1, 1);
             let mut bt_out = gs.views_mut(&mut s.bend_twist1, 1);
@@ -700,14 +716,19 @@ fn voronoi_pass<V: Lanes<N>, const N: usize>(c: &SoaConstants, s: &mut Scratch, 
                 let factor = theta_over_sin(s2, trace) * (V::splat(-0.5) * id0.ld::<V>(g));
                 let kappa = scale3(v, factor);
                 let bk = ld::<V, 3, N>(&bend, g);
-                let k0 = ld::<V, 3, N>(&kappa0, g);
-                let m: [V; 3] = core::array::from_fn(|a| bk[a] * (kappa[a] - k0[a]));
+                let strain = match &kappa0 {
+                    Some(k0) => sub3(kappa, ld(k0, g)),
+                    None => kappa,
+                };
+                let m: [V; 3] = core::array::from_fn(|a| bk[a] * strain[a]);
                 let ev = (la.ld::<V>(g) + lb.ld::<V>(g)) * hid0.ld::<V>(g);
                 let inv_cube = one / (ev * ev * ev);
                 let sc = scale3(m, inv_cube);
                 let bt = scale3(cross(kappa, m), d0.ld::<V>(g) * inv_cube);
 
-                st(&mut kappa_out, g, kappa);
+                if keep_strains {
+                    st(&mut kappa_out, g, kappa);
+                }
                 st(&mut sc_out, g, sc);
                 st(&mut bt_out, g, bt);
                 V::store_vec3(kappa, kappa_f.at(g));

@@ -334,14 +334,13 @@ pub(crate) struct SoaConstants {
     pub(crate) l0: Buf,
     /// `1/l0_k`.
     pub(crate) inv_l0: Buf,
-    /// `1/l0_k²`.
-    pub(crate) inv_l0_sq: Buf,
+
     /// `V_k/π` (the radius is `√(V/(π l))`).
     pub(crate) volume_over_pi: Buf,
     /// Diagonal of `S_k`.
     pub(crate) shear: Field<3>,
-    /// `σ°_k`.
-    pub(crate) rest_sigma: Field<3>,
+    /// `σ°_k`, unless all zero (a straight rest shape: the kernels then skip them).
+    pub(crate) rest_sigma: Option<Field<3>>,
     /// Diagonal of `J_k`.
     pub(crate) inertia: Field<3>,
     /// Diagonal of `J_k⁻¹`.
@@ -354,8 +353,8 @@ pub(crate) struct SoaConstants {
     pub(crate) half_inv_d0: Buf,
     /// Diagonal of `B_i`.
     pub(crate) bend: Field<3>,
-    /// `κ°_i`.
-    pub(crate) rest_kappa: Field<3>,
+    /// `κ°_i`, unless all zero.
+    pub(crate) rest_kappa: Option<Field<3>>,
     /// `m_j`.
     pub(crate) mass: Buf,
     /// `1/m_j`.
@@ -370,17 +369,17 @@ impl SoaConstants {
             elements: 0,
             l0: Buf(Vec::new()),
             inv_l0: Buf(Vec::new()),
-            inv_l0_sq: Buf(Vec::new()),
+
             volume_over_pi: Buf(Vec::new()),
             shear: none(),
-            rest_sigma: none(),
+            rest_sigma: None,
             inertia: none(),
             inv_inertia: none(),
             d0: Buf(Vec::new()),
             inv_d0: Buf(Vec::new()),
             half_inv_d0: Buf(Vec::new()),
             bend: none(),
-            rest_kappa: none(),
+            rest_kappa: None,
             mass: Buf(Vec::new()),
             inv_mass: Buf(Vec::new()),
         }
@@ -403,6 +402,7 @@ impl SoaConstants {
             }
             f
         };
+        let nonzero = |v: &[Vec3]| v.iter().any(|x| *x != Vec3::ZERO);
         let pi = std::f64::consts::PI;
         let l0 = &c.rest_lengths;
         let d0 = &c.rest_voronoi_lengths;
@@ -410,13 +410,10 @@ impl SoaConstants {
             elements: n,
             l0: scalars(l0, 1.0),
             inv_l0: scalars(&c.inv_rest_lengths, 1.0),
-            inv_l0_sq: scalars(
-                &c.inv_rest_lengths.iter().map(|x| x * x).collect::<Vec<_>>(),
-                1.0,
-            ),
+
             volume_over_pi: scalars(&c.volume.iter().map(|v| v / pi).collect::<Vec<_>>(), 1.0),
             shear: vectors(&c.shear_matrix, 0.0),
-            rest_sigma: vectors(&c.rest_sigma, 0.0),
+            rest_sigma: nonzero(&c.rest_sigma).then(|| vectors(&c.rest_sigma, 0.0)),
             inertia: vectors(&c.mass_second_moment, 0.0),
             inv_inertia: vectors(&c.inv_mass_second_moment, 0.0),
             d0: scalars(d0, 1.0),
@@ -429,7 +426,7 @@ impl SoaConstants {
                 0.5,
             ),
             bend: vectors(&c.bend_matrix, 0.0),
-            rest_kappa: vectors(&c.rest_kappa, 0.0),
+            rest_kappa: nonzero(&c.rest_kappa).then(|| vectors(&c.rest_kappa, 0.0)),
             mass: scalars(&c.mass, 0.0),
             inv_mass: scalars(&c.inv_mass, 0.0),
         }
