@@ -3,6 +3,7 @@
 //! between the rod's array-of-structures fields and lanes (with the partial last group).
 
 use core::marker::PhantomData;
+use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
 
 use fastrod_core::Vec3;
 
@@ -16,14 +17,34 @@ struct Line([f64; MAX_LANES]);
 
 /// A padded array of values starting on a cache line, so that the group loads and stores
 /// at aligned offsets do not straddle two lines (every eight-lane access would otherwise).
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub(crate) struct Buf(Vec<Line>);
+
+/// Counts the buffers made, to stagger their allocations (see [`Buf::new`]).
+static BUFFERS: AtomicUsize = AtomicUsize::new(0);
 
 impl Buf {
     /// `len` (a multiple of [`MAX_LANES`]) values `x`.
+    ///
+    /// Each buffer reserves 0 to 6 spare lines past its end, cycling: the arrays of a rod
+    /// are otherwise allocated some multiple of 1 KiB apart, and a pass streaming thirty of
+    /// them then has loads wait for stores to another array at the same address modulo
+    /// 4 KiB ("4K aliasing"); staggered, that is rare (measured: a few per cent per step).
     pub(crate) fn new(len: usize, x: f64) -> Buf {
         assert_eq!(len % MAX_LANES, 0, "a whole number of lines");
-        Buf(vec![Line([x; MAX_LANES]); len / MAX_LANES])
+        let spare = BUFFERS.fetch_add(1, Relaxed) % 7;
+        let mut lines = Vec::with_capacity(len / MAX_LANES + spare);
+        lines.resize(len / MAX_LANES, Line([x; MAX_LANES]));
+        Buf(lines)
+    }
+}
+
+impl Clone for Buf {
+    /// A staggered copy (a derived clone would not keep the spare lines).
+    fn clone(&self) -> Buf {
+        let mut b = Buf::new(self.len(), 0.0);
+        b.copy_from_slice(self);
+        b
     }
 }
 
