@@ -122,13 +122,6 @@ pub(crate) struct View<'a, 'id, const N: usize> {
     brand: Brand<'id>,
 }
 
-/// `count` groups of `N` values (see [`Groups`]).
-pub(crate) struct ViewMut<'a, 'id, const N: usize> {
-    ptr: *mut [f64; N],
-    _data: PhantomData<&'a mut [f64]>,
-    brand: Brand<'id>,
-}
-
 /// Runs `f` with the loop over the groups of `N` that cover `values` values, under a fresh
 /// brand.
 #[inline(always)]
@@ -143,6 +136,21 @@ pub(crate) fn with_groups<const N: usize, R>(
 }
 
 impl<'id, const N: usize> Groups<'id, N> {
+    /// The number of groups.
+    #[inline(always)]
+    pub(crate) fn count(self) -> usize {
+        self.count
+    }
+
+    /// The indices `lo..hi` (`hi` clamped to the count).
+    #[inline(always)]
+    pub(crate) fn range(self, lo: usize, hi: usize) -> impl Iterator<Item = G<'id, N>> {
+        (lo..hi.min(self.count)).map(move |g| G {
+            g,
+            brand: self.brand,
+        })
+    }
+
     /// The indices `0..count`.
     #[inline(always)]
     pub(crate) fn iter(self) -> impl Iterator<Item = G<'id, N>> {
@@ -166,17 +174,6 @@ impl<'id, const N: usize> Groups<'id, N> {
         }
     }
 
-    /// [`Groups::view`], mutable.
-    #[inline(always)]
-    pub(crate) fn view_mut<'a>(self, a: &'a mut [f64], offset: usize) -> ViewMut<'a, 'id, N> {
-        let s = &mut a[offset..offset + N * self.count];
-        ViewMut {
-            ptr: s.as_mut_ptr().cast(),
-            _data: PhantomData,
-            brand: self.brand,
-        }
-    }
-
     /// [`Groups::view`] of every component.
     #[inline(always)]
     pub(crate) fn views<'a, const C: usize>(
@@ -185,16 +182,6 @@ impl<'id, const N: usize> Groups<'id, N> {
         offset: usize,
     ) -> [View<'a, 'id, N>; C] {
         a.each_ref().map(|a| self.view(a, offset))
-    }
-
-    /// [`Groups::view_mut`] of every component.
-    #[inline(always)]
-    pub(crate) fn views_mut<'a, const C: usize>(
-        self,
-        a: &'a mut Field<C>,
-        offset: usize,
-    ) -> [ViewMut<'a, 'id, N>; C] {
-        a.each_mut().map(|a| self.view_mut(a, offset))
     }
 }
 
@@ -214,18 +201,137 @@ impl<'a, 'id, const N: usize> View<'a, 'id, N> {
     }
 }
 
-impl<'id, const N: usize> ViewMut<'_, 'id, N> {
-    /// Group `g`.
+/// A scratch array read and written by the stages of one loop (see [`Groups`]): group `g`
+/// at offset 0 (`N·g..`) or, for the neighbour and the shifted storage, at offset 1
+/// (`N·g + 1..`), through one borrow.
+pub(crate) struct Arr<'a, 'id, const N: usize> {
+    ptr: *mut f64,
+    len: usize,
+    _data: PhantomData<&'a mut [f64]>,
+    brand: Brand<'id>,
+}
+
+impl<'id, const N: usize> Groups<'id, N> {
+    /// `a` as an [`Arr`] of this loop.
+    ///
+    /// # Panics
+    /// If `a` has fewer than `N·count + 1` values (the offset-1 access of the last group).
     #[inline(always)]
-    pub(crate) fn get(&mut self, g: G<'id, N>) -> &mut [f64; N] {
-        // SAFETY: as in `View::get`; the slice is borrowed mutably by this view only.
-        unsafe { &mut *self.ptr.add(g.g) }
+    pub(crate) fn arr<'a>(self, a: &'a mut [f64]) -> Arr<'a, 'id, N> {
+        assert!(a.len() > N * self.count, "room for the shifted access");
+        Arr {
+            ptr: a.as_mut_ptr(),
+            len: a.len(),
+            _data: PhantomData,
+            brand: self.brand,
+        }
     }
 
-    /// Stores lanes into group `g`.
+    /// [`Groups::arr`] of every component.
+    #[inline(always)]
+    pub(crate) fn arrs<'a, const C: usize>(self, a: &'a mut Field<C>) -> [Arr<'a, 'id, N>; C] {
+        a.each_mut().map(|a| self.arr(a))
+    }
+}
+
+impl<'id, const N: usize> Arr<'_, 'id, N> {
+    /// The `N` values from `N·g + offset`, `offset` 0 or 1.
+    #[inline(always)]
+    fn at(&self, g: G<'id, N>, offset: usize) -> *mut [f64; N] {
+        debug_assert!(offset <= 1);
+        // SAFETY: `g < count`, and the array holds more than `N·count` values (checked when
+        // made), so `N·g + offset + N ≤ N·count + 1 ≤ len`.
+        unsafe { self.ptr.add(N * g.g + offset.min(1)).cast() }
+    }
+
+    /// Lanes of group `g` (offset 0).
+    #[inline(always)]
+    pub(crate) fn ld<V: Lanes<N>>(&self, g: G<'id, N>) -> V {
+        // SAFETY: in bounds (see `at`); the array is borrowed by this view only.
+        V::load(unsafe { &*self.at(g, 0) })
+    }
+
+    /// Lanes of group `g` shifted by one value (`N·g + 1..`).
+    #[inline(always)]
+    pub(crate) fn ld1<V: Lanes<N>>(&self, g: G<'id, N>) -> V {
+        // SAFETY: as in `ld`.
+        V::load(unsafe { &*self.at(g, 1) })
+    }
+
+    /// Stores lanes into group `g` (offset 0).
     #[inline(always)]
     pub(crate) fn st<V: Lanes<N>>(&mut self, g: G<'id, N>, x: V) {
-        x.store(self.get(g));
+        // SAFETY: as in `ld`, mutably.
+        x.store(unsafe { &mut *self.at(g, 0) });
+    }
+
+    /// Stores lanes into group `g` shifted by one value.
+    #[inline(always)]
+    pub(crate) fn st1<V: Lanes<N>>(&mut self, g: G<'id, N>, x: V) {
+        // SAFETY: as in `ld`, mutably.
+        x.store(unsafe { &mut *self.at(g, 1) });
+    }
+
+    /// Sets value `i`.
+    ///
+    /// # Panics
+    /// If `i` is past the array.
+    #[inline(always)]
+    pub(crate) fn set(&mut self, i: usize, x: f64) {
+        assert!(i < self.len);
+        // SAFETY: in bounds.
+        unsafe { *self.ptr.add(i) = x };
+    }
+
+    /// Sets the values from `i` on to `x` (the neutral end padding).
+    #[inline(always)]
+    pub(crate) fn fill_from(&mut self, i: usize, x: f64) {
+        for j in i..self.len {
+            // SAFETY: in bounds.
+            unsafe { *self.ptr.add(j) = x };
+        }
+    }
+}
+
+/// [`Arr::ld`] of every component.
+#[inline(always)]
+pub(crate) fn lda<'id, V: Lanes<N>, const C: usize, const N: usize>(
+    v: &[Arr<'_, 'id, N>; C],
+    g: G<'id, N>,
+) -> [V; C] {
+    core::array::from_fn(|c| v[c].ld(g))
+}
+
+/// [`Arr::ld1`] of every component.
+#[inline(always)]
+pub(crate) fn lda1<'id, V: Lanes<N>, const C: usize, const N: usize>(
+    v: &[Arr<'_, 'id, N>; C],
+    g: G<'id, N>,
+) -> [V; C] {
+    core::array::from_fn(|c| v[c].ld1(g))
+}
+
+/// [`Arr::st`] of every component.
+#[inline(always)]
+pub(crate) fn sta<'id, V: Lanes<N>, const C: usize, const N: usize>(
+    v: &mut [Arr<'_, 'id, N>; C],
+    g: G<'id, N>,
+    x: [V; C],
+) {
+    for (v, x) in v.iter_mut().zip(x) {
+        v.st(g, x);
+    }
+}
+
+/// [`Arr::st1`] of every component.
+#[inline(always)]
+pub(crate) fn sta1<'id, V: Lanes<N>, const C: usize, const N: usize>(
+    v: &mut [Arr<'_, 'id, N>; C],
+    g: G<'id, N>,
+    x: [V; C],
+) {
+    for (v, x) in v.iter_mut().zip(x) {
+        v.st1(g, x);
     }
 }
 
@@ -236,18 +342,6 @@ pub(crate) fn ld<'id, V: Lanes<N>, const C: usize, const N: usize>(
     g: G<'id, N>,
 ) -> [V; C] {
     core::array::from_fn(|c| v[c].ld(g))
-}
-
-/// Stores lanes into group `g` of every component.
-#[inline(always)]
-pub(crate) fn st<'id, V: Lanes<N>, const C: usize, const N: usize>(
-    v: &mut [ViewMut<'_, 'id, N>; C],
-    g: G<'id, N>,
-    x: [V; C],
-) {
-    for (v, x) in v.iter_mut().zip(x) {
-        v.st(g, x);
-    }
 }
 
 /// `a` as its full groups of `N` and the rest.
@@ -299,20 +393,39 @@ impl<'a, T: Copy, const N: usize> Aos<'a, T, N> {
     }
 }
 
-/// [`Aos`] for reading and writing: the padded last group is written back when this is
-/// dropped (the padding lanes are discarded).
+/// [`Aos`] for reading and writing: the padded last group, if it was used, is written back
+/// when this is dropped (the padding lanes are discarded).
 pub(crate) struct AosMut<'a, T: Copy, const N: usize> {
     full: &'a mut [[T; N]],
     rest: &'a mut [T],
     tail: [T; N],
+    /// Whether the padded copy was handed out (and is written back).
+    used: bool,
 }
 
 impl<'a, T: Copy, const N: usize> AosMut<'a, T, N> {
+    /// For fields that are only written: the padded copy starts as `pad` (the rod's values
+    /// of the last group need not be copied in).
+    pub(crate) fn output(a: &'a mut [T], pad: T) -> Self {
+        let (full, rest) = split_groups_mut(a);
+        AosMut {
+            full,
+            rest,
+            tail: [pad; N],
+            used: false,
+        }
+    }
+
     pub(crate) fn new(a: &'a mut [T], pad: T) -> Self {
         let (full, rest) = split_groups_mut(a);
         let mut tail = [pad; N];
         tail[..rest.len()].copy_from_slice(rest);
-        AosMut { full, rest, tail }
+        AosMut {
+            full,
+            rest,
+            tail,
+            used: false,
+        }
     }
 
     /// Group `g` (`Ng..Ng + N`); past the full groups, the padded copy.
@@ -320,15 +433,20 @@ impl<'a, T: Copy, const N: usize> AosMut<'a, T, N> {
     pub(crate) fn at(&mut self, g: G<'_, N>) -> &mut [T; N] {
         match self.full.get_mut(g.index()) {
             Some(x) => x,
-            None => &mut self.tail,
+            None => {
+                self.used = true;
+                &mut self.tail
+            }
         }
     }
 }
 
 impl<T: Copy, const N: usize> Drop for AosMut<'_, T, N> {
     fn drop(&mut self) {
-        let m = self.rest.len();
-        self.rest.copy_from_slice(&self.tail[..m]);
+        if self.used {
+            let m = self.rest.len();
+            self.rest.copy_from_slice(&self.tail[..m]);
+        }
     }
 }
 
@@ -454,7 +572,7 @@ impl SoaConstants {
     }
 }
 
-/// The scratch of one fast step, all arrays [`SoaConstants::padded`] long. Arrays named
+/// The scratch of one fast step, all arrays [`padded_len`] long. Arrays named
 /// `…1` hold the value of index `i` at `i + 1`, with zeros at `0` and past the last value:
 /// the operators `Δʰ`, `Aʰ` then read `in_j`, `in_{j−1}` at `j + 1`, `j` without end cases.
 #[derive(Clone, Debug)]
@@ -531,13 +649,6 @@ impl Scratch {
             ext_force: field(p, 0.0),
             ext_torque: field(p, 0.0),
         }
-    }
-}
-
-/// Sets `a[c][from..]` to zero for every component (the end padding of a shifted array).
-pub(crate) fn zero_tail<const C: usize>(a: &mut Field<C>, from: usize) {
-    for a in a.iter_mut() {
-        a[from..].fill(0.0);
     }
 }
 
