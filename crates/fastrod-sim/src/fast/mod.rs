@@ -475,3 +475,139 @@ fn step_body<V: Lanes<N>, const N: usize>(
     }
     t_mid + half
 }
+
+#[cfg(test)]
+mod tests {
+    use fastrod_core::arm::{ArmSpec, BaseSpec, CrossSectionSpec, MarkersSpec, MaterialSpec};
+    use fastrod_core::{Arm, StrainMask, Vec3};
+
+    use crate::{
+        Damping, Fidelity, Gravity, Model, OneEndFixed, Rod, Stepper, UniformInternalCouple,
+        br2_chambers,
+    };
+
+    fn arm(n: usize) -> Arm {
+        Arm::from_spec(ArmSpec {
+            name: "test".into(),
+            elements: n,
+            length: 0.05 * n as f64,
+            rest_lengths: None,
+            cross_section: CrossSectionSpec {
+                radius: Some(0.01),
+                ..Default::default()
+            },
+            material: MaterialSpec {
+                youngs_modulus: 1e6,
+                shear_modulus: 1e6 / 3.0,
+                density: 1000.0,
+                shear_factor: 27.0 / 28.0,
+            },
+            stiffness: None,
+            rest_strain: None,
+            base: BaseSpec {
+                position: Vec3::ZERO,
+                d1: Vec3::X,
+                d3: Vec3::new(0.0, 0.0, -1.0),
+            },
+            markers: MarkersSpec {
+                arc_lengths: vec![0.05 * n as f64],
+            },
+            free_strains: StrainMask::ALL,
+            reconstruction: Default::default(),
+        })
+        .expect("valid arm")
+    }
+
+    /// The fast step against the exact one on rods whose element, node and Voronoi counts
+    /// leave partial last groups of every size, in both stage orders (fused; pass by pass
+    /// for a generic actuator), with gravity, the old-protocol damper and chambers.
+    #[test]
+    fn fast_step_follows_the_exact_one_for_any_rod_size() {
+        for n in [2, 3, 4, 5, 6, 7, 8, 9, 12, 15, 16, 17] {
+            for generic in [false, true] {
+                let mut rod = Rod::new(&arm(n));
+                for (k, w) in rod.omega.iter_mut().enumerate() {
+                    *w = Vec3::new(3.0 * (k as f64 + 1.0).sin(), 2.0, -1.5);
+                }
+                for (j, v) in rod.velocity.iter_mut().enumerate() {
+                    *v = Vec3::new(0.1 * j as f64, -0.05, 0.02);
+                }
+                let mut actuators: Vec<Box<dyn crate::Actuator>> = br2_chambers()
+                    .into_iter()
+                    .map(|c| Box::new(c) as Box<dyn crate::Actuator>)
+                    .collect();
+                if generic {
+                    actuators.push(Box::new(UniformInternalCouple {
+                        name: "couple".into(),
+                        couple: Vec3::new(1e-4, -2e-4, 5e-5),
+                    }));
+                }
+                let inputs: Vec<f64> = (0..actuators.len()).map(|i| 5.0 + i as f64).collect();
+                let model = Model {
+                    boundary: Some(OneEndFixed::at_base_of(&rod)),
+                    forcings: vec![Box::new(Gravity {
+                        acceleration: Vec3::new(0.0, 0.0, -9.80665),
+                    })],
+                    dampers: vec![Damping::DampingConstant {
+                        damping_constant: 0.05,
+                    }],
+                    actuators,
+                };
+                let (mut fast, mut exact) = (rod.clone(), rod.clone());
+                let mut sf = Stepper::new(&fast, &model, 1e-5);
+                let mut se = Stepper::new(&exact, &model, 1e-5).with_fidelity(Fidelity::Exact);
+                let (mut tf, mut te) = (0.0, 0.0);
+                for _ in 0..300 {
+                    tf = sf.step(&mut fast, &model, &inputs, tf);
+                    te = se.step(&mut exact, &model, &inputs, te);
+                }
+                assert_eq!(tf, te);
+                let scale = 0.05 * n as f64;
+                let moved = fast
+                    .position
+                    .iter()
+                    .zip(&rod.position)
+                    .map(|(a, b)| (*a - *b).max_abs())
+                    .fold(0.0, f64::max);
+                assert!(moved > 1e-6 * scale, "n = {n}: the rod moves ({moved:e} m)");
+                let off = fast
+                    .position
+                    .iter()
+                    .zip(&exact.position)
+                    .map(|(a, b)| (*a - *b).max_abs())
+                    .fold(0.0, f64::max);
+                println!(
+                    "n = {n:2}, generic = {generic}: moved {moved:.1e} m, fast − exact {off:.1e} m"
+                );
+                for (a, b) in fast.position.iter().zip(&exact.position) {
+                    assert!(
+                        (*a - *b).max_abs() < 1e-12 * scale,
+                        "n = {n}, generic = {generic}: {a:?} vs {b:?}"
+                    );
+                }
+                for (a, b) in fast.omega.iter().zip(&exact.omega) {
+                    let s = b.max_abs().max(1.0);
+                    assert!((*a - *b).max_abs() < 1e-9 * s, "n = {n}: ω {a:?} vs {b:?}");
+                }
+                let fields = [
+                    (&fast.fields.kappa, &exact.fields.kappa),
+                    (
+                        &fast.fields.internal_torques,
+                        &exact.fields.internal_torques,
+                    ),
+                    (&fast.fields.internal_forces, &exact.fields.internal_forces),
+                ];
+                for (f, e) in fields {
+                    let s = e.iter().map(|v| v.max_abs()).fold(1e-12, f64::max);
+                    for (a, b) in f.iter().zip(e) {
+                        assert!((*a - *b).max_abs() < 1e-8 * s, "n = {n}: {a:?} vs {b:?}");
+                    }
+                }
+                let (la, le) = (sf.loads(), se.loads());
+                for (a, b) in la.forces.iter().zip(&le.forces) {
+                    assert!((*a - *b).max_abs() < 1e-9, "n = {n}: loads {a:?} vs {b:?}");
+                }
+            }
+        }
+    }
+}
