@@ -28,9 +28,9 @@ use crate::rotations::{Fidelity, inv_rotate};
 /// With [`Fidelity::Exact`] this is PyElastica's code operation for operation (the functions
 /// below: libm `arccos` and `sin`, true divisions, PyElastica's order), bit for bit, and
 /// allocation-free. With [`Fidelity::Fast`] the same equations are evaluated by the
-/// vectorised kernels of the fast stepper (four elements per instruction, reciprocals for
-/// divisions, a series for `θ/sin θ`), which agree to round-off; that path allocates its
-/// scratch (a [`Stepper`](crate::Stepper) keeps its own).
+/// vectorised kernels of the fast stepper (four or eight elements per instruction,
+/// reciprocals for divisions, a series for `θ/sin θ`), which agree to round-off; that path
+/// allocates its scratch (a [`Stepper`](crate::Stepper) keeps its own).
 pub fn compute_internal_forces_and_torques(rod: &mut Rod, trig: Fidelity) {
     if trig == Fidelity::Fast {
         crate::fast::internal_forces(rod);

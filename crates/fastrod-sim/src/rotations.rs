@@ -9,16 +9,20 @@ use fastrod_core::{Mat3, Vec3};
 
 /// How closely the kernels follow PyElastica's floating-point operations.
 ///
-/// `Fast` (the default) evaluates `sin`, `cos`, `arccos` of small angles by polynomial
-/// series and multiplies by reciprocals where PyElastica divides: every result differs from
-/// PyElastica's in the last bits only (t0 kernels within a few ulp), and a stiff or free rod
-/// amplifies such differences over many steps exactly as it amplifies any round-off (see
-/// the kernel tests). `Exact` performs PyElastica's operations one for one (libm calls, true
-/// divisions, same order), which reproduces PyElastica bit for bit on the same libm: the
-/// d1/d2 kernel tests show a difference of exactly 0 after 1000 steps.
+/// `Fast` (the default) evaluates the step's equations by vectorised kernels, four or eight
+/// elements per instruction (AVX2 + FMA or AVX-512, detected at run time; portable code
+/// otherwise): series in place of `sin`, `cos`, `arccos` and `θ/sin θ` of small angles,
+/// multiplications by reciprocals where PyElastica divides, fused multiply-adds. Every
+/// result differs from PyElastica's in the last bits only (t0 kernels within a few ulp),
+/// and a stiff or free rod amplifies such differences over many steps exactly as it
+/// amplifies any round-off (see the kernel tests). The environment variable
+/// `FASTROD_SIM_SIMD=avx2` or `=portable` selects a narrower instruction set; the results
+/// agree with each other to round-off. `Exact` performs PyElastica's operations one for
+/// one (libm calls, true divisions, same order), which reproduces PyElastica bit for bit on
+/// the same libm: the d1/d2 kernel tests show a difference of exactly 0 after 1000 steps.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Fidelity {
-    /// Series and reciprocals: round-off differences only, faster.
+    /// Vectorised kernels, series and reciprocals: round-off differences only, faster.
     #[default]
     Fast,
     /// PyElastica's operations exactly (libm, divisions).

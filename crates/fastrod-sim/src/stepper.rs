@@ -20,8 +20,8 @@ use crate::rotations::{Fidelity, rotation_matrix};
 ///
 /// With [`Fidelity::Exact`] the step is PyElastica's, array operation by array operation
 /// (this file, [`internal_forces`](crate::internal_forces)). With [`Fidelity::Fast`] (the
-/// default) the same step runs as a few fused, vectorised passes (the crate's `fast`
-/// module), to round-off the same.
+/// default) the same step runs as a few fused, vectorised stages over the rod, block by
+/// block (the crate's `fast` module), to round-off the same.
 #[derive(Debug)]
 pub struct Stepper {
     dt: f64,

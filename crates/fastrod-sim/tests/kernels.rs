@@ -222,11 +222,12 @@ fn d2_libm_reproduces_pyelastica_bit_for_bit() {
     run_steps(&mut case, &mut rod, &model, Fidelity::Exact, [1e-14; 4]);
 }
 
-/// The fast arithmetic (series, reciprocals) changes the last bits. The t0 kernels stay
-/// within 1e-12 (measured 2e-15 for d1, 6e-16 for d2); the clamped, damped d2 rod keeps the
-/// difference at round-off (4e-11 after 1000 steps); the free d1 rod amplifies it
-/// (1e-13, 9e-12, 3e-10, 7e-10 after 1, 10, 100, 1000 steps) as it amplifies any round-off
-/// (see `d1_amplifies_one_ulp_like_the_fast_arithmetic`).
+/// The fast arithmetic (series, reciprocals, fused multiply-adds) changes the last bits. The
+/// t0 kernels stay within 1e-12 (measured 2.7e-15 for d1, 5.5e-16 for d2); the clamped,
+/// damped d2 rod keeps the difference at round-off (6e-11 after 1000 steps); the free d1
+/// rod amplifies it (1.2e-13, 1.9e-11, 2.8e-10, 7.5e-10 after 1, 10, 100, 1000 steps) as it
+/// amplifies any round-off (see `d1_amplifies_one_ulp_like_the_fast_arithmetic`). (Largest
+/// field error per step, AVX2 and AVX-512 alike.)
 #[test]
 fn d1_series_within_round_off_growth() {
     let (mut case, mut rod, model) = d1_setup(Fidelity::Fast);
