@@ -204,7 +204,8 @@ fn theta_over_sin_scalar(s2: f64, trace: f64) -> f64 {
 
 /// `c^e` for a damper coefficient `c = e^λ` (`ln c` given) and a dilatation `e` near 1:
 /// ```text
-/// c^e = c · exp((e − 1) ln c),   exp y = 1 + y + y²/2 + … (6 terms for |y| ≤ 2e-3, 9 for |y| ≤ 1/16)
+/// c^e = c · exp((e − 1) ln c),   exp y = 1 + y + y²/2 + …
+///       (6 terms for |y| ≤ 2e-3, 9 for |y| ≤ 1/16)
 /// ```
 /// as the scalar [`pow_near_one`](crate::damping) (libm `powf` per lane beyond).
 #[inline(always)]

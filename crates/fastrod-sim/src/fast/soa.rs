@@ -83,11 +83,12 @@ pub(crate) fn field<const C: usize>(padded: usize, pad: f64) -> Field<C> {
 /// An invariant lifetime: the brand that ties group indices to the views of one loop.
 type Brand<'id> = PhantomData<fn(&'id ()) -> &'id ()>;
 
-/// The group loop `0..count` of one pass, `N` values per group. Its views ([`Groups::view`], checked once when
-/// made) cover at least `count` groups and its indices ([`Groups::iter`]) are below `count`;
-/// both carry the brand `'id`, unique to the loop ([`with_groups`]), so an index can only
-/// address views of its own loop and the accesses need no bounds check (the `indexing` /
-/// `GhostCell` pattern). This matters because a pass reads some thirty arrays per group.
+/// The group loop `0..count` of one step, `N` values per group. Its views
+/// ([`Groups::view`], [`Groups::arr`], checked once when made) cover at least `count` groups
+/// and its indices ([`Groups::iter`], [`Groups::range`]) are below `count`; both carry the
+/// brand `'id`, unique to the loop ([`with_groups`]), so an index can only address views of
+/// its own loop and the accesses need no bounds check (the `indexing` / `GhostCell`
+/// pattern). This matters because a stage reads some thirty arrays per group.
 #[derive(Clone, Copy)]
 pub(crate) struct Groups<'id, const N: usize> {
     count: usize,
