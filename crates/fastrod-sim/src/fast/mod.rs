@@ -52,7 +52,6 @@ use std::sync::OnceLock;
 use fastrod_core::Vec3;
 
 use crate::actuators::InternalStress;
-
 use crate::damping::Damper;
 use crate::forcing::ExternalLoads;
 use crate::model::Model;
