@@ -120,10 +120,10 @@ impl MarkerRecording {
                 self.marker_s[m], ours[m]
             )));
         }
-        if let Some(a) = &self.arm {
-            if let Some(d) = arm.difference(a) {
-                return Err(mismatch(format!("{d} (recording made for `{}`)", a.name())));
-            }
+        if let Some(a) = &self.arm
+            && let Some(d) = arm.difference(a)
+        {
+            return Err(mismatch(format!("{d} (recording made for `{}`)", a.name())));
         }
         Ok(())
     }
@@ -290,20 +290,19 @@ impl MarkerRecording {
         } else {
             None
         };
-        if let (Some(a), Some(tr)) = (&arm, &truth) {
-            if tr
+        if let (Some(a), Some(tr)) = (&arm, &truth)
+            && tr
                 .first()
                 .is_some_and(|g| g.strain.elements() != a.elements())
-            {
-                return Err(IoError::Invalid {
-                    path: npz.path().into(),
-                    message: format!(
-                        "ground truth has {} elements but the embedded arm {}",
-                        tr[0].strain.elements(),
-                        a.elements()
-                    ),
-                });
-            }
+        {
+            return Err(IoError::Invalid {
+                path: npz.path().into(),
+                message: format!(
+                    "ground truth has {} elements but the embedded arm {}",
+                    tr[0].strain.elements(),
+                    a.elements()
+                ),
+            });
         }
         Ok(MarkerRecording {
             arm,

@@ -390,13 +390,13 @@ impl Model {
                 marker_s[m], ours[m]
             )));
         }
-        if let Some(a) = arm {
-            if let Some(d) = self.arm().difference(a) {
-                return Err(mismatch(format!(
-                    "was made for the arm `{}`, which differs: {d}",
-                    a.name()
-                )));
-            }
+        if let Some(a) = arm
+            && let Some(d) = self.arm().difference(a)
+        {
+            return Err(mismatch(format!(
+                "was made for the arm `{}`, which differs: {d}",
+                a.name()
+            )));
         }
         Ok(())
     }

@@ -861,13 +861,13 @@ fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnErro
             ),
         );
     }
-    if let Some(eta) = opts.eta {
-        if !(eta.is_finite() && eta > 0.0) {
-            return opt(
-                "--eta",
-                format!("is {eta}; give a positive weight, e.g. 1e4"),
-            );
-        }
+    if let Some(eta) = opts.eta
+        && !(eta.is_finite() && eta > 0.0)
+    {
+        return opt(
+            "--eta",
+            format!("is {eta}; give a positive weight, e.g. 1e4"),
+        );
     }
     Ok(())
 }

@@ -201,10 +201,10 @@ pub fn check_recording(arm: &Arm, recording: &MarkerRecording) -> Result<(), Sol
             recording.marker_s[m], ours[m]
         )));
     }
-    if let Some(a) = &recording.arm {
-        if let Some(d) = arm.difference(a) {
-            return Err(mismatch(format!("{d} (recording made for `{}`)", a.name())));
-        }
+    if let Some(a) = &recording.arm
+        && let Some(d) = arm.difference(a)
+    {
+        return Err(mismatch(format!("{d} (recording made for `{}`)", a.name())));
     }
     if recording.time.len() != recording.frames.len() {
         return Err(mismatch(format!(
@@ -364,13 +364,13 @@ pub(crate) fn resolve_basis<'a>(
             needs: "a trained model (--model model.fastrod)",
         });
     }
-    if let Some(g) = inputs.guess {
-        if let Some(d) = inputs.arm.difference(g.arm()) {
-            return Err(SolveError::BasisMismatch {
-                arm: inputs.arm.name().to_string(),
-                difference: format!("the model was trained for `{}`: {d}", g.arm().name()),
-            });
-        }
+    if let Some(g) = inputs.guess
+        && let Some(d) = inputs.arm.difference(g.arm())
+    {
+        return Err(SolveError::BasisMismatch {
+            arm: inputs.arm.name().to_string(),
+            difference: format!("the model was trained for `{}`: {d}", g.arm().name()),
+        });
     }
     if !solver.needs_basis() {
         return Ok(None);

@@ -866,12 +866,12 @@ fn sweep_chunk_kind<const F: bool, const W: usize, const ROT: bool, const STR: b
             let m = rot_cursor;
             rot_cursor += 1;
             let mut out = t.dphi;
-            if let OrientationSource::Between { h, .. } = markers[m].orientation {
-                if ROT {
-                    let w = ws.marker_pose[m].lab_from_material * ws.marker_step[m].1 * h;
-                    let rows = block_rows::<W>(map.kappa_block(k), p, j0);
-                    add_mat_rows::<F, W>(&mut out, w.0.as_flattened(), rows, kappa_axes);
-                }
+            if let OrientationSource::Between { h, .. } = markers[m].orientation
+                && ROT
+            {
+                let w = ws.marker_pose[m].lab_from_material * ws.marker_step[m].1 * h;
+                let rows = block_rows::<W>(map.kappa_block(k), p, j0);
+                add_mat_rows::<F, W>(&mut out, w.0.as_flattened(), rows, kappa_axes);
             }
             store_rows(&mut jac.rotation[m * 3 * p..(m + 1) * 3 * p], p, j0, &out);
         }

@@ -117,12 +117,12 @@ impl StrainBasis {
                     "array `{name}` is missing; is this a basis written by `fastrod reduce`?"
                 ))
             })?;
-            if let Some(expected) = shape {
-                if s != expected {
-                    return Err(bad(format!(
-                        "array `{name}` has shape {s:?}, expected {expected:?}"
-                    )));
-                }
+            if let Some(expected) = shape
+                && s != expected
+            {
+                return Err(bad(format!(
+                    "array `{name}` has shape {s:?}, expected {expected:?}"
+                )));
             }
             if d.iter().any(|v| !v.is_finite()) {
                 return Err(bad(format!("array `{name}` holds NaN or infinity")));
