@@ -336,9 +336,35 @@ impl Model {
     /// then the posture by [`LinearPosture`] (the element-independent rotation steps four
     /// elements at a time, then the recursion).
     pub fn reconstruct_into(&self, frame: &MarkerFrame, scratch: &mut Scratch) {
+        let mut coefficients = std::mem::take(&mut scratch.coefficients);
+        let mut strain = std::mem::take(&mut scratch.strain);
+        let mut posture = std::mem::take(&mut scratch.posture);
+        self.reconstruct_parts_into(frame, scratch, &mut coefficients, &mut strain, &mut posture);
+        scratch.coefficients = coefficients;
+        scratch.strain = strain;
+        scratch.posture = posture;
+    }
+
+    /// [`reconstruct_into`](Self::reconstruct_into) into the caller's buffers (`P`
+    /// coefficients, the arm's strain and posture layout). Allocation-free.
+    ///
+    /// # Panics
+    /// If a buffer has another size than the model's.
+    pub fn reconstruct_parts_into(
+        &self,
+        frame: &MarkerFrame,
+        scratch: &mut Scratch,
+        coefficients: &mut [f64],
+        strain: &mut Strain,
+        posture: &mut Posture,
+    ) {
+        assert_eq!(
+            coefficients.len(),
+            self.parameters(),
+            "one coefficient per basis function"
+        );
         self.network_into(frame, scratch);
-        for ((((a, w), y), m), s) in scratch
-            .coefficients
+        for ((((a, w), y), m), s) in coefficients
             .iter_mut()
             .zip(scratch.output64.iter_mut())
             .zip(&scratch.output)
@@ -348,12 +374,8 @@ impl Model {
             *w = f64::from(*y);
             *a = m + s * *w;
         }
-        self.posture.integrate_into(
-            &scratch.output64,
-            &mut scratch.strain,
-            &mut scratch.posture,
-            &mut scratch.fused,
-        );
+        self.posture
+            .integrate_into(&scratch.output64, strain, posture, &mut scratch.fused);
     }
 
     /// Checks a frame for the network: the arm's marker count, finite, orthonormal, and

@@ -1,6 +1,6 @@
 //! `fastrod-learn`'s trained model and PCA basis as inputs of the solvers.
 
-use fastrod_core::{Arm, LinearStrainMap, MarkerFrame};
+use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, Posture, Strain};
 use fastrod_io::MarkerRecording;
 use fastrod_learn::{Model, Scratch, StrainBasis};
 
@@ -35,6 +35,19 @@ struct ModelSession<'m> {
 impl GuessSession for ModelSession<'_> {
     fn coefficients_into(&mut self, frame: &MarkerFrame, out: &mut [f64]) {
         self.model.coefficients_into(frame, &mut self.scratch, out);
+    }
+
+    fn reconstruct_into(
+        &mut self,
+        frame: &MarkerFrame,
+        _arm: &Arm,
+        _map: &LinearStrainMap,
+        coefficients: &mut [f64],
+        strain: &mut Strain,
+        posture: &mut Posture,
+    ) {
+        self.model
+            .reconstruct_parts_into(frame, &mut self.scratch, coefficients, strain, posture);
     }
 }
 

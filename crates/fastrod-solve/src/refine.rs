@@ -9,7 +9,9 @@
 
 use fastrod_core::kinematics::marker_poses_into;
 use fastrod_core::objective::apply_map_into;
-use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, ObjectiveTerms, Pose, Workspace};
+use fastrod_core::{
+    Arm, LinearStrainMap, MarkerFrame, ObjectiveTerms, Pose, Posture, Strain, Workspace,
+};
 
 use crate::error::SolveError;
 use crate::lm::{Basis, BasisLm, LmOptions, LmReport};
@@ -30,6 +32,23 @@ pub trait GuessSession {
     /// The coefficients for `frame`, whose markers are all valid, into `out`
     /// (`p` values). Allocation-free.
     fn coefficients_into(&mut self, frame: &MarkerFrame, out: &mut [f64]);
+
+    /// The coefficients, their strains `ε̄ + A·c` and the posture for `frame` (all markers
+    /// valid). Allocation-free. The default applies `map` and integrates; a network with a
+    /// fused kernel overrides it.
+    fn reconstruct_into(
+        &mut self,
+        frame: &MarkerFrame,
+        arm: &Arm,
+        map: &LinearStrainMap,
+        coefficients: &mut [f64],
+        strain: &mut Strain,
+        posture: &mut Posture,
+    ) {
+        self.coefficients_into(frame, coefficients);
+        apply_map_into(map, coefficients, strain);
+        fastrod_core::integrate_into(arm, strain, posture);
+    }
 }
 
 /// What one refined frame took.
@@ -177,18 +196,29 @@ impl<'b> Refiner<'b> {
             }
             &self.filled
         };
-        self.session.coefficients_into(input, coefficients);
         let (map, obj) = (self.basis.map(), self.basis.objective());
         let (terms, network, lm) = match &mut self.lm {
             Some(lm) => {
+                self.session.coefficients_into(input, coefficients);
                 let report = lm.solve(frame, coefficients)?;
                 (report.terms, report.start_objective, Some(report))
             }
             None => {
+                // the network alone: its posture straight from the (fused) kernel, J read
+                // off that posture without integrating again
                 let mut strain = std::mem::take(&mut self.ws.strain);
-                apply_map_into(map, coefficients, &mut strain);
-                let t = obj.value(arm, &strain, frame, &mut self.ws);
+                let mut posture = std::mem::take(&mut self.ws.posture);
+                self.session.reconstruct_into(
+                    input,
+                    arm,
+                    map,
+                    coefficients,
+                    &mut strain,
+                    &mut posture,
+                );
+                let t = obj.value_at_posture(arm, &strain, &posture, frame, &mut self.ws);
                 self.ws.strain = strain;
+                self.ws.posture = posture;
                 (t, t.value, None)
             }
         };

@@ -77,9 +77,9 @@ pub enum DemoError {
 pub struct DemoOptions {
     /// Output folder. (default: `fastrod-demo`)
     pub out: PathBuf,
-    /// Simulate every run of the BR2 protocol (46 runs, 160 simulated s) instead of every
-    /// second one. (default: `false`)
-    pub full_protocol: bool,
+    /// Simulate every second run of the BR2 protocol (23 runs, 80 simulated s) instead of
+    /// all 46 (160 simulated s, about half a minute on 2 cores). (default: `false`)
+    pub short_protocol: bool,
     /// Use only this many runs of the protocol, spread over it (for quick checks).
     /// (default: all of the chosen protocol)
     pub runs: Option<usize>,
@@ -110,7 +110,7 @@ impl Default for DemoOptions {
     fn default() -> Self {
         DemoOptions {
             out: PathBuf::from("fastrod-demo"),
-            full_protocol: false,
+            short_protocol: false,
             runs: None,
             elements: 100,
             samples: 100_000,
@@ -244,7 +244,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     // 1. simulate
     let setup = br2_setup(opts.elements)?;
     let mut protocol = Protocol::named("br2", 1.0)?;
-    if !opts.full_protocol {
+    if opts.short_protocol {
         protocol.runs = protocol.runs.into_iter().step_by(2).collect();
     }
     if let Some(k) = opts.runs {
@@ -284,10 +284,10 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         format!(
             "simulate   {} runs ({}), {} frames, {:.0} simulated s in {sim_wall:.1} s ({:.0} steps/s)",
             outcome.runs.len(),
-            if opts.full_protocol {
-                "the full BR2 protocol"
-            } else {
+            if opts.short_protocol {
                 "every second run of the BR2 protocol"
+            } else {
+                "the published BR2 protocol"
             },
             dataset.len(),
             outcome.simulated_seconds(),

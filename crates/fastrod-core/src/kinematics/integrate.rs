@@ -8,7 +8,7 @@ use crate::so3;
 use crate::strain::Strain;
 
 /// A posture of the rod: node positions and element frames, in the arm's reference frame.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct Posture {
     /// Node positions `x_j` (n + 1) [m].
     pub position: Vec<Vec3>,

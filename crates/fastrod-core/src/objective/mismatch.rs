@@ -164,6 +164,24 @@ impl Objective {
         self.terms(arm, strain, frame, ws, false)
     }
 
+    /// `J` at `strain` whose posture is already known (e.g. integrated by a fused kernel):
+    /// reads the marker poses from `posture` into `ws.marker_pose` without integrating
+    /// again. `ws.posture` is left as it was. Allocation-free.
+    ///
+    /// # Panics
+    /// If grids or marker counts differ from the arm.
+    pub fn value_at_posture(
+        &self,
+        arm: &Arm,
+        strain: &Strain,
+        posture: &Posture,
+        frame: &MarkerFrame,
+        ws: &mut Workspace,
+    ) -> ObjectiveTerms {
+        crate::kinematics::marker_poses_into(arm, strain, posture, &mut ws.marker_pose);
+        self.terms(arm, strain, frame, ws, false)
+    }
+
     /// `J` and the direct marker gradients after [`forward`].
     pub(crate) fn terms(
         &self,

@@ -13,9 +13,9 @@ pub struct Args {
     /// Output folder.
     #[arg(long, default_value = "fastrod-demo")]
     out: PathBuf,
-    /// Simulate the full BR2 protocol (46 runs) instead of every second run.
+    /// Simulate every second run of the BR2 protocol (23 runs) instead of all 46.
     #[arg(long)]
-    full_protocol: bool,
+    short_protocol: bool,
     /// Use only this many runs of the protocol (a quick check).
     #[arg(long)]
     runs: Option<usize>,
@@ -63,7 +63,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let opts = DemoOptions {
         out: args.out,
-        full_protocol: args.full_protocol,
+        short_protocol: args.short_protocol,
         runs: args.runs,
         elements: args.elements,
         samples: args.samples,
