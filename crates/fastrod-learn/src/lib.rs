@@ -58,4 +58,4 @@ pub use error::LearnError;
 pub use model::{Model, Scratch, TrainingSummary};
 pub use network::{Adam, Mlp};
 pub use sample::{Covariance, SampleOptions, TrainingSet, sample};
-pub use train::{Setup, TrainHistory, TrainOptions, TrainOutcome, Trainer, train};
+pub use train::{LrSchedule, Setup, TrainHistory, TrainOptions, TrainOutcome, Trainer, train};

@@ -45,8 +45,11 @@ pub struct TrainingSummary {
     pub epochs: usize,
     /// Samples per Adam step.
     pub batch_size: usize,
-    /// Adam learning rate.
+    /// Adam learning rate (the peak rate under a decaying schedule).
     pub learning_rate: f64,
+    /// The learning-rate schedule (absent in files written before it existed: constant).
+    #[serde(default)]
+    pub lr_schedule: crate::train::LrSchedule,
     /// `η` of `J = U + η/2·Φ`.
     pub eta: f64,
     /// Seed of the kept network.

@@ -50,8 +50,10 @@ pub struct TrainOptions {
     pub epochs: usize,
     /// Samples per Adam step. (default: `128`)
     pub batch_size: usize,
-    /// Adam learning rate. (default: `1e-3`)
+    /// Adam learning rate (the peak rate under a decaying schedule). (default: `1e-3`)
     pub learning_rate: f64,
+    /// How the learning rate changes over the epochs. (default: constant)
+    pub lr_schedule: LrSchedule,
     /// Fraction of the samples held out for validation. (default: `0.2`)
     pub validation_fraction: f64,
     /// `η` of `J = U + η/2·Φ`. (default: the arm's `reconstruction.eta`, `1e4`)
@@ -72,12 +74,66 @@ impl Default for TrainOptions {
             epochs: 100,
             batch_size: 128,
             learning_rate: 1e-3,
+            lr_schedule: LrSchedule::Constant,
             validation_fraction: 0.2,
             eta: None,
             seed: 0,
             seeds: 1,
             progress: false,
         }
+    }
+}
+
+/// The learning rate over the epochs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LrSchedule {
+    /// The same rate for every epoch (the reference publication's protocol).
+    #[default]
+    Constant,
+    /// Cosine annealing (Loshchilov & Hutter, "SGDR", ICLR 2017, without restarts) from the
+    /// peak rate to 1 % of it:
+    /// `lr_e = lr·(f + (1 − f)·½(1 + cos(π·(e − 1)/E)))`, `f = 0.01`, epoch `e = 1…E`.
+    Cosine,
+}
+
+impl LrSchedule {
+    /// Floor of the cosine schedule, as a fraction of the peak rate.
+    const COSINE_FLOOR: f64 = 0.01;
+
+    /// The learning rate of epoch `epoch` (1-based) of `epochs`, for peak rate `lr`.
+    #[must_use]
+    pub fn rate(self, lr: f64, epoch: usize, epochs: usize) -> f64 {
+        match self {
+            LrSchedule::Constant => lr,
+            LrSchedule::Cosine => {
+                let f = Self::COSINE_FLOOR;
+                let phase = (epoch.saturating_sub(1)) as f64 / epochs.max(1) as f64;
+                lr * (f + (1.0 - f) * 0.5 * (1.0 + (std::f64::consts::PI * phase).cos()))
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for LrSchedule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "constant" => Ok(LrSchedule::Constant),
+            "cosine" => Ok(LrSchedule::Cosine),
+            other => Err(format!(
+                "unknown learning-rate schedule `{other}`; use `constant` or `cosine`"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for LrSchedule {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            LrSchedule::Constant => "constant",
+            LrSchedule::Cosine => "cosine",
+        })
     }
 }
 
@@ -498,6 +554,7 @@ pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, Lea
         epochs: opts.epochs,
         batch_size: opts.batch_size,
         learning_rate: opts.learning_rate,
+        lr_schedule: opts.lr_schedule,
         eta: setup.eta,
         seed: h.seed,
         seeds: opts.seeds,
@@ -581,6 +638,9 @@ pub struct Trainer<'s, 'a> {
     /// With several threads, the pieces of a batch: gradient and loss of each.
     pieces: Vec<Mutex<(Vec<f32>, f64)>>,
     adam: Adam<f32>,
+    /// The peak learning rate and its schedule over the epochs.
+    peak_lr: f64,
+    lr_schedule: LrSchedule,
     chunks: Vec<Chunk<f32>>,
     order: Vec<usize>,
     rng: ChaCha8Rng,
@@ -613,6 +673,8 @@ impl<'s, 'a> Trainer<'s, 'a> {
         Ok(Trainer {
             setup,
             adam: Adam::new(net.params().len(), opts.learning_rate),
+            peak_lr: opts.learning_rate,
+            lr_schedule: opts.lr_schedule,
             fast: InferenceNet::new(&net),
             val_losses: vec![0.0; setup.val_idx.len()],
             pieces: if threads > 1 {
@@ -802,6 +864,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
         };
         let mut best = self.net.clone();
         for epoch in 1..=epochs {
+            self.adam.lr = self.lr_schedule.rate(self.peak_lr, epoch, epochs);
             let before = history.train_loss.len();
             self.epoch(epoch, &mut history.train_loss, bar)?;
             let val = self.validation_loss();
@@ -1067,6 +1130,30 @@ mod tests {
         );
         assert!(jerr < 1e-5, "{arm_name}: J {jerr:e}");
         assert!(gerr < 1e-3, "{arm_name}: gradient {gerr:e}");
+    }
+
+    #[test]
+    fn cosine_schedule_runs_from_the_peak_to_one_percent() {
+        let (lr, e) = (3e-3, 100);
+        assert_eq!(LrSchedule::Constant.rate(lr, 57, e), lr);
+        assert!((LrSchedule::Cosine.rate(lr, 1, e) - lr).abs() < 1e-18);
+        let mid = LrSchedule::Cosine.rate(lr, e / 2 + 1, e);
+        assert!((mid - lr * 0.505).abs() < 1e-15, "{mid}");
+        let last = LrSchedule::Cosine.rate(lr, e, e);
+        assert!(last > 0.01 * lr && last < 0.011 * lr, "{last}");
+        let mut prev = f64::INFINITY;
+        for epoch in 1..=e {
+            let r = LrSchedule::Cosine.rate(lr, epoch, e);
+            assert!(r < prev);
+            prev = r;
+        }
+        assert_eq!("cosine".parse::<LrSchedule>(), Ok(LrSchedule::Cosine));
+        assert!(
+            "linear"
+                .parse::<LrSchedule>()
+                .unwrap_err()
+                .contains("constant")
+        );
     }
 
     #[test]

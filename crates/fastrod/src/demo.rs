@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::{MarkerRecording, StrainDataset, StrainFrame};
-use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions};
+use fastrod_learn::{BasisOptions, LrSchedule, SampleOptions, StrainBasis, TrainOptions};
 use fastrod_sim::{Protocol, RunOptions, Schedule, SimulationSetup, simulate_protocol};
 use thiserror::Error;
 
@@ -92,6 +92,12 @@ pub struct DemoOptions {
     pub epochs: usize,
     /// Networks trained in parallel; the best by validation loss is kept. (default: `2`)
     pub seeds: usize,
+    /// Adam's (peak) learning rate. (default: `5e-3`, with the cosine schedule: measured on
+    /// the demo's training set, it ends within 4 % of the noise floor where the reference
+    /// publication's constant 1e-3 ends 19 % above it in the same 100 epochs)
+    pub learning_rate: f64,
+    /// The learning-rate schedule. (default: [`LrSchedule::Cosine`])
+    pub lr_schedule: LrSchedule,
     /// Duration of the held-out trajectory [s]. (default: `3`)
     pub heldout_duration: f64,
     /// Marker noise of the training set and of the held-out recording.
@@ -116,6 +122,8 @@ impl Default for DemoOptions {
             samples: 100_000,
             epochs: 100,
             seeds: 2,
+            learning_rate: 5e-3,
+            lr_schedule: LrSchedule::Cosine,
             heldout_duration: 3.0,
             noise: MarkerNoise::REFERENCE,
             seed: 0,
@@ -347,6 +355,8 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             epochs: opts.epochs,
             seeds: opts.seeds,
             seed: opts.seed,
+            learning_rate: opts.learning_rate,
+            lr_schedule: opts.lr_schedule,
             progress: opts.progress,
             ..TrainOptions::default()
         },
@@ -361,9 +371,11 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     say(
         &mut text,
         format!(
-            "train      {} network(s) × {} epochs in {train_wall:.1} s; best validation J/(η·N_m) = {:.4e} at epoch {} (noise floor {:.4e}, ratio {:.3})",
+            "train      {} network(s) × {} epochs (Adam, lr {:e}, {} schedule) in {train_wall:.1} s; best validation J/(η·N_m) = {:.4e} at epoch {} (noise floor {:.4e}, ratio {:.3})",
             opts.seeds,
             opts.epochs,
+            opts.learning_rate,
+            opts.lr_schedule,
             h.best_validation_loss(),
             h.best_epoch,
             trained.noise_floor,

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use fastrod::demo::{DemoOptions, run as run_demo};
 use fastrod_core::MarkerNoise;
+use fastrod_learn::LrSchedule;
 
 /// Simulate, reduce, sample, train and reconstruct a held-out trajectory on the BR2 arm;
 /// files, report and figures go into one folder.
@@ -31,6 +32,12 @@ pub struct Args {
     /// Networks trained in parallel (the best is kept).
     #[arg(long, default_value_t = 2)]
     seeds: usize,
+    /// Adam's peak learning rate.
+    #[arg(long, default_value_t = 5e-3)]
+    lr: f64,
+    /// Learning-rate schedule: `cosine` (from --lr down to 1 % of it) or `constant`.
+    #[arg(long, default_value_t = LrSchedule::Cosine)]
+    lr_schedule: LrSchedule,
     /// Duration of the held-out trajectory [s].
     #[arg(long, default_value_t = 3.0)]
     heldout_duration: f64,
@@ -69,6 +76,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         samples: args.samples,
         epochs: args.epochs,
         seeds: args.seeds,
+        learning_rate: args.lr,
+        lr_schedule: args.lr_schedule,
         heldout_duration: args.heldout_duration,
         noise,
         seed: args.seed,

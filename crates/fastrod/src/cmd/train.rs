@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use fastrod_learn::{TrainOptions, TrainingSet, train};
+use fastrod_learn::{LrSchedule, TrainOptions, TrainingSet, train};
 
 /// Train the network on the objective J itself (no labels) and write the model.
 #[derive(clap::Args)]
@@ -23,6 +23,10 @@ pub struct Args {
     /// Adam learning rate.
     #[arg(long, default_value_t = 1e-3)]
     lr: f64,
+    /// Learning-rate schedule over the epochs: `constant`, or `cosine` (from --lr down to 1 %
+    /// of it).
+    #[arg(long, default_value_t = LrSchedule::Constant)]
+    lr_schedule: LrSchedule,
     /// Fraction of the samples held out for validation.
     #[arg(long, default_value_t = 0.2)]
     validation: f64,
@@ -55,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         epochs: args.epochs,
         batch_size: args.batch_size,
         learning_rate: args.lr,
+        lr_schedule: args.lr_schedule,
         validation_fraction: args.validation,
         eta: args.eta,
         seed: args.seed,
