@@ -1016,16 +1016,22 @@ mod tests {
     use crate::{BasisOptions, SampleOptions, StrainBasis, sample};
     use rand::RngExt;
 
-    /// `Σ_b J_b/(η·N_m)/B` of a small batch through an `f64` network, its gradient by
-    /// the backward pass with the physics gradient upstream, against central differences.
-    fn check(arm_name: &str) {
+    /// The basis of a small synthetic dataset of preset `arm_name` (BR2-like modes for
+    /// `br2`, random modes otherwise).
+    fn small_basis(arm_name: &str) -> StrainBasis {
         let arm = fastrod_core::Arm::preset(arm_name).unwrap();
         let ds = if arm_name == "br2" {
             br2_like(&arm, 8, 10, 1)
         } else {
             random_modes(&arm, 40, 4, OCTOPUS_SCALE, 1)
         };
-        let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
+        StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap()
+    }
+
+    /// `Σ_b J_b/(η·N_m)/B` of a small batch through an `f64` network, its gradient by
+    /// the backward pass with the physics gradient upstream, against central differences.
+    fn check(arm_name: &str) {
+        let basis = small_basis(arm_name);
         let set = sample(
             &basis,
             &SampleOptions {
@@ -1040,7 +1046,7 @@ mod tests {
         let (om, os) = model.output_scaling();
         let ctx = Context::new(
             &set,
-            Objective::new(&arm),
+            Objective::new(basis.arm()),
             (im, is),
             (om.to_vec(), os.to_vec()),
         );
@@ -1079,13 +1085,7 @@ mod tests {
     /// the same `f32` network: the summed loss to single precision, and the parameter
     /// gradient against the same step of the network in `f64` with `f64` physics.
     fn f32_agrees_with_f64(arm_name: &str) {
-        let arm = fastrod_core::Arm::preset(arm_name).unwrap();
-        let ds = if arm_name == "br2" {
-            br2_like(&arm, 8, 10, 1)
-        } else {
-            random_modes(&arm, 40, 4, OCTOPUS_SCALE, 1)
-        };
-        let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
+        let basis = small_basis(arm_name);
         let count = 100; // twelve full lane groups of eight and a partial one
         let set = sample(
             &basis,
@@ -1101,7 +1101,7 @@ mod tests {
         let (om, os) = model.output_scaling();
         let ctx = Context::new(
             &set,
-            Objective::new(&arm),
+            Objective::new(basis.arm()),
             (im, is),
             (om.to_vec(), os.to_vec()),
         );

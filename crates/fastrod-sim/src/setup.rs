@@ -75,6 +75,26 @@ pub struct SimulationSpec {
     pub actuators: Vec<ActuatorSpec>,
 }
 
+impl SimulationSpec {
+    /// The plain spec of arm `arm`: clamped base, gravity (0, 0, −9.80665) m/s² in the arm's
+    /// frame, the old-protocol damper `damping_constant = 0.05`, no other loads, no
+    /// actuators.
+    #[must_use]
+    pub fn plain(arm: &str) -> SimulationSpec {
+        SimulationSpec {
+            arm: arm.to_string(),
+            fixed_base: true,
+            gravity: Some(STANDARD_GRAVITY),
+            damping: Some(Damping::DampingConstant {
+                damping_constant: 0.05,
+            }),
+            endpoint_force: None,
+            uniform_torque: None,
+            actuators: Vec::new(),
+        }
+    }
+}
+
 fn default_true() -> bool {
     true
 }
@@ -166,15 +186,8 @@ impl SimulationSetup {
         let arm = Arm::preset(name).ok()?;
         let spec = match name {
             "br2" => SimulationSpec {
-                arm: name.into(),
-                fixed_base: true,
-                gravity: Some(STANDARD_GRAVITY),
-                damping: Some(Damping::DampingConstant {
-                    damping_constant: 0.05,
-                }),
-                endpoint_force: None,
-                uniform_torque: None,
                 actuators: vec![ActuatorSpec::Br2Chambers],
+                ..SimulationSpec::plain(name)
             },
             "octopus" => SimulationSpec {
                 arm: name.into(),
@@ -199,17 +212,7 @@ impl SimulationSetup {
     /// `damping_constant = 0.05`, no actuators (so only the `rest` protocol moves it).
     #[must_use]
     pub fn plain(arm: Arm) -> SimulationSetup {
-        let spec = SimulationSpec {
-            arm: arm.name().to_string(),
-            fixed_base: true,
-            gravity: Some(STANDARD_GRAVITY),
-            damping: Some(Damping::DampingConstant {
-                damping_constant: 0.05,
-            }),
-            endpoint_force: None,
-            uniform_torque: None,
-            actuators: Vec::new(),
-        };
+        let spec = SimulationSpec::plain(arm.name());
         SimulationSetup { arm, spec }
     }
 

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use fastrod_core::{Arm, MarkerNoise};
-use fastrod_io::{MarkerRecording, StrainDataset, StrainFrame};
+use fastrod_io::MarkerRecording;
 use fastrod_learn::{BasisOptions, LrSchedule, SampleOptions, StrainBasis, TrainOptions};
 use fastrod_sim::{Protocol, RunOptions, Schedule, SimulationSetup, simulate_protocol};
 use thiserror::Error;
@@ -187,25 +187,6 @@ fn br2_setup(elements: usize) -> Result<SimulationSetup, DemoError> {
     Ok(SimulationSetup::new(arm, preset.spec)?)
 }
 
-fn dataset_of(setup: &SimulationSetup, outcome: &fastrod_sim::ProtocolOutcome) -> StrainDataset {
-    let frames = outcome
-        .runs
-        .iter()
-        .flat_map(|r| {
-            r.frames.iter().map(move |f| StrainFrame {
-                time: f.time,
-                run: r.index as i64,
-                strain: f.strain.clone(),
-                posture: f.posture.clone(),
-            })
-        })
-        .collect();
-    StrainDataset {
-        arm: setup.arm.clone(),
-        frames,
-    }
-}
-
 /// Runs the demo (see the [module documentation](self)).
 ///
 /// # Errors
@@ -282,7 +263,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     if !outcome.failures.is_empty() {
         return Err(DemoError::Run(outcome.failures.remove(0).error));
     }
-    let dataset = dataset_of(&setup, &outcome);
+    let dataset = crate::dataset_of_protocol(&setup.arm, &outcome);
     let sim_wall = t.elapsed().as_secs_f64();
     let path = out.join("dataset.npz");
     dataset.write_npz(&path)?;
@@ -393,7 +374,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     if !sim.failures.is_empty() {
         return Err(DemoError::Run(sim.failures.remove(0).error));
     }
-    let heldout_data = dataset_of(&setup, &sim);
+    let heldout_data = crate::dataset_of_protocol(&setup.arm, &sim);
     let recording = MarkerRecording::from_dataset(
         &heldout_data,
         &opts.noise,

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use fastrod_core::{Arm, MarkerNoise};
-use fastrod_io::{MarkerRecording, StrainDataset};
+use fastrod_core::MarkerNoise;
+use fastrod_io::MarkerRecording;
 
 /// Integrate each frame's strains and write its marker poses, with ground truth.
 #[derive(clap::Args)]
@@ -38,14 +38,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !noise.is_valid() {
         bail!("--noise-position and --noise-angle must be finite and non-negative");
     }
-    let arm = args
-        .arm
-        .as_deref()
-        .map(Arm::resolve)
-        .transpose()
-        .context("cannot load the arm")?;
-    let dataset = StrainDataset::read_npz(&args.dataset, arm.as_ref())
-        .with_context(|| format!("cannot read the dataset `{}`", args.dataset.display()))?;
+    let dataset = super::read_dataset(&args.dataset, args.arm.as_deref())?;
     let recording = MarkerRecording::from_dataset(&dataset, &noise, args.seed);
     recording
         .write_npz(&args.out)

@@ -173,12 +173,7 @@ pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loa
                 .with_context(|| format!("cannot read the basis `{}`", p.display()))
         })
         .transpose()?;
-    let named = args
-        .arm
-        .as_deref()
-        .map(Arm::resolve)
-        .transpose()
-        .context("cannot load the arm")?;
+    let named = super::optional_arm(args.arm.as_deref())?;
     let arm = match (&model, &basis_file, named) {
         (Some(m), _, Some(a)) => {
             if let Some(d) = a.difference(m.arm()) {

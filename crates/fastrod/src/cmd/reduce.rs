@@ -3,8 +3,6 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
-use fastrod_core::Arm;
-use fastrod_io::StrainDataset;
 use fastrod_learn::{BasisOptions, ComponentCount, StrainBasis};
 
 /// Fit a PCA basis per free strain component and print the explained variance table.
@@ -33,14 +31,7 @@ pub struct Args {
 
 /// Runs `fastrod reduce`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let arm = args
-        .arm
-        .as_deref()
-        .map(Arm::resolve)
-        .transpose()
-        .context("cannot load the arm")?;
-    let dataset = StrainDataset::read_npz(&args.dataset, arm.as_ref())
-        .with_context(|| format!("cannot read the dataset `{}`", args.dataset.display()))?;
+    let dataset = super::read_dataset(&args.dataset, args.arm.as_deref())?;
     let components = match (&args.components, args.variance) {
         (_, Some(v)) => ComponentCount::ExplainedVariance(v),
         (Some(c), None) => {

@@ -9,7 +9,6 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use fastrod_io::{StrainDataset, StrainFrame};
 use fastrod_sim::{
     Fidelity, PROTOCOLS, ProgressEvent, Protocol, RunOptions, SimulationSetup, simulate_protocol,
 };
@@ -128,22 +127,7 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("warning: {w}");
     }
 
-    let frames: Vec<StrainFrame> = outcome
-        .runs
-        .iter()
-        .flat_map(|r| {
-            r.frames.iter().map(move |f| StrainFrame {
-                time: f.time,
-                run: r.index as i64,
-                strain: f.strain.clone(),
-                posture: f.posture.clone(),
-            })
-        })
-        .collect();
-    let dataset = StrainDataset {
-        arm: setup.arm.clone(),
-        frames,
-    };
+    let dataset = fastrod::dataset_of_protocol(&setup.arm, &outcome);
     dataset
         .write_npz(&args.out)
         .with_context(|| format!("writing `{}`", args.out.display()))?;
