@@ -15,7 +15,50 @@ use crate::linalg::fused::madd;
 use crate::linalg::{Mat3, Vec3};
 
 /// Upper bound of `θ²` below which the Taylor polynomials are used.
-const SERIES_THETA2_MAX: f64 = 0.25;
+pub(crate) const SERIES_THETA2_MAX: f64 = 0.25;
+
+/// The Taylor coefficients in `t = θ²` of the three Rodrigues coefficients
+/// ([`rodrigues_coefficients`]), nine terms each:
+/// ```text
+/// a = Σ_k (−t)^k/(2k+1)!,   b = Σ_k (−t)^k/(2k+2)!,   c = Σ_k (−t)^k/(2k+3)!
+/// ```
+/// The scalar path here and the lane path of the batched objective both evaluate a prefix
+/// of them by Horner's rule.
+pub(crate) const RODRIGUES_SERIES: [[f64; 9]; 3] = [
+    [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362880.0,
+        -1.0 / 39916800.0,
+        1.0 / 6227020800.0,
+        -1.0 / 1307674368000.0,
+        1.0 / 355687428096000.0,
+    ],
+    [
+        1.0 / 2.0,
+        -1.0 / 24.0,
+        1.0 / 720.0,
+        -1.0 / 40320.0,
+        1.0 / 3628800.0,
+        -1.0 / 479001600.0,
+        1.0 / 87178291200.0,
+        -1.0 / 20922789888000.0,
+        1.0 / 6402373705728000.0,
+    ],
+    [
+        1.0 / 6.0,
+        -1.0 / 120.0,
+        1.0 / 5040.0,
+        -1.0 / 362880.0,
+        1.0 / 39916800.0,
+        -1.0 / 6227020800.0,
+        1.0 / 1307674368000.0,
+        -1.0 / 355687428096000.0,
+        1.0 / 121645100408832000.0,
+    ],
+];
 
 /// `hat(v)`, the skew matrix with `hat(v)·w = v × w`:
 /// ```text
@@ -66,39 +109,9 @@ pub fn rodrigues_coefficients_fused<const F: bool>(theta2: f64) -> (f64, f64, f6
     if theta2 <= SERIES_THETA2_MAX {
         // Horner in t = θ² with the reciprocal factorials as constants (multiplications only).
         let t = theta2;
-        const A: [f64; 9] = [
-            1.0,
-            -1.0 / 6.0,
-            1.0 / 120.0,
-            -1.0 / 5040.0,
-            1.0 / 362880.0,
-            -1.0 / 39916800.0,
-            1.0 / 6227020800.0,
-            -1.0 / 1307674368000.0,
-            1.0 / 355687428096000.0,
-        ];
-        const B: [f64; 9] = [
-            1.0 / 2.0,
-            -1.0 / 24.0,
-            1.0 / 720.0,
-            -1.0 / 40320.0,
-            1.0 / 3628800.0,
-            -1.0 / 479001600.0,
-            1.0 / 87178291200.0,
-            -1.0 / 20922789888000.0,
-            1.0 / 6402373705728000.0,
-        ];
-        const C: [f64; 9] = [
-            1.0 / 6.0,
-            -1.0 / 120.0,
-            1.0 / 5040.0,
-            -1.0 / 362880.0,
-            1.0 / 39916800.0,
-            -1.0 / 6227020800.0,
-            1.0 / 1307674368000.0,
-            -1.0 / 355687428096000.0,
-            1.0 / 121645100408832000.0,
-        ];
+        const A: &[f64; 9] = &RODRIGUES_SERIES[0];
+        const B: &[f64; 9] = &RODRIGUES_SERIES[1];
+        const C: &[f64; 9] = &RODRIGUES_SERIES[2];
         // θ ≤ 0.1 (the usual per-element angle): six terms reach 1e-18; up to θ = 1/2 nine.
         // Fixed term counts, so each evaluation unrolls to straight-line FMAs.
         #[inline(always)]
@@ -113,15 +126,15 @@ pub fn rodrigues_coefficients_fused<const F: bool>(theta2: f64) -> (f64, f64, f6
         }
         if t <= 0.01 {
             return (
-                horner::<F, 6>(&A, t),
-                horner::<F, 6>(&B, t),
-                horner::<F, 6>(&C, t),
+                horner::<F, 6>(A, t),
+                horner::<F, 6>(B, t),
+                horner::<F, 6>(C, t),
             );
         }
         (
-            horner::<F, 9>(&A, t),
-            horner::<F, 9>(&B, t),
-            horner::<F, 9>(&C, t),
+            horner::<F, 9>(A, t),
+            horner::<F, 9>(B, t),
+            horner::<F, 9>(C, t),
         )
     } else {
         let theta = theta2.sqrt();

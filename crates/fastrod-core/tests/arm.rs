@@ -43,34 +43,20 @@ fn check_against(arm: &Arm, file: &str) {
             1e-12,
         );
     }
-    let mass = case.array("param_mass");
-    assert_rel(
-        &format!("{file} mass"),
-        arm.mass(),
-        mass.as_slice().unwrap(),
-        1e-12,
-    );
-    let vol = case.array("param_volume");
-    assert_rel(
-        &format!("{file} volume"),
-        arm.volume(),
-        vol.as_slice().unwrap(),
-        1e-12,
-    );
-    let l0 = case.array("param_rest_lengths");
-    assert_rel(
-        &format!("{file} rest_lengths"),
-        arm.rest_lengths(),
-        l0.as_slice().unwrap(),
-        1e-12,
-    );
-    let d0 = case.array("param_rest_voronoi_lengths");
-    assert_rel(
-        &format!("{file} rest_voronoi_lengths"),
-        arm.rest_voronoi_lengths(),
-        d0.as_slice().unwrap(),
-        1e-12,
-    );
+    for (what, ours) in [
+        ("mass", arm.mass()),
+        ("volume", arm.volume()),
+        ("rest_lengths", arm.rest_lengths()),
+        ("rest_voronoi_lengths", arm.rest_voronoi_lengths()),
+    ] {
+        let theirs = case.array(&format!("param_{what}"));
+        assert_rel(
+            &format!("{file} {what}"),
+            ours,
+            theirs.as_slice().unwrap(),
+            1e-12,
+        );
+    }
 }
 
 #[test]

@@ -7,81 +7,23 @@ use fastrod_core::objective::batched::{
     BatchedObjective, BatchedTerms, F32x8, F64x4, LaneScalar, Lanes, LinearPosture,
 };
 use fastrod_core::{
-    Arm, LinearStrainMap, MarkerFrame, Objective, Strain, StrainComponent, Vec3, Workspace, so3,
+    Arm, LinearStrainMap, MarkerFrame, Objective, Strain, StrainComponent, Vec3, Workspace,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-fn random_strain(arm: &Arm, rng: &mut ChaCha8Rng, scale: f64) -> Strain {
-    let n = arm.elements();
-    let mut s = Strain::straight(n);
-    for c in StrainComponent::ALL {
-        let amp = if c.is_curvature() { 10.0 } else { 0.03 };
-        let (a0, a1, w) = (
-            rng.random_range(-amp..amp) * scale,
-            rng.random_range(-amp..amp) * scale,
-            rng.random_range(0.5..3.0),
-        );
-        for i in 0..c.grid_len(n) {
-            let x = i as f64 / c.grid_len(n) as f64;
-            *s.get_mut(c, i) += a0 + a1 * (std::f64::consts::PI * x * w).sin();
-        }
-    }
-    s
-}
+mod common;
 
-fn random_frame(arm: &Arm, strain: &Strain, rng: &mut ChaCha8Rng) -> MarkerFrame {
-    let mut other = strain.clone();
-    for v in other.kappa.iter_mut() {
-        *v += Vec3::new(
-            rng.random_range(-2.0..2.0),
-            rng.random_range(-2.0..2.0),
-            rng.random_range(-2.0..2.0),
-        );
-    }
-    let mut f = MarkerFrame::exact(arm, &other);
-    for (x, r) in f.position.iter_mut().zip(f.lab_from_material.iter_mut()) {
-        *x += Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        ) * 0.004;
-        *r = *r
-            * so3::exp(Vec3::new(
-                rng.random_range(-0.05..0.05),
-                rng.random_range(-0.05..0.05),
-                rng.random_range(-0.05..0.05),
-            ));
-    }
-    f
-}
+use common::{arms, random_frame, random_strain};
 
-/// Each preset, with markers inside elements (one before the first centre), and with all
-/// strains free.
-fn arms() -> Vec<(String, Arm)> {
-    let mut out = Vec::new();
-    for name in ["br2", "octopus"] {
-        let arm = Arm::preset(name).unwrap();
-        let l = arm.length();
-        let inside = arm
-            .with_markers(vec![
-                0.3 * arm.rest_lengths()[0],
-                0.2345 * l,
-                0.5 * l + 0.3 * arm.rest_lengths()[50],
-                0.77 * l,
-                0.9987 * l,
-            ])
-            .unwrap();
-        let mut all_free = arm.spec().clone();
-        all_free.free_strains = fastrod_core::StrainMask::ALL;
-        out.push((name.to_string(), arm.clone()));
-        out.push((format!("{name} markers inside elements"), inside));
-        out.push((
-            format!("{name} all strains free"),
-            Arm::from_spec(all_free).unwrap(),
-        ));
+/// Columns per free component in the tests' maps: 3 when three strains are free (BR2),
+/// else 4.
+fn modes_per_component(arm: &Arm) -> usize {
+    if arm.free_strains().count() == 3 {
+        3
+    } else {
+        4
     }
-    out
 }
 
 /// A PCA-like map (every column changes one free component) or a dense one (every column
@@ -221,12 +163,7 @@ fn batched_lanes_agree_with_the_scalar_objective() {
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     for (name, arm) in arms() {
         for dense in [false, true] {
-            let per = if arm.free_strains().count() == 3 {
-                3
-            } else {
-                4
-            };
-            let map = random_map(&arm, per, dense, &mut rng);
+            let map = random_map(&arm, modes_per_component(&arm), dense, &mut rng);
             let c64 = cases(&arm, &map, 4, &mut rng);
             let c32 = cases(&arm, &map, 8, &mut rng);
             for portable in [false, true] {
@@ -281,12 +218,7 @@ fn linear_posture_matches_apply_and_integrate() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     for (name, arm) in arms() {
         for dense in [false, true] {
-            let per = if arm.free_strains().count() == 3 {
-                3
-            } else {
-                4
-            };
-            let map = random_map(&arm, per, dense, &mut rng);
+            let map = random_map(&arm, modes_per_component(&arm), dense, &mut rng);
             let fused = LinearPosture::new(&arm, &map);
             let mut scratch = fused.scratch();
             let n = arm.elements();

@@ -5,86 +5,14 @@
 use fastrod_core::objective::{marker_residual_jacobian, residuals};
 use fastrod_core::{
     Arm, LinearStrainMap, MarkerFrame, MarkerJacobian, NormalEquations, Objective, Strain,
-    StrainComponent, Vec3, Workspace, so3,
+    StrainComponent, Vec3, Workspace,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Smooth, large, fully 3-D strains: `c0 + c1·sin(π s c2)` per component (curvatures up to
-/// ~25 1/m, shears and stretch of a few per cent), as in `reference/adjoint/adjoint_check.py`.
-fn random_strain(arm: &Arm, rng: &mut ChaCha8Rng, scale: f64) -> Strain {
-    let n = arm.elements();
-    let mut s = Strain::straight(n);
-    for c in StrainComponent::ALL {
-        let amp = if c.is_curvature() { 10.0 } else { 0.03 };
-        let (a0, a1, w) = (
-            rng.random_range(-amp..amp) * scale,
-            rng.random_range(-amp..amp) * scale,
-            rng.random_range(0.5..3.0),
-        );
-        for i in 0..c.grid_len(n) {
-            let x = i as f64 / c.grid_len(n) as f64;
-            *s.get_mut(c, i) += a0 + a1 * (std::f64::consts::PI * x * w).sin();
-        }
-    }
-    s
-}
+mod common;
 
-/// Measured marker poses: those of a perturbed strain plus pose noise.
-fn random_frame(arm: &Arm, strain: &Strain, rng: &mut ChaCha8Rng) -> MarkerFrame {
-    let mut other = strain.clone();
-    for v in other.kappa.iter_mut() {
-        *v += Vec3::new(
-            rng.random_range(-2.0..2.0),
-            rng.random_range(-2.0..2.0),
-            rng.random_range(-2.0..2.0),
-        );
-    }
-    let mut f = MarkerFrame::exact(arm, &other);
-    for (x, r) in f.position.iter_mut().zip(f.lab_from_material.iter_mut()) {
-        *x += Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        ) * 0.004;
-        *r = *r
-            * so3::exp(Vec3::new(
-                rng.random_range(-0.05..0.05),
-                rng.random_range(-0.05..0.05),
-                rng.random_range(-0.05..0.05),
-            ));
-    }
-    f
-}
-
-/// The arms under test: each preset as it is, with markers moved inside elements (one
-/// before the first element centre, others between centres and off the nodes), and with
-/// all strains free.
-fn arms() -> Vec<(String, Arm)> {
-    let mut out = Vec::new();
-    for name in ["br2", "octopus"] {
-        let arm = Arm::preset(name).unwrap();
-        let l = arm.length();
-        let inside = arm
-            .with_markers(vec![
-                0.3 * arm.rest_lengths()[0],
-                0.2345 * l,
-                0.5 * l + 0.3 * arm.rest_lengths()[50],
-                0.77 * l,
-                0.9987 * l,
-            ])
-            .unwrap();
-        let mut all_free = arm.spec().clone();
-        all_free.free_strains = fastrod_core::StrainMask::ALL;
-        out.push((name.to_string(), arm.clone()));
-        out.push((format!("{name} markers inside elements"), inside));
-        out.push((
-            format!("{name} all strains free"),
-            Arm::from_spec(all_free).unwrap(),
-        ));
-    }
-    out
-}
+use common::{arms, random_frame, random_strain};
 
 fn flatten(s: &Strain) -> Vec<f64> {
     s.kappa.iter().chain(&s.nu).flat_map(|v| v.0).collect()

@@ -149,6 +149,19 @@ fn max_frame_error(a: &Posture, b: &Posture) -> (f64, f64) {
     (a.max_position_diff(b), a.max_director_diff(b))
 }
 
+/// The position and director errors of the round trip posture → strains → posture
+/// (`strain` is the buffer for the strains).
+fn round_trip_error(arm: &Arm, theirs: &Posture, strain: &mut Strain) -> (f64, f64) {
+    strain_of_posture_into(arm, theirs, strain);
+    let ours = integrate(arm, strain);
+    max_frame_error(&ours, theirs)
+}
+
+/// The larger of each error.
+fn worse(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    (a.0.max(b.0), a.1.max(b.1))
+}
+
 /// PyElastica's own strains of a static state, integrated from its base pose, give back its
 /// node positions and directors.
 #[test]
@@ -201,10 +214,7 @@ fn posture_strain_posture_round_trip_is_exact() {
             *r = so3::orthonormalize(r);
         }
         let arm = with_base_of(&br2, &theirs);
-        strain_of_posture_into(&arm, &theirs, &mut strain);
-        let ours = integrate(&arm, &strain);
-        let (ex, ed) = max_frame_error(&ours, &theirs);
-        worst = (worst.0.max(ex), worst.1.max(ed));
+        worst = worse(worst, round_trip_error(&arm, &theirs, &mut strain));
     }
     assert!(
         worst.0 < 1e-12 && worst.1 < 1e-12,
@@ -218,10 +228,7 @@ fn posture_strain_posture_round_trip_is_exact() {
     for t in 0..x.shape()[0] {
         let theirs = posture_from(&x, &q, &[t]);
         let arm = ref_rod(theirs.position[0], theirs.lab_from_material[0]);
-        strain_of_posture_into(&arm, &theirs, &mut strain);
-        let ours = integrate(&arm, &strain);
-        let (ex, ed) = max_frame_error(&ours, &theirs);
-        worst = (worst.0.max(ex), worst.1.max(ed));
+        worst = worse(worst, round_trip_error(&arm, &theirs, &mut strain));
     }
     assert!(
         worst.0 < 1e-12 && worst.1 < 1e-12,

@@ -145,10 +145,8 @@ impl StrainDataset {
         let npz = NpzIn::open(path)?;
         let arm = resolve_arm(&npz, arm)?;
         let n = arm.elements();
-        let time = npz.f64("time", "")?;
+        let time = npz.f64_vector("time", "", "(T)")?;
         let t = time.len();
-        npz.expect_shape("time", &time, &[t], "(T)")?;
-        npz.expect_finite("time", &time)?;
         let run = if npz.has("run") {
             let r = npz.i64("run", "")?;
             npz.expect_shape("run", &r, &[t], "(T)")?;
@@ -157,19 +155,15 @@ impl StrainDataset {
             vec![0; t]
         };
         let kappa = npz.f64("kappa", "")?;
-        npz.expect_shape("kappa", &kappa, &[t, 3, n - 1], "(T, 3, n−1)")?;
-        npz.expect_finite("kappa", &kappa)?;
+        npz.expect_shape_finite("kappa", &kappa, &[t, 3, n - 1], "(T, 3, n−1)")?;
         let nu = npz.f64("nu", if npz.has("sigma") { "; this looks like PyElastica's layout (`sigma`): import it with `import_pyelastica`" } else { "" })?;
-        npz.expect_shape("nu", &nu, &[t, 3, n], "(T, 3, n)")?;
-        npz.expect_finite("nu", &nu)?;
+        npz.expect_shape_finite("nu", &nu, &[t, 3, n], "(T, 3, n)")?;
         let postures = match (npz.has("position"), npz.has("director")) {
             (true, true) => {
                 let x = npz.f64("position", "")?;
-                npz.expect_shape("position", &x, &[t, 3, n + 1], "(T, 3, n+1)")?;
-                npz.expect_finite("position", &x)?;
+                npz.expect_shape_finite("position", &x, &[t, 3, n + 1], "(T, 3, n+1)")?;
                 let d = npz.f64("director", "")?;
-                npz.expect_shape("director", &d, &[t, 3, 3, n], "(T, 3, 3, n)")?;
-                npz.expect_finite("director", &d)?;
+                npz.expect_shape_finite("director", &d, &[t, 3, 3, n], "(T, 3, 3, n)")?;
                 Some((x, d))
             }
             (false, false) => None,
@@ -228,11 +222,9 @@ impl StrainDataset {
         if npz.has("position") && npz.has("director") {
             let x = lead(npz.f64("position", "")?, 2);
             let t = x.shape()[0];
-            npz.expect_shape("position", &x, &[t, 3, n + 1], "(T, 3, n+1)")?;
-            npz.expect_finite("position", &x)?;
+            npz.expect_shape_finite("position", &x, &[t, 3, n + 1], "(T, 3, n+1)")?;
             let d = lead(npz.f64("director", "")?, 3);
-            npz.expect_shape("director", &d, &[t, 3, 3, n], "(T, 3, 3, n)")?;
-            npz.expect_finite("director", &d)?;
+            npz.expect_shape_finite("director", &d, &[t, 3, 3, n], "(T, 3, 3, n)")?;
             let time = import_time(&npz, t)?;
             for (i, &ti) in time.iter().enumerate() {
                 ds.push_posture(ti, run, posture_at(&x, &d, i));
@@ -246,8 +238,7 @@ impl StrainDataset {
                 2,
             );
             let t = k.shape()[0];
-            npz.expect_shape("kappa", &k, &[t, 3, n - 1], "(T, 3, n−1)")?;
-            npz.expect_finite("kappa", &k)?;
+            npz.expect_shape_finite("kappa", &k, &[t, 3, n - 1], "(T, 3, n−1)")?;
             let mut s = lead(
                 npz.f64(
                     "sigma",
@@ -255,8 +246,7 @@ impl StrainDataset {
                 )?,
                 2,
             );
-            npz.expect_shape("sigma", &s, &[t, 3, n], "(T, 3, n)")?;
-            npz.expect_finite("sigma", &s)?;
+            npz.expect_shape_finite("sigma", &s, &[t, 3, n], "(T, 3, n)")?;
             s.index_axis_mut(ndarray::Axis(1), 2)
                 .mapv_inplace(|v| v + 1.0);
             let time = import_time(&npz, t)?;

@@ -206,6 +206,34 @@ impl NpzIn {
         Ok(())
     }
 
+    /// The schema check of a numeric array: [`expect_shape`](Self::expect_shape), then
+    /// [`expect_finite`](Self::expect_finite).
+    ///
+    /// # Errors
+    /// [`IoError::Shape`] or [`IoError::NonFinite`].
+    pub fn expect_shape_finite(
+        &self,
+        name: &str,
+        a: &ArrayD<f64>,
+        expected: &[usize],
+        names: &str,
+    ) -> Result<(), IoError> {
+        self.expect_shape(name, a, expected, names)?;
+        self.expect_finite(name, a)
+    }
+
+    /// Array `name` as a finite `f64` vector of any length (its length sets the axis
+    /// `names`, e.g. `"(T)"`); `hint` as in [`f64`](Self::f64).
+    ///
+    /// # Errors
+    /// [`IoError::MissingArray`], [`IoError::DType`], [`IoError::Shape`] (not 1-D) or
+    /// [`IoError::NonFinite`].
+    pub fn f64_vector(&self, name: &str, hint: &str, names: &str) -> Result<ArrayD<f64>, IoError> {
+        let a = self.f64(name, hint)?;
+        self.expect_shape_finite(name, &a, &[a.len()], names)?;
+        Ok(a)
+    }
+
     /// Checks that every value of `a` is finite; frames are the first axis.
     ///
     /// # Errors

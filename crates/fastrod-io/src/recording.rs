@@ -182,17 +182,14 @@ impl MarkerRecording {
     pub fn read_npz(path: &Path) -> Result<MarkerRecording, IoError> {
         let npz = NpzIn::open(path)?;
         let p = npz.path().to_string();
-        let time = npz.f64("time", "")?;
+        let time = npz.f64_vector("time", "", "(T)")?;
         let t = time.len();
-        npz.expect_shape("time", &time, &[t], "(T)")?;
-        npz.expect_finite("time", &time)?;
-        let s = npz.f64(
+        let s = npz.f64_vector(
             "marker_s",
             "; record the markers' arc lengths along the arm",
+            "(M)",
         )?;
         let m = s.len();
-        npz.expect_shape("marker_s", &s, &[m], "(M)")?;
-        npz.expect_finite("marker_s", &s)?;
         let marker_s: Vec<f64> = s.iter().copied().collect();
         if let Some(i) =
             (0..m).find(|&i| marker_s[i] <= 0.0 || (i > 0 && marker_s[i] <= marker_s[i - 1]))

@@ -178,6 +178,12 @@ fn write_npz_with_python(path: &std::path::Path, code: &str) -> bool {
     matches!(status, Ok(s) if s.success())
 }
 
+/// The message of reading `rec` back after writing it to `path` (which must fail).
+fn read_error(rec: &MarkerRecording, path: &std::path::Path) -> String {
+    rec.write_npz(path).unwrap();
+    MarkerRecording::read_npz(path).unwrap_err().to_string()
+}
+
 #[test]
 fn bad_recordings_name_the_array_and_frame() {
     let dir = tempfile::tempdir().unwrap();
@@ -188,8 +194,7 @@ fn bad_recordings_name_the_array_and_frame() {
     // NaN in a valid marker
     let mut bad = rec.clone();
     bad.frames[2].position[0] = Vec3::new(0.0, f64::NAN, 0.0);
-    bad.write_npz(&path).unwrap();
-    let err = MarkerRecording::read_npz(&path).unwrap_err().to_string();
+    let err = read_error(&bad, &path);
     assert!(
         err.contains("frame 2") && err.contains("marker 0") && err.contains("NaN"),
         "{err}"
@@ -198,8 +203,7 @@ fn bad_recordings_name_the_array_and_frame() {
     // directors that are not a rotation
     let mut bad = rec.clone();
     bad.frames[0].lab_from_material[2].0[0][0] += 1e-3;
-    bad.write_npz(&path).unwrap();
-    let err = MarkerRecording::read_npz(&path).unwrap_err().to_string();
+    let err = read_error(&bad, &path);
     assert!(
         err.contains("frame 0") && err.contains("marker 2") && err.contains("orthonormal"),
         "{err}"
@@ -208,8 +212,7 @@ fn bad_recordings_name_the_array_and_frame() {
     // unsorted marker arc lengths
     let mut bad = rec.clone();
     bad.marker_s = vec![0.2, 0.1, 0.288];
-    bad.write_npz(&path).unwrap();
-    let err = MarkerRecording::read_npz(&path).unwrap_err().to_string();
+    let err = read_error(&bad, &path);
     assert!(err.contains("marker_s[1]"), "{err}");
 
     // a truncated file

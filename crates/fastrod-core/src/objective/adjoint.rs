@@ -58,14 +58,16 @@ impl Objective {
         ws: &mut Workspace,
         gradient: &mut [f64],
     ) -> ObjectiveTerms {
-        let mut strain = std::mem::take(&mut ws.strain);
-        let mut grad = std::mem::take(&mut ws.gradient);
-        map.apply_into(coefficients, &mut strain);
-        let terms = self.value_and_gradient(arm, &strain, frame, ws, &mut grad);
-        map.pull_back(&grad, gradient);
-        ws.strain = strain;
-        ws.gradient = grad;
-        terms
+        ws.with_strain(
+            |s| map.apply_into(coefficients, s),
+            |strain, ws| {
+                let mut grad = std::mem::take(&mut ws.gradient);
+                let terms = self.value_and_gradient(arm, strain, frame, ws, &mut grad);
+                map.pull_back(&grad, gradient);
+                ws.gradient = grad;
+                terms
+            },
+        )
     }
 
     /// `J(ε̄ + A·c)` through a linear strain map (uses `ws.strain`).
@@ -80,11 +82,10 @@ impl Objective {
         frame: &MarkerFrame,
         ws: &mut Workspace,
     ) -> ObjectiveTerms {
-        let mut strain = std::mem::take(&mut ws.strain);
-        map.apply_into(coefficients, &mut strain);
-        let terms = self.value(arm, &strain, frame, ws);
-        ws.strain = strain;
-        terms
+        ws.with_strain(
+            |s| map.apply_into(coefficients, s),
+            |strain, ws| self.value(arm, strain, frame, ws),
+        )
     }
 }
 

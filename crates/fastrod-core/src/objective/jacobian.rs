@@ -125,11 +125,13 @@ impl Objective {
         ws: &mut Workspace,
         jacobian: &mut MarkerJacobian,
     ) {
-        let mut strain = std::mem::take(&mut ws.strain);
-        apply_map_into(map, coefficients, &mut strain);
-        forward(arm, &strain, ws, true);
-        tangent_sweep(arm, map, ws, jacobian);
-        ws.strain = strain;
+        ws.with_strain(
+            |s| apply_map_into(map, coefficients, s),
+            |strain, ws| {
+                forward(arm, strain, ws, true);
+                tangent_sweep(arm, map, ws, jacobian);
+            },
+        );
     }
 
     /// `J`, the exact gradient `∂J/∂c` and the Gauss–Newton matrix at `c`, in one forward
@@ -176,32 +178,10 @@ impl Objective {
         ws: &mut Workspace,
         out: &mut NormalEquations,
     ) -> ObjectiveTerms {
-        let p = map.parameters();
-        assert_eq!(energy.linear.len(), p, "energy quadratic of another map");
-        assert_eq!(
-            out.gradient.len(),
-            p,
-            "normal-equation buffer for another p"
-        );
-        if let Some(w) = weights {
-            assert_eq!(w.len(), frame.len(), "one weight per marker");
-        }
-        let mut strain = std::mem::take(&mut ws.strain);
-        apply_map_into(map, coefficients, &mut strain);
-        forward(arm, &strain, ws, true);
-        let terms = self.terms(arm, &strain, frame, ws, true);
-        tangent_sweep(arm, map, ws, &mut out.jacobian);
-        ws.strain = strain;
-        let rotating = hull(&[0, 1, 2].map(|a| map.span(StrainComponent::ALL[a])));
-        let input = Assembly {
-            objective: self,
-            energy,
-            coefficients,
-            frame,
-            weights,
-            rotating,
-        };
-        assemble(&input, ws, out);
+        // sizes first, before the forward pass (the prepared call checks them again)
+        check_normal_equation_sizes(map, energy, frame, weights, out);
+        let terms = self.value_coefficients_prepared(arm, map, coefficients, frame, ws);
+        self.normal_equations_prepared(arm, map, energy, coefficients, frame, weights, ws, out);
         terms
     }
 }
@@ -223,12 +203,13 @@ impl Objective {
         frame: &MarkerFrame,
         ws: &mut Workspace,
     ) -> ObjectiveTerms {
-        let mut strain = std::mem::take(&mut ws.strain);
-        apply_map_into(map, coefficients, &mut strain);
-        forward(arm, &strain, ws, true);
-        let terms = self.terms(arm, &strain, frame, ws, true);
-        ws.strain = strain;
-        terms
+        ws.with_strain(
+            |s| apply_map_into(map, coefficients, s),
+            |strain, ws| {
+                forward(arm, strain, ws, true);
+                self.terms(arm, strain, frame, ws, true)
+            },
+        )
     }
 
     /// [`normal_equations_weighted`](Self::normal_equations_weighted) at the point of the
@@ -252,16 +233,7 @@ impl Objective {
         ws: &mut Workspace,
         out: &mut NormalEquations,
     ) {
-        let p = map.parameters();
-        assert_eq!(energy.linear.len(), p, "energy quadratic of another map");
-        assert_eq!(
-            out.gradient.len(),
-            p,
-            "normal-equation buffer for another p"
-        );
-        if let Some(w) = weights {
-            assert_eq!(w.len(), frame.len(), "one weight per marker");
-        }
+        check_normal_equation_sizes(map, energy, frame, weights, out);
         tangent_sweep(arm, map, ws, &mut out.jacobian);
         let rotating = hull(&[0, 1, 2].map(|a| map.span(StrainComponent::ALL[a])));
         let input = Assembly {
@@ -273,6 +245,31 @@ impl Objective {
             rotating,
         };
         assemble(&input, ws, out);
+    }
+}
+
+/// The size checks of the normal-equation entry points: the energy quadratic and the
+/// buffer `out` belong to this map's `p`, and `weights` (when given) has one entry per
+/// marker.
+///
+/// # Panics
+/// If any of them differ.
+fn check_normal_equation_sizes(
+    map: &LinearStrainMap,
+    energy: &EnergyQuadratic,
+    frame: &MarkerFrame,
+    weights: Option<&[f64]>,
+    out: &NormalEquations,
+) {
+    let p = map.parameters();
+    assert_eq!(energy.linear.len(), p, "energy quadratic of another map");
+    assert_eq!(
+        out.gradient.len(),
+        p,
+        "normal-equation buffer for another p"
+    );
+    if let Some(w) = weights {
+        assert_eq!(w.len(), frame.len(), "one weight per marker");
     }
 }
 

@@ -97,6 +97,22 @@ impl Workspace {
             tangent: Vec::new(),
         }
     }
+
+    /// Runs `f` on the strains that `fill` writes into the buffer [`strain`](Self::strain),
+    /// lent out while `f` runs (so that `f` can use the rest of the workspace) and put back
+    /// after: the evaluation of a parametrised strain, e.g. `ε = ε̄ + A·c`. Allocation-free.
+    #[inline]
+    pub(crate) fn with_strain<R>(
+        &mut self,
+        fill: impl FnOnce(&mut Strain),
+        f: impl FnOnce(&Strain, &mut Workspace) -> R,
+    ) -> R {
+        let mut strain = std::mem::take(&mut self.strain);
+        fill(&mut strain);
+        let out = f(&strain, self);
+        self.strain = strain;
+        out
+    }
 }
 
 impl Objective {

@@ -1,12 +1,17 @@
-//! Helpers shared by the integration tests: reading the PyElastica reference cases.
+//! Helpers shared by the integration tests: reading the PyElastica reference cases, and
+//! the seeded random strains, marker frames and arms of the gradient and batched tests.
 #![allow(dead_code)]
 
 use std::path::PathBuf;
 
 use fastrod_core::arm::{ArmSpec, BaseSpec, CrossSectionSpec, MarkersSpec, MaterialSpec};
-use fastrod_core::{Arm, Mat3, Posture, Strain, StrainMask, Vec3};
+use fastrod_core::{
+    Arm, MarkerFrame, Mat3, Posture, Strain, StrainComponent, StrainMask, Vec3, so3,
+};
 use ndarray::{ArrayD, IxDyn};
 use ndarray_npy::NpzReader;
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
 
 pub fn data_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -52,13 +57,16 @@ impl Case {
     }
 }
 
+/// `a[lead…, idx…]`: entry `idx` of the frame that `lead` indexes.
+fn at_frame(a: &ArrayD<f64>, lead: &[usize], idx: &[usize]) -> f64 {
+    let mut full = lead.to_vec();
+    full.extend_from_slice(idx);
+    a[IxDyn(&full)]
+}
+
 /// Posture from PyElastica arrays; `lead` indexes leading axes (frames).
 pub fn posture_from(x: &ArrayD<f64>, q: &ArrayD<f64>, lead: &[usize]) -> Posture {
-    let at = |a: &ArrayD<f64>, idx: &[usize]| {
-        let mut full = lead.to_vec();
-        full.extend_from_slice(idx);
-        a[IxDyn(&full)]
-    };
+    let at = |a: &ArrayD<f64>, idx: &[usize]| at_frame(a, lead, idx);
     let nn = x.shape()[lead.len() + 1];
     let n = nn - 1;
     let position = (0..nn)
@@ -83,11 +91,7 @@ pub fn posture_from(x: &ArrayD<f64>, q: &ArrayD<f64>, lead: &[usize]) -> Posture
 }
 
 pub fn strain_from(k: &ArrayD<f64>, s: &ArrayD<f64>, lead: &[usize]) -> Strain {
-    let at = |a: &ArrayD<f64>, idx: &[usize]| {
-        let mut full = lead.to_vec();
-        full.extend_from_slice(idx);
-        a[IxDyn(&full)]
-    };
+    let at = |a: &ArrayD<f64>, idx: &[usize]| at_frame(a, lead, idx);
     let n = s.shape()[lead.len() + 1];
     Strain {
         kappa: (0..n - 1)
@@ -142,4 +146,80 @@ pub fn with_base_of(arm: &Arm, posture: &Posture) -> Arm {
         d3: r0.column(2),
     };
     Arm::from_spec(spec).expect("valid arm")
+}
+
+/// Smooth, large, fully 3-D strains: `c0 + c1·sin(π s c2)` per component (curvatures up to
+/// ~25 1/m, shears and stretch of a few per cent), as in `reference/adjoint/adjoint_check.py`.
+pub fn random_strain(arm: &Arm, rng: &mut ChaCha8Rng, scale: f64) -> Strain {
+    let n = arm.elements();
+    let mut s = Strain::straight(n);
+    for c in StrainComponent::ALL {
+        let amp = if c.is_curvature() { 10.0 } else { 0.03 };
+        let (a0, a1, w) = (
+            rng.random_range(-amp..amp) * scale,
+            rng.random_range(-amp..amp) * scale,
+            rng.random_range(0.5..3.0),
+        );
+        for i in 0..c.grid_len(n) {
+            let x = i as f64 / c.grid_len(n) as f64;
+            *s.get_mut(c, i) += a0 + a1 * (std::f64::consts::PI * x * w).sin();
+        }
+    }
+    s
+}
+
+/// Measured marker poses: those of a perturbed strain plus pose noise.
+pub fn random_frame(arm: &Arm, strain: &Strain, rng: &mut ChaCha8Rng) -> MarkerFrame {
+    let mut other = strain.clone();
+    for v in other.kappa.iter_mut() {
+        *v += Vec3::new(
+            rng.random_range(-2.0..2.0),
+            rng.random_range(-2.0..2.0),
+            rng.random_range(-2.0..2.0),
+        );
+    }
+    let mut f = MarkerFrame::exact(arm, &other);
+    for (x, r) in f.position.iter_mut().zip(f.lab_from_material.iter_mut()) {
+        *x += Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ) * 0.004;
+        *r = *r
+            * so3::exp(Vec3::new(
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(-0.05..0.05),
+            ));
+    }
+    f
+}
+
+/// The arms under test: each preset as it is, with markers moved inside elements (one
+/// before the first element centre, others between centres and off the nodes), and with
+/// all strains free.
+pub fn arms() -> Vec<(String, Arm)> {
+    let mut out = Vec::new();
+    for name in ["br2", "octopus"] {
+        let arm = Arm::preset(name).unwrap();
+        let l = arm.length();
+        let inside = arm
+            .with_markers(vec![
+                0.3 * arm.rest_lengths()[0],
+                0.2345 * l,
+                0.5 * l + 0.3 * arm.rest_lengths()[50],
+                0.77 * l,
+                0.9987 * l,
+            ])
+            .unwrap();
+        let mut all_free = arm.spec().clone();
+        all_free.free_strains = StrainMask::ALL;
+        out.push((name.to_string(), arm.clone()));
+        out.push((format!("{name} markers inside elements"), inside));
+        out.push((
+            format!("{name} all strains free"),
+            Arm::from_spec(all_free).unwrap(),
+        ));
+    }
+    out
 }

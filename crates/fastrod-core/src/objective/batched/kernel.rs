@@ -14,44 +14,15 @@ use crate::so3;
 /// The scalar of a compute type.
 type Scalar<C> = <<C as Compute>::Store as Lanes>::Scalar;
 
-/// Taylor coefficients of `a = sin θ/θ`, `b = (1 − cos θ)/θ²`, `c = (θ − sin θ)/θ³` in
-/// `t = θ²` (those of `so3::rodrigues_coefficients`).
-const SERIES: [[f64; 9]; 3] = [
-    [
-        1.0,
-        -1.0 / 6.0,
-        1.0 / 120.0,
-        -1.0 / 5040.0,
-        1.0 / 362880.0,
-        -1.0 / 39916800.0,
-        1.0 / 6227020800.0,
-        -1.0 / 1307674368000.0,
-        1.0 / 355687428096000.0,
-    ],
-    [
-        1.0 / 2.0,
-        -1.0 / 24.0,
-        1.0 / 720.0,
-        -1.0 / 40320.0,
-        1.0 / 3628800.0,
-        -1.0 / 479001600.0,
-        1.0 / 87178291200.0,
-        -1.0 / 20922789888000.0,
-        1.0 / 6402373705728000.0,
-    ],
-    [
-        1.0 / 6.0,
-        -1.0 / 120.0,
-        1.0 / 5040.0,
-        -1.0 / 362880.0,
-        1.0 / 39916800.0,
-        -1.0 / 6227020800.0,
-        1.0 / 1307674368000.0,
-        -1.0 / 355687428096000.0,
-        1.0 / 121645100408832000.0,
-    ],
-];
+// The Rodrigues coefficients and `Exp` below are those of `so3` (the same series table,
+// `so3::RODRIGUES_SERIES`, and the same formulas), written again over `Compute`: here one
+// branch serves all lanes of a register (on the largest `θ²` of the lanes), the term
+// count follows the lane precision (`LaneScalar::SERIES_TERMS`, fewer for `f32`), and
+// every operation is a lane-wide FMA the vectoriser keeps in AVX registers. The scalar
+// `so3` versions branch per angle on `f64`; calling them lane by lane would serialise the
+// kernel (the libm path below does so, for correctness only).
 
+/// Horner's rule for the first `N` terms of a series in `t`, lane-wide.
 #[inline(always)]
 fn horner<C: Compute, const N: usize>(k: &[f64; 9], t: C) -> C {
     let mut v = C::splat_f64(k[N - 1]);
@@ -66,13 +37,13 @@ fn horner<C: Compute, const N: usize>(k: &[f64; 9], t: C) -> C {
 #[inline(always)]
 fn series<C: Compute, const N: usize, const WANT_C: bool>(t: C) -> V3<C> {
     let c = if WANT_C {
-        horner::<C, N>(&SERIES[2], t)
+        horner::<C, N>(&so3::RODRIGUES_SERIES[2], t)
     } else {
         C::zero()
     };
     [
-        horner::<C, N>(&SERIES[0], t),
-        horner::<C, N>(&SERIES[1], t),
+        horner::<C, N>(&so3::RODRIGUES_SERIES[0], t),
+        horner::<C, N>(&so3::RODRIGUES_SERIES[1], t),
         c,
     ]
 }
@@ -88,7 +59,7 @@ fn series<C: Compute, const N: usize, const WANT_C: bool>(t: C) -> V3<C> {
 #[inline(always)]
 pub(crate) fn rodrigues<C: Compute, const WANT_C: bool>(t: C) -> V3<C> {
     let max = t.max_lane();
-    if max <= 0.25 {
+    if max <= so3::SERIES_THETA2_MAX {
         let terms = Scalar::<C>::SERIES_TERMS[usize::from(max > 0.01)];
         return match terms {
             3 => series::<C, 3, WANT_C>(t),
@@ -118,6 +89,7 @@ fn rodrigues_lanewise<V: Lanes>(t: V) -> V3<V> {
 /// ```text
 /// Exp(φ) = cos θ·I + a·hat(φ) + b·φφᵀ,   cos θ = 1 − b·θ²
 /// ```
+/// (`so3::exp`'s formula, lane-wide: see the note on [`rodrigues`]).
 #[inline(always)]
 pub(crate) fn exp_matrix<C: Compute>(phi: V3<C>, theta2: C, a: C, b: C) -> M3<C> {
     let [x, y, z] = phi;
