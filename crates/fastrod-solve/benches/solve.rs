@@ -6,12 +6,17 @@
 use std::hint::black_box;
 use std::time::Duration;
 
+use common::{HELD_OUT_NOISE, small_model};
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use fastrod_core::{Arm, MarkerNoise};
+use fastrod_core::Arm;
 use fastrod_io::{MarkerRecording, StrainDataset};
 use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
-use fastrod_learn::{BasisOptions, Model, SampleOptions, StrainBasis, TrainOptions, sample, train};
+use fastrod_learn::{BasisOptions, Model, StrainBasis};
 use fastrod_solve::{Basis, BasisLm, FbOptions, ForwardBackward, FullLm, LmOptions, Refiner};
+
+// the fixtures of the integration tests (the model trained as theirs are)
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 struct Case {
     name: String,
@@ -20,44 +25,11 @@ struct Case {
     recording: MarkerRecording,
 }
 
-fn model(basis: &StrainBasis, count: usize, epochs: usize) -> Model {
-    let set = sample(
-        basis,
-        &SampleOptions {
-            count,
-            seed: 1,
-            noise: MarkerNoise {
-                position: 0.005,
-                angle: 0.01,
-            },
-            ..SampleOptions::default()
-        },
-    )
-    .unwrap();
-    train(
-        &set,
-        &TrainOptions {
-            epochs,
-            learning_rate: 3e-3,
-            ..TrainOptions::default()
-        },
-    )
-    .unwrap()
-    .model
-}
-
 fn case(name: &str, data: StrainDataset, held: StrainDataset, count: usize, epochs: usize) -> Case {
     let arm = data.arm.clone();
     let basis = StrainBasis::fit_dataset(&data, &BasisOptions::for_arm(&arm)).unwrap();
-    let model = model(&basis, count, epochs);
-    let recording = MarkerRecording::from_dataset(
-        &held,
-        &MarkerNoise {
-            position: 0.005,
-            angle: 0.01,
-        },
-        7,
-    );
+    let model = small_model(&basis, count, epochs);
+    let recording = MarkerRecording::from_dataset(&held, &HELD_OUT_NOISE, 7);
     Case {
         name: format!("{name}_p{}", basis.parameters()),
         basis: Basis::new(&arm, basis.map()).unwrap(),

@@ -9,7 +9,7 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use fastrod_core::{MarkerFrame, Posture, Strain};
+use fastrod_core::MarkerFrame;
 use fastrod_io::plot::{BoxPlot, Figure, Panel};
 use fastrod_io::{GroundTruth, MarkerRecording, ReconstructedFrame, Reconstruction};
 
@@ -17,8 +17,8 @@ use crate::error::{SolveError, check_option};
 use crate::fb::FbOptions;
 use crate::lm::LmOptions;
 use crate::pipeline::{
-    FrameSolver, Inputs, ReconstructOptions, Setup, SolverKind, at_frame, check_recording,
-    resolve_basis,
+    FrameSolver, Inputs, ReconstructOptions, Setup, SolverKind, at_frame, blank_frame,
+    check_recording, resolve_basis,
 };
 use crate::stats::{Summary, format_seconds};
 
@@ -276,17 +276,7 @@ fn run_solver(
     let arm = setup.arm;
     let n = arm.elements();
     let p = setup.parameters();
-    let blank = || ReconstructedFrame {
-        posture: Posture::new(n),
-        strain: Strain::straight(n),
-        coefficients: vec![0.0; p],
-        objective: f64::NAN,
-        error: f64::NAN,
-        normalized_loss: f64::NAN,
-        latency_s: 0.0,
-        iterations: 0,
-        flagged: false,
-    };
+    let blank = || blank_frame(n, p);
     let mut engine = FrameSolver::new(setup)?;
     let mut scratch = blank();
     let mut covariance = vec![0.0; if setup.covariance() { p * p } else { 0 }];

@@ -45,6 +45,7 @@ use fastrod_core::{
 };
 
 use crate::error::{SolveError, check_option};
+use crate::input::{check_fit_frame, check_strain, diverged_at_start, hold_fixed_at_rest};
 
 /// Settings of the FB baseline.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,41 +205,20 @@ impl<'a> ForwardBackward<'a> {
         strain: &mut Strain,
     ) -> Result<FbReport, SolveError> {
         let arm = self.arm;
-        let n = arm.elements();
-        if strain.elements() != n || strain.kappa.len() + 1 != n {
-            return Err(SolveError::Size {
-                what: "the strain field",
-                expected: n,
-                got: strain.elements(),
-            });
-        }
-        frame
-            .check_for(arm)
-            .map_err(|source| SolveError::Frame { frame: 0, source })?;
-        if frame.valid_count() == 0 {
-            return Err(SolveError::NoValidMarkers { frame: 0 });
-        }
-        let free = arm.free_strains();
-        for c in StrainComponent::ALL {
-            if !free.contains(c) {
-                for i in 0..c.grid_len(n) {
-                    *strain.get_mut(c, i) = arm.rest_strain().get(c, i);
-                }
-            }
-        }
+        check_strain(strain, arm.elements())?;
+        check_fit_frame(frame, arm)?;
+        hold_fixed_at_rest(arm, strain);
         let opts = self.options;
         let mut terms =
             self.objective
                 .value_and_gradient(arm, strain, frame, &mut self.ws, &mut self.gradient);
         let start = terms.value;
         if !start.is_finite() {
-            return Err(SolveError::Diverged {
-                solver: "fb",
-                iteration: 0,
-                objective: start,
+            return Err(diverged_at_start(
+                "fb",
                 start,
-                advice: "J is not finite at the starting strains; check the start",
-            });
+                "J is not finite at the starting strains; check the start",
+            ));
         }
         let mut previous = start;
         let mut iterations = 0;

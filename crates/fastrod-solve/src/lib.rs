@@ -47,6 +47,7 @@ mod bench;
 pub mod cholesky;
 mod error;
 mod fb;
+mod input;
 mod lm;
 mod model;
 mod pipeline;

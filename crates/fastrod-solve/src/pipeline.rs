@@ -268,19 +268,7 @@ pub fn reconstruct(
     let n = arm.elements();
     let p = setup.parameters();
     let want_covariance = setup.covariance();
-    let mut frames: Vec<ReconstructedFrame> = (0..t)
-        .map(|_| ReconstructedFrame {
-            posture: Posture::new(n),
-            strain: Strain::straight(n),
-            coefficients: vec![0.0; p],
-            objective: f64::NAN,
-            error: f64::NAN,
-            normalized_loss: f64::NAN,
-            latency_s: 0.0,
-            iterations: 0,
-            flagged: false,
-        })
-        .collect();
+    let mut frames: Vec<ReconstructedFrame> = (0..t).map(|_| blank_frame(n, p)).collect();
     let mut covariance: Vec<Vec<f64>> = (0..t)
         .map(|_| {
             if want_covariance {
@@ -401,6 +389,22 @@ pub(crate) fn resolve_basis<'a>(
         solver: solver.name(),
         needs: "a basis (--basis basis.npz, or a model with --model)",
     })
+}
+
+/// A frame not solved yet, on the grid of `n` elements with `p` coefficients: the straight
+/// rod, zero coefficients, NaN objective and errors.
+pub(crate) fn blank_frame(n: usize, p: usize) -> ReconstructedFrame {
+    ReconstructedFrame {
+        posture: Posture::new(n),
+        strain: Strain::straight(n),
+        coefficients: vec![0.0; p],
+        objective: f64::NAN,
+        error: f64::NAN,
+        normalized_loss: f64::NAN,
+        latency_s: 0.0,
+        iterations: 0,
+        flagged: false,
+    }
 }
 
 /// Maps a single-frame error onto frame `t` of a recording.

@@ -14,6 +14,7 @@ use fastrod_core::{
 };
 
 use crate::error::SolveError;
+use crate::input::{check_coefficients, check_fit_frame};
 use crate::lm::{Basis, BasisLm, LmOptions, LmReport};
 
 /// A source of starting coefficients in a basis: a trained network (`fastrod-learn`'s
@@ -160,20 +161,8 @@ impl<'b> Refiner<'b> {
         coefficients: &mut [f64],
     ) -> Result<RefineReport, SolveError> {
         let arm = self.basis.arm();
-        let p = self.basis.parameters();
-        if coefficients.len() != p {
-            return Err(SolveError::Size {
-                what: "the coefficient buffer",
-                expected: p,
-                got: coefficients.len(),
-            });
-        }
-        frame
-            .check_for(arm)
-            .map_err(|source| SolveError::Frame { frame: 0, source })?;
-        if frame.valid_count() == 0 {
-            return Err(SolveError::NoValidMarkers { frame: 0 });
-        }
+        check_coefficients(coefficients, self.basis.parameters())?;
+        check_fit_frame(frame, arm)?;
         let mut filled = 0;
         let input = if frame.valid_count() == frame.len() {
             frame

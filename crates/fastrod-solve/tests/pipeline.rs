@@ -6,18 +6,45 @@
 mod common;
 
 use common::*;
-use fastrod_core::Arm;
+use fastrod_core::{Arm, LinearStrainMap};
 use fastrod_io::{MarkerRecording, Reconstruction};
 use fastrod_solve::{
     Basis, FbOptions, Inputs, LmOptions, ReconstructOptions, SolveError, SolverKind,
     check_recording, reconstruct,
 };
 
-fn br2_recording(frames: usize) -> (Arm, MarkerRecording) {
-    let arm = Arm::preset("br2").unwrap();
-    let strains = trajectory(&arm, frames, 11);
-    let rec = recording(&arm, &strains, (0.002, 0.01), 12);
-    (arm, rec)
+/// A BR2 recording of a slow motion with ground truth, and a basis of 3 cosine modes per
+/// curvature (p = 9).
+struct Br2 {
+    arm: Arm,
+    rec: MarkerRecording,
+    map: LinearStrainMap,
+    basis: Basis,
+}
+
+impl Br2 {
+    fn new(frames: usize) -> Br2 {
+        let arm = Arm::preset("br2").unwrap();
+        let strains = trajectory(&arm, frames, 11);
+        let rec = recording(&arm, &strains, (0.002, 0.01), 12);
+        let map = cosine_basis(&arm, 3);
+        let basis = Basis::new(&arm, &map).unwrap();
+        Br2 {
+            arm,
+            rec,
+            map,
+            basis,
+        }
+    }
+
+    /// The arm and the basis, no network.
+    fn inputs(&self) -> Inputs<'_> {
+        Inputs {
+            arm: &self.arm,
+            basis: Some(&self.basis),
+            guess: None,
+        }
+    }
 }
 
 fn fast_fb() -> FbOptions {
@@ -29,14 +56,12 @@ fn fast_fb() -> FbOptions {
 
 #[test]
 fn every_solver_writes_the_reconstruction_schema() {
-    let (arm, rec) = br2_recording(6);
-    let map = cosine_basis(&arm, 3);
-    let basis = Basis::new(&arm, &map).unwrap();
-    let guess = LinearGuess::fit(&arm, &map, 400, 1);
+    let br2 = Br2::new(6);
+    let rec = &br2.rec;
+    let guess = LinearGuess::fit(&br2.arm, &br2.map, 400, 1);
     let inputs = Inputs {
-        arm: &arm,
-        basis: Some(&basis),
         guess: Some(&guess),
+        ..br2.inputs()
     };
     let dir = tempfile::tempdir().unwrap();
     for solver in SolverKind::ALL {
@@ -45,7 +70,7 @@ fn every_solver_writes_the_reconstruction_schema() {
             fb: fast_fb(),
             ..ReconstructOptions::default()
         };
-        let out = reconstruct(&inputs, &rec, &o).unwrap();
+        let out = reconstruct(&inputs, rec, &o).unwrap();
         eprintln!("{}", out.summary.report());
         let r = &out.reconstruction;
         assert_eq!(r.frames.len(), 6);
@@ -80,14 +105,8 @@ fn every_solver_writes_the_reconstruction_schema() {
 
 #[test]
 fn parallel_and_chunked_runs_match_the_sequential_one() {
-    let (arm, rec) = br2_recording(10);
-    let map = cosine_basis(&arm, 3);
-    let basis = Basis::new(&arm, &map).unwrap();
-    let inputs = Inputs {
-        arm: &arm,
-        basis: Some(&basis),
-        guess: None,
-    };
+    let br2 = Br2::new(10);
+    let (rec, inputs) = (&br2.rec, br2.inputs());
     // cold solvers: frames are independent
     for solver in [SolverKind::Lm, SolverKind::Fb] {
         let o = ReconstructOptions {
@@ -96,10 +115,10 @@ fn parallel_and_chunked_runs_match_the_sequential_one() {
             fb: fast_fb(),
             ..ReconstructOptions::default()
         };
-        let par = reconstruct(&inputs, &rec, &o).unwrap();
+        let par = reconstruct(&inputs, rec, &o).unwrap();
         let seq = reconstruct(
             &inputs,
-            &rec,
+            rec,
             &ReconstructOptions {
                 parallel: false,
                 ..o
@@ -121,11 +140,11 @@ fn parallel_and_chunked_runs_match_the_sequential_one() {
         solver: SolverKind::Lm,
         ..ReconstructOptions::default()
     };
-    let seq = reconstruct(&inputs, &rec, &o).unwrap();
-    let chunked = reconstruct(&inputs, &rec, &ReconstructOptions { chunk: 5, ..o }).unwrap();
+    let seq = reconstruct(&inputs, rec, &o).unwrap();
+    let chunked = reconstruct(&inputs, rec, &ReconstructOptions { chunk: 5, ..o }).unwrap();
     let cold = reconstruct(
         &inputs,
-        &rec,
+        rec,
         &ReconstructOptions {
             warm_start: false,
             ..o
@@ -150,14 +169,8 @@ fn parallel_and_chunked_runs_match_the_sequential_one() {
 
 #[test]
 fn bad_input_is_refused_with_a_clear_error() {
-    let (arm, rec) = br2_recording(4);
-    let map = cosine_basis(&arm, 3);
-    let basis = Basis::new(&arm, &map).unwrap();
-    let inputs = Inputs {
-        arm: &arm,
-        basis: Some(&basis),
-        guess: None,
-    };
+    let br2 = Br2::new(4);
+    let (rec, inputs) = (&br2.rec, br2.inputs());
     let lm = ReconstructOptions {
         solver: SolverKind::Lm,
         ..ReconstructOptions::default()
@@ -195,7 +208,7 @@ fn bad_input_is_refused_with_a_clear_error() {
             "--fb-step",
         ),
     ] {
-        let e = reconstruct(&inputs, &rec, &o).unwrap_err();
+        let e = reconstruct(&inputs, rec, &o).unwrap_err();
         assert!(
             matches!(e, SolveError::InvalidOption { .. }) && e.to_string().contains(needle),
             "{e}"
@@ -207,7 +220,7 @@ fn bad_input_is_refused_with_a_clear_error() {
             basis: None,
             ..inputs
         },
-        &rec,
+        rec,
         &lm,
     )
     .unwrap_err();
@@ -223,7 +236,7 @@ fn bad_input_is_refused_with_a_clear_error() {
             basis: Some(&other),
             ..inputs
         },
-        &rec,
+        rec,
         &lm,
     )
     .unwrap_err();
@@ -239,7 +252,7 @@ fn bad_input_is_refused_with_a_clear_error() {
             guess: Some(&guess),
             ..inputs
         },
-        &rec,
+        rec,
         &nn,
     )
     .unwrap_err();
@@ -254,7 +267,7 @@ fn bad_input_is_refused_with_a_clear_error() {
             basis: None,
             guess: None,
         },
-        &rec,
+        rec,
         &ReconstructOptions {
             solver: SolverKind::LmFull,
             ..lm
@@ -268,7 +281,7 @@ fn bad_input_is_refused_with_a_clear_error() {
     // a NaN in a valid marker, named by frame
     let mut bad = rec.clone();
     bad.frames[2].lab_from_material[1].0[0][0] = f64::NAN;
-    let e = check_recording(&arm, &bad).unwrap_err();
+    let e = check_recording(&br2.arm, &bad).unwrap_err();
     assert!(matches!(e, SolveError::Frame { frame: 2, .. }), "{e}");
     let e = reconstruct(&inputs, &bad, &lm).unwrap_err();
     assert!(
@@ -284,7 +297,7 @@ fn bad_input_is_refused_with_a_clear_error() {
         },
         ..lm
     };
-    let e = reconstruct(&inputs, &rec, &wild).unwrap_err();
+    let e = reconstruct(&inputs, rec, &wild).unwrap_err();
     assert!(e.to_string().contains("--fb-step"), "{e}");
     // the solver names parse and refuse
     assert_eq!("nn+lm".parse::<SolverKind>().unwrap(), SolverKind::NnLm);
@@ -298,14 +311,8 @@ fn bad_input_is_refused_with_a_clear_error() {
 
 #[test]
 fn covariance_per_frame_when_asked() {
-    let (arm, rec) = br2_recording(3);
-    let map = cosine_basis(&arm, 3);
-    let basis = Basis::new(&arm, &map).unwrap();
-    let inputs = Inputs {
-        arm: &arm,
-        basis: Some(&basis),
-        guess: None,
-    };
+    let br2 = Br2::new(3);
+    let (rec, inputs) = (&br2.rec, br2.inputs());
     let o = ReconstructOptions {
         solver: SolverKind::Lm,
         lm: LmOptions {
@@ -314,7 +321,7 @@ fn covariance_per_frame_when_asked() {
         },
         ..ReconstructOptions::default()
     };
-    let out = reconstruct(&inputs, &rec, &o).unwrap();
+    let out = reconstruct(&inputs, rec, &o).unwrap();
     let cov = out.covariance.expect("covariances");
     assert_eq!(cov.len(), 3);
     assert!(
@@ -323,7 +330,7 @@ fn covariance_per_frame_when_asked() {
     );
     let none = reconstruct(
         &inputs,
-        &rec,
+        rec,
         &ReconstructOptions {
             lm: LmOptions::default(),
             ..o
@@ -339,27 +346,10 @@ fn covariance_per_frame_when_asked() {
 /// starts from whichever of the previous answer and the cold start fits it better.
 #[test]
 fn warm_solvers_recover_at_a_jump_between_runs() {
-    use fastrod_core::MarkerNoise;
     use fastrod_learn::synthetic::br2_like;
-    use fastrod_learn::{BasisOptions, StrainBasis};
     let arm = Arm::preset("br2").unwrap();
-    let pca = StrainBasis::fit_dataset(
-        &br2_like(&arm, 24, 46, 1),
-        &BasisOptions {
-            frame_stride: 2,
-            ..BasisOptions::for_arm(&arm)
-        },
-    )
-    .unwrap();
-    let basis = Basis::new(&arm, pca.map()).unwrap();
-    let full = MarkerRecording::from_dataset(
-        &br2_like(&arm, 4, 50, 99),
-        &MarkerNoise {
-            position: 0.005,
-            angle: 0.01,
-        },
-        7,
-    );
+    let basis = Basis::new(&arm, br2_pca_basis(&arm).map()).unwrap();
+    let full = MarkerRecording::from_dataset(&br2_like(&arm, 4, 50, 99), &HELD_OUT_NOISE, 7);
     // the last frames of run 2 and the first of run 3
     let mut rec = full.clone();
     rec.frames = full.frames[90..110].to_vec();

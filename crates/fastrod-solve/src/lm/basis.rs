@@ -15,13 +15,15 @@
 //! turning it toward the gradient does).
 
 use fastrod_core::{
-    Arm, EnergyQuadratic, LinearStrainMap, MarkerFrame, NormalEquations, Objective,
+    Arm, EnergyQuadratic, LinearStrainMap, MarkerFrame, NormalEquations, Objective, ObjectiveTerms,
     StrainComponent, Workspace,
 };
 
 use crate::cholesky;
 use crate::error::SolveError;
-use crate::lm::{LmOptions, LmReport, MAX_DAMPING, StopReason, accept_damping, robust_value};
+use crate::input::{check_coefficients, check_fit_frame, check_frame, diverged_at_start};
+use crate::lm::iteration::{LmProblem, iterate};
+use crate::lm::{LmOptions, LmReport, robust_value};
 
 /// A basis checked against an arm, with its constant energy quadratic `U(c)`.
 #[derive(Clone, Debug)]
@@ -85,13 +87,11 @@ impl Basis {
         let mut stretch_scale = vec![0.0_f64; p];
         for j in 0..p {
             for (i, d) in d0.iter().enumerate() {
-                let b = map.kappa_block(i);
-                let v = (b[j] * b[j] + b[p + j] * b[p + j] + b[2 * p + j] * b[2 * p + j]).sqrt();
+                let v = column_norm(map.kappa_block(i), p, j);
                 rotation_scale[j] = rotation_scale[j].max(d * v);
             }
             for k in 0..arm.elements() {
-                let b = map.nu_block(k);
-                let v = (b[j] * b[j] + b[p + j] * b[p + j] + b[2 * p + j] * b[2 * p + j]).sqrt();
+                let v = column_norm(map.nu_block(k), p, j);
                 stretch_scale[j] = stretch_scale[j].max(v);
             }
         }
@@ -222,33 +222,17 @@ impl<'b> BasisLm<'b> {
         coefficients: &[f64],
     ) -> Result<f64, SolveError> {
         let basis = self.basis;
-        let p = basis.parameters();
-        if coefficients.len() != p {
-            return Err(SolveError::Size {
-                what: "the coefficient buffer",
-                expected: p,
-                got: coefficients.len(),
-            });
-        }
-        frame
-            .check_for(&basis.arm)
-            .map_err(|source| SolveError::Frame { frame: 0, source })?;
-        let terms = basis.objective.value_coefficients_prepared(
-            &basis.arm,
-            &basis.map,
+        check_coefficients(coefficients, basis.parameters())?;
+        check_frame(frame, &basis.arm)?;
+        let (_, value) = evaluate(
+            basis,
+            self.options.huber,
             coefficients,
             frame,
             &mut self.ws,
-        );
-        Ok(robust_value(
-            &basis.objective,
-            basis.arm.length(),
-            &terms,
-            frame,
-            &self.ws,
-            self.options.huber,
             &mut self.trial_weights,
-        ))
+        );
+        Ok(value)
     }
 
     /// Minimises `J` over the coefficients from the start `coefficients`, which are
@@ -266,56 +250,30 @@ impl<'b> BasisLm<'b> {
         let basis = self.basis;
         let (arm, map, obj) = (&basis.arm, &basis.map, &basis.objective);
         let p = map.parameters();
-        if coefficients.len() != p {
-            return Err(SolveError::Size {
-                what: "the coefficient buffer",
-                expected: p,
-                got: coefficients.len(),
-            });
-        }
-        frame
-            .check_for(arm)
-            .map_err(|source| SolveError::Frame { frame: 0, source })?;
-        if frame.valid_count() == 0 {
-            return Err(SolveError::NoValidMarkers { frame: 0 });
-        }
+        check_coefficients(coefficients, p)?;
+        check_fit_frame(frame, arm)?;
         if coefficients.iter().any(|v| !v.is_finite()) {
-            return Err(SolveError::Diverged {
-                solver: "lm",
-                iteration: 0,
-                objective: f64::NAN,
-                start: f64::NAN,
-                advice: "the starting coefficients hold NaN or infinity; check the initial guess",
-            });
+            return Err(diverged_at_start(
+                "lm",
+                f64::NAN,
+                "the starting coefficients hold NaN or infinity; check the initial guess",
+            ));
         }
         let opts = self.options;
-        let length = arm.length();
         self.has_covariance = false;
 
         // the start: J_H, its weights and the normal equations
-        let mut terms;
-        let mut value;
+        let (terms, value);
         if opts.huber.is_some() {
-            terms = obj.value_coefficients_prepared(arm, map, coefficients, frame, &mut self.ws);
-            value = robust_value(
-                obj,
-                length,
-                &terms,
-                frame,
-                &self.ws,
+            (terms, value) = evaluate(
+                basis,
                 opts.huber,
-                &mut self.weights,
-            );
-            obj.normal_equations_weighted(
-                arm,
-                map,
-                &basis.energy,
                 coefficients,
                 frame,
-                Some(&self.weights),
                 &mut self.ws,
-                &mut self.ne,
+                &mut self.weights,
             );
+            self.normal_equations_at(frame, coefficients);
         } else {
             terms = obj.normal_equations(
                 arm,
@@ -329,158 +287,32 @@ impl<'b> BasisLm<'b> {
             value = terms.value;
         }
         if !value.is_finite() {
-            return Err(SolveError::Diverged {
-                solver: "lm",
-                iteration: 0,
-                objective: value,
-                start: value,
-                advice: "J is not finite at the starting coefficients; check the initial guess",
-            });
+            return Err(diverged_at_start(
+                "lm",
+                value,
+                "J is not finite at the starting coefficients; check the initial guess",
+            ));
         }
         let start_objective = terms.value;
-        let mut jacobian_evaluations = 1;
-        let mut iterations = 0;
-        let mut lambda = opts.damping;
-        let mut nu = 2.0;
-        let mut ws_at_c = true;
-        let mut ne_at_c = true;
         let floor = self.diagonal_floor();
-        let stop = 'outer: loop {
-            // scaled gradient test at c
-            let g = &self.ne.gradient;
-            let h = &self.ne.hessian;
-            let scaled = (0..p)
-                .map(|j| g[j].abs() / h[j * p + j].max(floor).sqrt())
-                .fold(0.0, f64::max);
-            if scaled <= opts.gradient_tolerance * value.max(f64::MIN_POSITIVE).sqrt() {
-                break StopReason::Gradient;
-            }
-            // damping loop: find a step that lowers J_H
-            let (relative, small) = loop {
-                if iterations >= opts.max_iterations {
-                    break 'outer StopReason::IterationCap;
-                }
-                self.factor.copy_from_slice(&self.ne.hessian);
-                for j in 0..p {
-                    self.factor[j * p + j] += lambda * self.ne.hessian[j * p + j].max(floor);
-                }
-                if cholesky::factor_in_place(&mut self.factor, p).is_err() {
-                    lambda *= nu;
-                    nu *= 2.0;
-                    if lambda > MAX_DAMPING {
-                        break 'outer StopReason::Damping;
-                    }
-                    continue;
-                }
-                for (s, g) in self.step.iter_mut().zip(&self.ne.gradient) {
-                    *s = -g;
-                }
-                cholesky::solve_in_place(&self.factor, p, &mut self.step);
-                // a step beyond the trust bound: damp more (in proportion), solve again
-                let shrink = self.step_bound();
-                if shrink < 1.0 {
-                    lambda *= (1.0 / shrink).max(2.0);
-                    if lambda > MAX_DAMPING {
-                        break 'outer StopReason::Damping;
-                    }
-                    continue;
-                }
-                for ((t, c), s) in self
-                    .trial
-                    .iter_mut()
-                    .zip(coefficients.iter())
-                    .zip(&self.step)
-                {
-                    *t = c + s;
-                }
-                let t_terms =
-                    obj.value_coefficients_prepared(arm, map, &self.trial, frame, &mut self.ws);
-                ws_at_c = false;
-                let t_value = robust_value(
-                    obj,
-                    length,
-                    &t_terms,
-                    frame,
-                    &self.ws,
-                    opts.huber,
-                    &mut self.trial_weights,
-                );
-                iterations += 1;
-                // predicted decrease of the Gauss–Newton model: −gᵀδ − ½δᵀHδ
-                let h = &self.ne.hessian;
-                for (j, out) in self.product.iter_mut().enumerate() {
-                    *out = dot(&h[j * p..(j + 1) * p], &self.step);
-                }
-                let predicted =
-                    -dot(&self.ne.gradient, &self.step) - 0.5 * dot(&self.step, &self.product);
-                let actual = value - t_value;
-                let step_norm = norm(&self.step);
-                let small =
-                    step_norm <= opts.step_tolerance * (norm(coefficients) + opts.step_tolerance);
-                if actual > 0.0 && t_value.is_finite() {
-                    let rho = if predicted > 0.0 {
-                        actual / predicted
-                    } else {
-                        1.0
-                    };
-                    lambda = accept_damping(lambda, rho);
-                    nu = 2.0;
-                    coefficients.copy_from_slice(&self.trial);
-                    std::mem::swap(&mut self.weights, &mut self.trial_weights);
-                    ws_at_c = true;
-                    ne_at_c = false;
-                    let relative = actual / value;
-                    value = t_value;
-                    terms = t_terms;
-                    break (relative, small);
-                }
-                lambda *= nu;
-                nu *= 2.0;
-                if lambda > MAX_DAMPING {
-                    break 'outer StopReason::Damping;
-                }
-                if small {
-                    break 'outer StopReason::Step;
-                }
-            };
-            if relative < opts.tolerance {
-                break StopReason::RelativeDecrease;
-            }
-            if small {
-                break StopReason::Step;
-            }
-            if iterations >= opts.max_iterations {
-                break StopReason::IterationCap;
-            }
-            // the accepted trial's evaluation is still in the workspace
-            obj.normal_equations_prepared(
-                arm,
-                map,
-                &basis.energy,
-                coefficients,
+        let mut run = iterate(
+            &mut BasisProblem {
+                lm: self,
                 frame,
-                opts.huber.map(|_| &self.weights[..]),
-                &mut self.ws,
-                &mut self.ne,
-            );
-            jacobian_evaluations += 1;
-            ne_at_c = true;
-        };
-        if !ws_at_c {
-            terms = obj.value_coefficients_prepared(arm, map, coefficients, frame, &mut self.ws);
+                coefficients,
+                floor,
+            },
+            &opts,
+            terms,
+            value,
+        );
+        if !run.evaluated_at_estimate {
+            run.terms =
+                obj.value_coefficients_prepared(arm, map, coefficients, frame, &mut self.ws);
         }
         if opts.covariance {
-            if !ne_at_c {
-                obj.normal_equations_weighted(
-                    arm,
-                    map,
-                    &basis.energy,
-                    coefficients,
-                    frame,
-                    opts.huber.map(|_| &self.weights[..]),
-                    &mut self.ws,
-                    &mut self.ne,
-                );
+            if !run.linearised_at_estimate {
+                self.normal_equations_at(frame, coefficients);
             }
             self.factor.copy_from_slice(&self.ne.hessian);
             if cholesky::factor_in_place(&mut self.factor, p).is_ok() {
@@ -488,24 +320,25 @@ impl<'b> BasisLm<'b> {
                 self.has_covariance = true;
             }
         }
-        if opts.require_convergence && !stop.converged() {
-            return Err(SolveError::NotConverged {
-                solver: "lm",
-                iterations,
-                objective: terms.value,
-                best: Box::new(self.ws.strain.clone()),
-                coefficients: coefficients.to_vec(),
-            });
-        }
-        Ok(LmReport {
-            terms,
-            robust_value: value,
-            iterations,
-            jacobian_evaluations,
-            stop,
-            damping: lambda,
-            start_objective,
+        run.into_report(&opts, "lm", start_objective, || {
+            (self.ws.strain.clone(), coefficients.to_vec())
         })
+    }
+
+    /// The normal equations at `coefficients`, evaluated afresh, with the marker weights
+    /// of the estimate under Huber.
+    fn normal_equations_at(&mut self, frame: &MarkerFrame, coefficients: &[f64]) {
+        let basis = self.basis;
+        basis.objective.normal_equations_weighted(
+            &basis.arm,
+            &basis.map,
+            &basis.energy,
+            coefficients,
+            frame,
+            self.options.huber.map(|_| &self.weights[..]),
+            &mut self.ws,
+            &mut self.ne,
+        );
     }
 
     /// The factor (`≤ 1`) that brings the step within the trust bound: no element turned
@@ -518,18 +351,8 @@ impl<'b> BasisLm<'b> {
     fn step_bound(&mut self) -> f64 {
         use crate::lm::MAX_STEP;
         let b = self.basis;
-        let rot: f64 = self
-            .step
-            .iter()
-            .zip(&b.rotation_scale)
-            .map(|(d, s)| d.abs() * s)
-            .sum();
-        let stretch: f64 = self
-            .step
-            .iter()
-            .zip(&b.stretch_scale)
-            .map(|(d, s)| d.abs() * s)
-            .sum();
+        let rot = scaled_l1(&self.step, &b.rotation_scale);
+        let stretch = scaled_l1(&self.step, &b.stretch_scale);
         if rot <= MAX_STEP && stretch <= MAX_STEP {
             return 1.0;
         }
@@ -562,6 +385,147 @@ impl<'b> BasisLm<'b> {
             .fold(0.0, f64::max);
         (max * 1e-12).max(f64::MIN_POSITIVE)
     }
+}
+
+/// `J` and the minimised `J_H` at `coefficients` on `frame` ([`robust_value`], the marker
+/// weights into `weights`), the evaluation into `ws`.
+fn evaluate(
+    basis: &Basis,
+    huber: Option<f64>,
+    coefficients: &[f64],
+    frame: &MarkerFrame,
+    ws: &mut Workspace,
+    weights: &mut [f64],
+) -> (ObjectiveTerms, f64) {
+    let terms = basis.objective.value_coefficients_prepared(
+        &basis.arm,
+        &basis.map,
+        coefficients,
+        frame,
+        ws,
+    );
+    let value = robust_value(
+        &basis.objective,
+        basis.arm.length(),
+        &terms,
+        frame,
+        ws,
+        huber,
+        weights,
+    );
+    (terms, value)
+}
+
+/// One [`BasisLm::solve`] as an [`LmProblem`]: `z` the coefficients, `H` and `g` the
+/// normal equations, `D = diag H` (floored).
+struct BasisProblem<'s, 'b> {
+    lm: &'s mut BasisLm<'b>,
+    frame: &'s MarkerFrame,
+    coefficients: &'s mut [f64],
+    /// The floor of `diag H` ([`BasisLm::diagonal_floor`]).
+    floor: f64,
+}
+
+impl LmProblem for BasisProblem<'_, '_> {
+    fn scaled_gradient(&self) -> f64 {
+        let p = self.coefficients.len();
+        let (g, h) = (&self.lm.ne.gradient, &self.lm.ne.hessian);
+        (0..p)
+            .map(|j| g[j].abs() / h[j * p + j].max(self.floor).sqrt())
+            .fold(0.0, f64::max)
+    }
+
+    /// By Cholesky.
+    fn solve_damped(&mut self, lambda: f64) -> bool {
+        let p = self.coefficients.len();
+        let lm = &mut *self.lm;
+        lm.factor.copy_from_slice(&lm.ne.hessian);
+        for j in 0..p {
+            lm.factor[j * p + j] += lambda * lm.ne.hessian[j * p + j].max(self.floor);
+        }
+        if cholesky::factor_in_place(&mut lm.factor, p).is_err() {
+            return false;
+        }
+        for (s, g) in lm.step.iter_mut().zip(&lm.ne.gradient) {
+            *s = -g;
+        }
+        cholesky::solve_in_place(&lm.factor, p, &mut lm.step);
+        true
+    }
+
+    fn step_bound(&mut self) -> f64 {
+        self.lm.step_bound()
+    }
+
+    fn evaluate_trial(&mut self) -> (ObjectiveTerms, f64) {
+        let lm = &mut *self.lm;
+        let basis = lm.basis;
+        for ((t, c), s) in lm
+            .trial
+            .iter_mut()
+            .zip(self.coefficients.iter())
+            .zip(&lm.step)
+        {
+            *t = c + s;
+        }
+        evaluate(
+            basis,
+            lm.options.huber,
+            &lm.trial,
+            self.frame,
+            &mut lm.ws,
+            &mut lm.trial_weights,
+        )
+    }
+
+    fn predicted_decrease(&mut self) -> f64 {
+        let p = self.coefficients.len();
+        let lm = &mut *self.lm;
+        let h = &lm.ne.hessian;
+        for (j, out) in lm.product.iter_mut().enumerate() {
+            *out = dot(&h[j * p..(j + 1) * p], &lm.step);
+        }
+        -dot(&lm.ne.gradient, &lm.step) - 0.5 * dot(&lm.step, &lm.product)
+    }
+
+    fn step_norm(&self) -> f64 {
+        norm(&self.lm.step)
+    }
+
+    fn estimate_norm(&self) -> f64 {
+        norm(self.coefficients)
+    }
+
+    fn accept(&mut self) {
+        self.coefficients.copy_from_slice(&self.lm.trial);
+        std::mem::swap(&mut self.lm.weights, &mut self.lm.trial_weights);
+    }
+
+    fn linearise(&mut self) {
+        let lm = &mut *self.lm;
+        let basis = lm.basis;
+        basis.objective.normal_equations_prepared(
+            &basis.arm,
+            &basis.map,
+            &basis.energy,
+            self.coefficients,
+            self.frame,
+            lm.options.huber.map(|_| &lm.weights[..]),
+            &mut lm.ws,
+            &mut lm.ne,
+        );
+    }
+}
+
+/// `|A[·][j]|`, the norm of column `j` of a row-major `3 × p` block.
+fn column_norm(block: &[f64], p: usize, j: usize) -> f64 {
+    (block[j] * block[j] + block[p + j] * block[p + j] + block[2 * p + j] * block[2 * p + j]).sqrt()
+}
+
+/// `Σ_j |δ_j|·s_j`: a bound on the change a step `δ` makes, given the change `s_j` per
+/// unit of each coefficient.
+fn scaled_l1(step: &[f64], scale: &[f64]) -> f64 {
+    step.iter().zip(scale).map(|(d, s)| d.abs() * s).sum()
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {

@@ -29,15 +29,17 @@
 use fastrod_core::arm::OrientationSource;
 use fastrod_core::objective::energy_weights;
 use fastrod_core::{
-    Arm, MarkerFrame, Mat3, Objective, Strain, StrainComponent, Vec3, Workspace, so3,
+    Arm, MarkerFrame, Mat3, Objective, ObjectiveTerms, Strain, StrainComponent, Vec3, Workspace,
+    so3,
 };
 
 use crate::cholesky;
 use crate::error::SolveError;
-use crate::lm::{
-    LmOptions, LmReport, MAX_DAMPING, MAX_STEP, StopReason, accept_damping, copy_strain,
-    robust_value,
+use crate::input::{
+    check_fit_frame, check_frame, check_strain, diverged_at_start, hold_fixed_at_rest,
 };
+use crate::lm::iteration::{LmProblem, iterate};
+use crate::lm::{LmOptions, LmReport, MAX_STEP, copy_strain, robust_value};
 
 /// One variable: component `axis` of `κ` or `ν` at a grid point.
 #[derive(Clone, Copy, Debug)]
@@ -210,26 +212,18 @@ impl<'a> FullLm<'a> {
     /// [`SolveError::Frame`] or [`SolveError::Size`].
     pub fn value_at(&mut self, frame: &MarkerFrame, strain: &Strain) -> Result<f64, SolveError> {
         let arm = self.arm;
-        if strain.elements() != arm.elements() || strain.kappa.len() + 1 != arm.elements() {
-            return Err(SolveError::Size {
-                what: "the strain field",
-                expected: arm.elements(),
-                got: strain.elements(),
-            });
-        }
-        frame
-            .check_for(arm)
-            .map_err(|source| SolveError::Frame { frame: 0, source })?;
-        let terms = self.objective.value(arm, strain, frame, &mut self.ws);
-        Ok(robust_value(
+        check_strain(strain, arm.elements())?;
+        check_frame(frame, arm)?;
+        let (_, value) = evaluate(
+            arm,
             &self.objective,
-            arm.length(),
-            &terms,
-            frame,
-            &self.ws,
             self.options.huber,
+            strain,
+            frame,
+            &mut self.ws,
             &mut self.trial_weights,
-        ))
+        );
+        Ok(value)
     }
 
     /// Minimises `J` over every free strain from the start `strain`, overwritten with the
@@ -244,183 +238,54 @@ impl<'a> FullLm<'a> {
         strain: &mut Strain,
     ) -> Result<LmReport, SolveError> {
         let arm = self.arm;
-        let n = arm.elements();
-        if strain.elements() != n || strain.kappa.len() + 1 != n {
-            return Err(SolveError::Size {
-                what: "the strain field",
-                expected: n,
-                got: strain.elements(),
-            });
-        }
-        frame
-            .check_for(arm)
-            .map_err(|source| SolveError::Frame { frame: 0, source })?;
-        if frame.valid_count() == 0 {
-            return Err(SolveError::NoValidMarkers { frame: 0 });
-        }
+        check_strain(strain, arm.elements())?;
+        check_fit_frame(frame, arm)?;
         if !strain.is_finite() {
-            return Err(SolveError::Diverged {
-                solver: "lm-full",
-                iteration: 0,
-                objective: f64::NAN,
-                start: f64::NAN,
-                advice: "the starting strains hold NaN or infinity; check the initial guess",
-            });
+            return Err(diverged_at_start(
+                "lm-full",
+                f64::NAN,
+                "the starting strains hold NaN or infinity; check the initial guess",
+            ));
         }
-        // fixed components at rest
-        let free = arm.free_strains();
-        for c in StrainComponent::ALL {
-            if !free.contains(c) {
-                for i in 0..c.grid_len(n) {
-                    *strain.get_mut(c, i) = arm.rest_strain().get(c, i);
-                }
-            }
-        }
+        hold_fixed_at_rest(arm, strain);
         let opts = self.options;
         let obj = self.objective;
-        let length = arm.length();
-        let big_n = self.vars.len();
 
-        let mut terms = obj.value(arm, strain, frame, &mut self.ws);
-        let mut value = robust_value(
+        let (terms, value) = evaluate(
+            arm,
             &obj,
-            length,
-            &terms,
-            frame,
-            &self.ws,
             opts.huber,
+            strain,
+            frame,
+            &mut self.ws,
             &mut self.weights,
         );
         if !value.is_finite() {
-            return Err(SolveError::Diverged {
-                solver: "lm-full",
-                iteration: 0,
-                objective: value,
-                start: value,
-                advice: "J is not finite at the starting strains; check the initial guess",
-            });
+            return Err(diverged_at_start(
+                "lm-full",
+                value,
+                "J is not finite at the starting strains; check the initial guess",
+            ));
         }
         self.linearise(frame, strain);
         let start_objective = terms.value;
-        let mut jacobian_evaluations = 1;
-        let mut iterations = 0;
-        let mut lambda = opts.damping;
-        let mut nu = 2.0;
-        let mut ws_at_z = true;
         let floor = self.energy.iter().fold(0.0_f64, |a, v| a.max(*v)) * 1e-12 + f64::MIN_POSITIVE;
-        let stop = 'outer: loop {
-            let scaled = (0..big_n)
-                .map(|j| {
-                    self.gradient[j].abs() / (self.energy[j] + self.column_sum[j]).max(floor).sqrt()
-                })
-                .fold(0.0, f64::max);
-            if scaled <= opts.gradient_tolerance * value.max(f64::MIN_POSITIVE).sqrt() {
-                break StopReason::Gradient;
-            }
-            let (relative, small) = loop {
-                if iterations >= opts.max_iterations {
-                    break 'outer StopReason::IterationCap;
-                }
-                if !self.damped_step(lambda, floor) {
-                    lambda *= nu;
-                    nu *= 2.0;
-                    if lambda > MAX_DAMPING {
-                        break 'outer StopReason::Damping;
-                    }
-                    continue;
-                }
-                // a step beyond the trust bound: damp more (in proportion), solve again
-                let shrink = self.step_bound();
-                if shrink < 1.0 {
-                    lambda *= (1.0 / shrink).max(2.0);
-                    if lambda > MAX_DAMPING {
-                        break 'outer StopReason::Damping;
-                    }
-                    continue;
-                }
-                copy_strain(&mut self.trial, strain);
-                for (v, d) in self.vars.iter().zip(&self.step) {
-                    *v.get_mut(&mut self.trial) += d;
-                }
-                let t_terms = obj.value(arm, &self.trial, frame, &mut self.ws);
-                ws_at_z = false;
-                let t_value = robust_value(
-                    &obj,
-                    length,
-                    &t_terms,
-                    frame,
-                    &self.ws,
-                    opts.huber,
-                    &mut self.trial_weights,
-                );
-                iterations += 1;
-                let predicted = self.predicted_decrease();
-                let actual = value - t_value;
-                let step_norm = self.step.iter().map(|v| v * v).sum::<f64>().sqrt();
-                let z_norm = self
-                    .vars
-                    .iter()
-                    .map(|v| v.get(strain).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                let small = step_norm <= opts.step_tolerance * (z_norm + opts.step_tolerance);
-                if actual > 0.0 && t_value.is_finite() {
-                    let rho = if predicted > 0.0 {
-                        actual / predicted
-                    } else {
-                        1.0
-                    };
-                    lambda = accept_damping(lambda, rho);
-                    nu = 2.0;
-                    copy_strain(strain, &self.trial);
-                    std::mem::swap(&mut self.weights, &mut self.trial_weights);
-                    ws_at_z = true;
-                    let relative = actual / value;
-                    value = t_value;
-                    terms = t_terms;
-                    break (relative, small);
-                }
-                lambda *= nu;
-                nu *= 2.0;
-                if lambda > MAX_DAMPING {
-                    break 'outer StopReason::Damping;
-                }
-                if small {
-                    break 'outer StopReason::Step;
-                }
-            };
-            if relative < opts.tolerance {
-                break StopReason::RelativeDecrease;
-            }
-            if small {
-                break StopReason::Step;
-            }
-            if iterations >= opts.max_iterations {
-                break StopReason::IterationCap;
-            }
-            self.linearise(frame, strain);
-            jacobian_evaluations += 1;
-        };
-        if !ws_at_z {
-            terms = obj.value(arm, strain, frame, &mut self.ws);
-        }
-        if opts.require_convergence && !stop.converged() {
-            return Err(SolveError::NotConverged {
-                solver: "lm-full",
-                iterations,
-                objective: terms.value,
-                best: Box::new(strain.clone()),
-                coefficients: Vec::new(),
-            });
-        }
-        Ok(LmReport {
+        let mut run = iterate(
+            &mut FullProblem {
+                lm: self,
+                frame,
+                strain,
+                floor,
+            },
+            &opts,
             terms,
-            robust_value: value,
-            iterations,
-            jacobian_evaluations,
-            stop,
-            damping: lambda,
-            start_objective,
+            value,
+        );
+        if !run.evaluated_at_estimate {
+            run.terms = obj.value(arm, strain, frame, &mut self.ws);
+        }
+        run.into_report(&opts, "lm-full", start_objective, || {
+            (strain.clone(), Vec::new())
         })
     }
 
@@ -641,6 +506,96 @@ impl<'a> FullLm<'a> {
             quad += ud * ud;
         }
         -lin - 0.5 * quad
+    }
+}
+
+/// `J` and the minimised `J_H` at `strain` on `frame` ([`robust_value`], the marker
+/// weights into `weights`), the evaluation into `ws`.
+fn evaluate(
+    arm: &Arm,
+    objective: &Objective,
+    huber: Option<f64>,
+    strain: &Strain,
+    frame: &MarkerFrame,
+    ws: &mut Workspace,
+    weights: &mut [f64],
+) -> (ObjectiveTerms, f64) {
+    let terms = objective.value(arm, strain, frame, ws);
+    let value = robust_value(objective, arm.length(), &terms, frame, ws, huber, weights);
+    (terms, value)
+}
+
+/// One [`FullLm::solve`] as an [`LmProblem`]: `z` the free strains, `H = W + UᵀU`,
+/// `D = W` (floored).
+struct FullProblem<'s, 'a> {
+    lm: &'s mut FullLm<'a>,
+    frame: &'s MarkerFrame,
+    strain: &'s mut Strain,
+    /// The floor of the energy weights in `D`.
+    floor: f64,
+}
+
+impl LmProblem for FullProblem<'_, '_> {
+    /// `max_j |g_j|/√(W_j + diag(UᵀU)_j)` (here the full `diag H`).
+    fn scaled_gradient(&self) -> f64 {
+        let lm = &*self.lm;
+        (0..lm.vars.len())
+            .map(|j| {
+                lm.gradient[j].abs() / (lm.energy[j] + lm.column_sum[j]).max(self.floor).sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// By Woodbury ([`FullLm::damped_step`]).
+    fn solve_damped(&mut self, lambda: f64) -> bool {
+        self.lm.damped_step(lambda, self.floor)
+    }
+
+    fn step_bound(&mut self) -> f64 {
+        self.lm.step_bound()
+    }
+
+    fn evaluate_trial(&mut self) -> (ObjectiveTerms, f64) {
+        let lm = &mut *self.lm;
+        copy_strain(&mut lm.trial, self.strain);
+        for (v, d) in lm.vars.iter().zip(&lm.step) {
+            *v.get_mut(&mut lm.trial) += d;
+        }
+        evaluate(
+            lm.arm,
+            &lm.objective,
+            lm.options.huber,
+            &lm.trial,
+            self.frame,
+            &mut lm.ws,
+            &mut lm.trial_weights,
+        )
+    }
+
+    fn predicted_decrease(&mut self) -> f64 {
+        self.lm.predicted_decrease()
+    }
+
+    fn step_norm(&self) -> f64 {
+        self.lm.step.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+
+    fn estimate_norm(&self) -> f64 {
+        self.lm
+            .vars
+            .iter()
+            .map(|v| v.get(self.strain).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    fn accept(&mut self) {
+        copy_strain(self.strain, &self.lm.trial);
+        std::mem::swap(&mut self.lm.weights, &mut self.lm.trial_weights);
+    }
+
+    fn linearise(&mut self) {
+        self.lm.linearise(self.frame, self.strain);
     }
 }
 

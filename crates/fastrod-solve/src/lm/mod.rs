@@ -4,6 +4,7 @@
 
 mod basis;
 mod full;
+mod iteration;
 
 pub use basis::{Basis, BasisLm};
 pub use full::FullLm;

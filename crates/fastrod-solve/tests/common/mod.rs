@@ -238,30 +238,40 @@ impl GuessSession for LinearSession<'_> {
     }
 }
 
-/// A small BR2 model trained in well under a second (4000 samples, 10 epochs) on the
-/// `br2_like` family of `fastrod-learn`, with its basis (3 PCA functions per curvature).
-pub fn br2_model() -> fastrod_learn::Model {
-    use fastrod_learn::synthetic::br2_like;
-    use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions, sample, train};
-    let arm = Arm::preset("br2").unwrap();
-    let ds = br2_like(&arm, 24, 46, 1);
-    let basis = StrainBasis::fit_dataset(
-        &ds,
+/// The marker noise of the held-out recordings and of the training samples: 0.5 % of
+/// `L` in position, 0.01 rad in angle.
+pub const HELD_OUT_NOISE: MarkerNoise = MarkerNoise {
+    position: 0.005,
+    angle: 0.01,
+};
+
+/// The PCA basis of the `br2_like` family (24 runs of 46 frames, every second frame): 3
+/// functions per curvature.
+pub fn br2_pca_basis(arm: &Arm) -> fastrod_learn::StrainBasis {
+    use fastrod_learn::{BasisOptions, StrainBasis};
+    StrainBasis::fit_dataset(
+        &fastrod_learn::synthetic::br2_like(arm, 24, 46, 1),
         &BasisOptions {
             frame_stride: 2,
-            ..BasisOptions::for_arm(&arm)
+            ..BasisOptions::for_arm(arm)
         },
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// A small model on `basis`: `epochs` epochs on `count` samples with [`HELD_OUT_NOISE`].
+pub fn small_model(
+    basis: &fastrod_learn::StrainBasis,
+    count: usize,
+    epochs: usize,
+) -> fastrod_learn::Model {
+    use fastrod_learn::{SampleOptions, TrainOptions, sample, train};
     let set = sample(
-        &basis,
+        basis,
         &SampleOptions {
-            count: 4000,
+            count,
             seed: 1,
-            noise: MarkerNoise {
-                position: 0.005,
-                angle: 0.01,
-            },
+            noise: HELD_OUT_NOISE,
             ..SampleOptions::default()
         },
     )
@@ -269,7 +279,7 @@ pub fn br2_model() -> fastrod_learn::Model {
     train(
         &set,
         &TrainOptions {
-            epochs: 10,
+            epochs,
             learning_rate: 3e-3,
             ..TrainOptions::default()
         },
@@ -278,16 +288,16 @@ pub fn br2_model() -> fastrod_learn::Model {
     .model
 }
 
+/// A small BR2 model trained in well under a second (4000 samples, 10 epochs) on the
+/// `br2_like` family of `fastrod-learn`, with its basis (3 PCA functions per curvature).
+pub fn br2_model() -> fastrod_learn::Model {
+    let arm = Arm::preset("br2").unwrap();
+    small_model(&br2_pca_basis(&arm), 4000, 10)
+}
+
 /// Held-out BR2 frames: runs of the `br2_like` family with another seed, noisy markers.
 pub fn br2_held_out(runs: usize, frames_per_run: usize, seed: u64) -> MarkerRecording {
     let arm = Arm::preset("br2").unwrap();
     let ds = fastrod_learn::synthetic::br2_like(&arm, runs, frames_per_run, seed);
-    MarkerRecording::from_dataset(
-        &ds,
-        &MarkerNoise {
-            position: 0.005,
-            angle: 0.01,
-        },
-        seed,
-    )
+    MarkerRecording::from_dataset(&ds, &HELD_OUT_NOISE, seed)
 }
