@@ -1,21 +1,12 @@
 //! The `fastrod` binary, run for real.
 
+mod common;
+use common::*;
+
 use std::path::Path;
-use std::process::{Command, Output};
 
 use fastrod_core::{Arm, Vec3};
 use fastrod_io::{MarkerRecording, StrainDataset};
-
-fn fastrod(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fastrod"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 #[test]
 fn arm_list_and_show() {

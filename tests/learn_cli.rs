@@ -1,21 +1,11 @@
 //! `fastrod reduce`, `sample` and `train`, run for real on small synthetic BR2 data.
 
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
 use fastrod_core::Arm;
 use fastrod_learn::synthetic::br2_like;
 use fastrod_learn::{Model, StrainBasis, TrainingSet};
-
-fn fastrod(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fastrod"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 #[test]
 fn reduce_sample_train_pipeline() {

@@ -2,24 +2,15 @@
 //! short BR2 recording with a small trained model, occlusion, the files written, and bad
 //! input refused with exit code 2 and a message that names the fix.
 
+mod common;
+use common::*;
+
 use std::path::Path;
-use std::process::{Command, Output};
 
 use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::{MarkerRecording, Reconstruction};
 use fastrod_learn::synthetic::br2_like;
 use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions, sample, train};
-
-fn fastrod(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fastrod"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 /// A basis, a small model and a held-out recording with ground truth (frame 2 with one
 /// marker occluded, frame 4 with all).

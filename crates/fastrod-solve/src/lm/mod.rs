@@ -60,12 +60,17 @@ impl Default for LmOptions {
 }
 
 impl LmOptions {
-    /// The network's refinement: at most 3 steps from the network's answer, nearly
+    /// The network's refinement: at most 2 steps from the network's answer, nearly
     /// Gauss–Newton (`λ = 1e-4`), stopping once a step gains less than `1e-6` of `J`.
+    ///
+    /// Two because Gauss–Newton converges quadratically from the network's answer: on 121
+    /// held-out noisy BR2 frames (the demo's model), J after 1, 2, 3 steps is above the
+    /// converged LM optimum by a median 4e-4, 1.8e-7, 1.4e-10 relative (max 3.5e-2,
+    /// 9.7e-6, 1.4e-7), so a third step buys nothing for a third more time.
     #[must_use]
     pub fn refinement() -> LmOptions {
         LmOptions {
-            max_iterations: 3,
+            max_iterations: 2,
             tolerance: 1e-6,
             damping: 1e-4,
             ..LmOptions::default()
