@@ -8,6 +8,7 @@ use common::*;
 use std::path::Path;
 
 use fastrod_core::{Arm, MarkerNoise};
+use fastrod_io::npz::NpzIn;
 use fastrod_io::{MarkerRecording, Reconstruction};
 use fastrod_learn::synthetic::br2_like;
 use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions, sample, train};
@@ -121,6 +122,51 @@ fn reconstruct_with_every_solver_and_bench_them() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(dir.path().join("cov.npz").exists());
+    // the strains' variances of lm-full: (T, N), NaN only for the frame without markers
+    let o = fastrod(&[
+        "reconstruct",
+        &p("recording.npz"),
+        "--arm",
+        "br2",
+        "--solver",
+        "lm-full",
+        "--out",
+        &p("f.npz"),
+        "--covariance",
+        &p("var.npz"),
+    ]);
+    let err = text(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("strains' posterior variances"), "{err}");
+    let npz = NpzIn::open(&dir.path().join("var.npz")).unwrap();
+    let var = npz.f64("strain_variance", "").unwrap();
+    let arm = Arm::preset("br2").unwrap();
+    let big_n: usize = arm
+        .free_strains()
+        .components()
+        .map(|c| c.grid_len(arm.elements()))
+        .sum();
+    assert_eq!(var.shape(), &[8, big_n]);
+    assert_eq!(npz.f64("time", "").unwrap().shape(), &[8]);
+    assert!(npz.f64("covariance", "").is_err());
+    let component = npz.i64("strain_variance_component", "").unwrap();
+    let point = npz.i64("strain_variance_point", "").unwrap();
+    assert_eq!((component.len(), point.len()), (big_n, big_n));
+    // grid point by grid point (the curvatures on the n − 1 Voronoi points)
+    assert!((1..big_n).all(|j| point[j - 1] <= point[j]));
+    let last = arm.elements() - if arm.free_strains().any_nu() { 1 } else { 2 };
+    assert_eq!(point[big_n - 1], last as i64);
+    assert!(component.iter().all(|c| (0..6).contains(c)));
+    for (t, row) in var.outer_iter().enumerate() {
+        if t == 4 {
+            assert!(row.iter().all(|v| v.is_nan()), "the flagged frame");
+        } else {
+            assert!(
+                row.iter().all(|v| v.is_finite() && *v > 0.0),
+                "frame {t}: {row:?}"
+            );
+        }
+    }
 
     // the benchmark
     let o = fastrod(&[
@@ -201,6 +247,18 @@ fn bad_input_exits_with_a_message() {
         ),
         // an unknown solver
         (vec!["--solver".into(), "lbfgs".into()], "lm-full"),
+        // --covariance without a Levenberg–Marquardt solver
+        (
+            vec![
+                "--arm".into(),
+                "br2".into(),
+                "--solver".into(),
+                "fb".into(),
+                "--covariance".into(),
+                p("no.npz"),
+            ],
+            "lm-full: the strains' variances",
+        ),
         // a basis for another arm than --arm
         (
             vec![

@@ -279,7 +279,7 @@ fn run_solver(
     let blank = || blank_frame(n, p);
     let mut engine = FrameSolver::new(setup)?;
     let mut scratch = blank();
-    let mut covariance = vec![0.0; if setup.covariance() { p * p } else { 0 }];
+    let mut covariance = vec![0.0; setup.uncertainty_len()];
     for &t in frames.iter().take(warmup) {
         engine
             .solve(&recording.frames[t], &mut scratch, &mut covariance)

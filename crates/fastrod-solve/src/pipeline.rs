@@ -173,8 +173,13 @@ pub struct ReconstructionOutput {
     /// Statistics (and errors against ground truth when the recording has it).
     pub summary: Summary,
     /// Per frame, the posterior covariance of the coefficients (`p × p`, row-major;
-    /// NaN for flagged frames), when asked for with [`LmOptions::covariance`].
+    /// NaN for flagged frames), when asked for with [`LmOptions::covariance`] of a
+    /// solver in a basis (`lm`, `nn+lm`).
     pub covariance: Option<Vec<Vec<f64>>>,
+    /// Per frame, the posterior variance of each free strain of `lm-full`
+    /// ([`FullLm::variance`], `N` each in the order of [`FullLm::variable_order`]; NaN for
+    /// flagged frames), when asked for with [`LmOptions::covariance`].
+    pub variance: Option<Vec<Vec<f64>>>,
 }
 
 /// Checks a recording against the arm: marker layout, embedded arm, ground truth, and
@@ -268,16 +273,10 @@ pub fn reconstruct(
     let n = arm.elements();
     let p = setup.parameters();
     let want_covariance = setup.covariance();
+    let uncertainty_len = setup.uncertainty_len();
     let mut frames: Vec<ReconstructedFrame> = (0..t).map(|_| blank_frame(n, p)).collect();
-    let mut covariance: Vec<Vec<f64>> = (0..t)
-        .map(|_| {
-            if want_covariance {
-                vec![f64::NAN; p * p]
-            } else {
-                Vec::new()
-            }
-        })
-        .collect();
+    // per frame, the covariance (basis solvers) or the variances (lm-full)
+    let mut covariance: Vec<Vec<f64>> = (0..t).map(|_| vec![f64::NAN; uncertainty_len]).collect();
     let sequential = options.solver.sequential(options.warm_start);
     let inputs_frames = &recording.frames;
     if !options.parallel || (sequential && options.chunk == 0) {
@@ -333,10 +332,16 @@ pub fn reconstruct(
         .map(MarkerFrame::valid_count)
         .collect();
     let summary = Summary::of(&reconstruction, &valid, recording.truth.as_deref());
+    let (covariance, variance) = match (want_covariance, options.solver) {
+        (false, _) => (None, None),
+        (true, SolverKind::LmFull) => (None, Some(covariance)),
+        (true, _) => (Some(covariance), None),
+    };
     Ok(ReconstructionOutput {
         reconstruction,
         summary,
-        covariance: want_covariance.then_some(covariance),
+        covariance,
+        variance,
     })
 }
 
@@ -434,12 +439,31 @@ impl Setup<'_> {
         }
     }
 
-    /// Whether the solver reports a covariance.
+    /// Whether the solver reports a covariance (`lm`, `nn+lm`) or variances (`lm-full`).
     pub fn covariance(&self) -> bool {
         match self.options.solver {
             SolverKind::NnLm => self.options.refine.covariance,
-            SolverKind::Lm => self.options.lm.covariance,
+            SolverKind::Lm | SolverKind::LmFull => self.options.lm.covariance,
             _ => false,
+        }
+    }
+
+    /// The length of a frame's covariance buffer of [`FrameSolver::solve`]: `p²` for the
+    /// solvers in a basis, `N` (the free strains) for `lm-full`, 0 without covariance.
+    pub fn uncertainty_len(&self) -> usize {
+        if !self.covariance() {
+            return 0;
+        }
+        if self.options.solver == SolverKind::LmFull {
+            let n = self.arm.elements();
+            self.arm
+                .free_strains()
+                .components()
+                .map(|c| c.grid_len(n))
+                .sum()
+        } else {
+            let p = self.parameters();
+            p * p
         }
     }
 }
@@ -524,9 +548,10 @@ impl<'a> FrameSolver<'a> {
         }
     }
 
-    /// Reconstructs `frame` into `out` (buffers of the right sizes), timing it; flags
-    /// the frame when there is nothing to reconstruct from (no valid marker, or an
-    /// occluded marker for the network alone).
+    /// Reconstructs `frame` into `out` (buffers of the right sizes; `covariance` of
+    /// [`Setup::uncertainty_len`]: the coefficients' covariance, or for `lm-full` the
+    /// strains' variances), timing it; flags the frame when there is nothing to
+    /// reconstruct from (no valid marker, or an occluded marker for the network alone).
     pub fn solve(
         &mut self,
         frame: &MarkerFrame,
@@ -586,6 +611,9 @@ impl<'a> FrameSolver<'a> {
                 let report = lm.solve(frame, &mut out.strain)?;
                 copy_strain(previous, &out.strain);
                 copy_posture(&mut out.posture, &lm.workspace().posture);
+                if let Some(v) = lm.variance() {
+                    covariance.copy_from_slice(v);
+                }
                 (report.terms, report.iterations)
             }
             Engine::Fb { fb, previous } => {

@@ -56,6 +56,15 @@ fn per_frame_solves_do_not_allocate() {
     )
     .unwrap();
     let mut full = FullLm::new(&arm, LmOptions::default()).unwrap();
+    let mut full_variance = FullLm::new(
+        &arm,
+        LmOptions {
+            covariance: true,
+            ..LmOptions::default()
+        },
+    )
+    .unwrap();
+    let mut zv = arm.rest_strain().clone();
     let mut fb = ForwardBackward::new(
         &arm,
         FbOptions {
@@ -73,6 +82,7 @@ fn per_frame_solves_do_not_allocate() {
     // first use: buffers settle
     lm.solve(&rec.frames[0], &mut c).unwrap();
     full.solve(&rec.frames[0], &mut z).unwrap();
+    full_variance.solve(&rec.frames[0], &mut zv).unwrap();
     fb.solve(&rec.frames[0], &mut w).unwrap();
     refiner.reconstruct(&rec.frames[0], &mut c).unwrap();
     refiner.reconstruct(&occluded, &mut c).unwrap();
@@ -90,6 +100,13 @@ fn per_frame_solves_do_not_allocate() {
             }),
             0,
             "full-strain LM"
+        );
+        assert_eq!(
+            count(|| {
+                full_variance.solve(f, &mut zv).unwrap();
+            }),
+            0,
+            "full-strain LM with variances"
         );
         assert_eq!(
             count(|| {

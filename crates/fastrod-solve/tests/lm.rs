@@ -1,14 +1,15 @@
 //! Levenberg–Marquardt in a basis and on the full strain: convergence to the optimum of
 //! `J` (noise-free in-basis frames reach `J` of their true strains), the closed-form
 //! Jacobian and gradient of the full-strain solver against finite differences and the
-//! adjoint, the posterior covariance, the Huber weight, warm starts, bad settings.
+//! adjoint, the posterior covariance (in a basis) and variances (full strain, against a
+//! dense inverse), the Huber weight, warm starts, bad settings.
 
 mod common;
 
 use common::*;
-use fastrod_core::objective::residuals;
+use fastrod_core::objective::{energy_weights, residuals};
 use fastrod_core::{Arm, MarkerFrame, NormalEquations, Objective, Strain, Vec3, Workspace, so3};
-use fastrod_solve::{Basis, BasisLm, FullLm, LmOptions, SolveError, StopReason};
+use fastrod_solve::{Basis, BasisLm, FullLm, LmOptions, SolveError, StopReason, cholesky};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -120,6 +121,214 @@ fn covariance_is_the_inverse_gauss_newton_matrix() {
     let mut plain = BasisLm::new(&basis, LmOptions::default()).unwrap();
     plain.solve(&frame, &mut c).unwrap();
     assert!(plain.covariance().is_none());
+}
+
+/// A sum in double-double (`hi + lo`) for the dense reference: products exact by FMA,
+/// sums by Knuth's two-sum (Ogita, Rump & Oishi 2005, "Accurate sum and dot product").
+#[derive(Clone, Copy, Default)]
+struct Dd {
+    hi: f64,
+    lo: f64,
+}
+
+impl Dd {
+    fn add(&mut self, x: f64) {
+        let s = self.hi + x;
+        let b = s - self.hi;
+        self.lo += (self.hi - (s - b)) + (x - b);
+        self.hi = s;
+    }
+
+    fn add_product(&mut self, a: f64, b: f64) {
+        let p = a * b;
+        self.add(p);
+        self.lo += a.mul_add(b, -p);
+    }
+
+    fn value(self) -> f64 {
+        self.hi + self.lo
+    }
+}
+
+/// `diag(H⁻¹)` of `H = W + UᵀU` (the energy weights `W` of the variables in `order`,
+/// the solver's rows `U`) by a dense Cholesky inverse, plain and with `H` formed and the
+/// residuals `e_j − H·x` taken in double-double for three steps of iterative refinement
+/// per column (accurate to round-off in the result whatever the conditioning of the
+/// products `UᵀU`).
+fn dense_variance(
+    arm: &Arm,
+    rows: &[f64],
+    order: &[(fastrod_core::StrainComponent, usize)],
+) -> (Vec<f64>, Vec<f64>) {
+    let big_n = order.len();
+    let w = energy_weights(arm);
+    let mut hi = vec![0.0; big_n * big_n];
+    let mut lo = vec![0.0; big_n * big_n];
+    for a in 0..big_n {
+        for b in 0..big_n {
+            let mut acc = Dd::default();
+            if a == b {
+                let (c, i) = order[a];
+                acc.add(w.get(c, i));
+            }
+            for u in rows.chunks_exact(big_n) {
+                acc.add_product(u[a], u[b]);
+            }
+            hi[a * big_n + b] = acc.value();
+            lo[a * big_n + b] = acc.lo - (hi[a * big_n + b] - acc.hi);
+        }
+    }
+    let mut l = hi.clone();
+    cholesky::factor_in_place(&mut l, big_n).expect("H positive definite");
+    let mut plain = Vec::with_capacity(big_n);
+    let mut refined = Vec::with_capacity(big_n);
+    let mut x = vec![0.0; big_n];
+    let mut d = vec![0.0; big_n];
+    for j in 0..big_n {
+        x.fill(0.0);
+        x[j] = 1.0;
+        cholesky::solve_in_place(&l, big_n, &mut x);
+        plain.push(x[j]);
+        for _ in 0..3 {
+            for (i, di) in d.iter_mut().enumerate() {
+                let mut acc = Dd::default();
+                acc.add(if i == j { 1.0 } else { 0.0 });
+                for k in 0..big_n {
+                    acc.add_product(-hi[i * big_n + k], x[k]);
+                    acc.add_product(-lo[i * big_n + k], x[k]);
+                }
+                *di = acc.value();
+            }
+            cholesky::solve_in_place(&l, big_n, &mut d);
+            for (x, d) in x.iter_mut().zip(&d) {
+                *x += d;
+            }
+        }
+        refined.push(x[j]);
+    }
+    (plain, refined)
+}
+
+/// The full-strain variances (Woodbury, `O(N·m²)`) against the diagonal of a dense
+/// inverse of `H` at the answer (refined in double-double), for BR2 (297 variables),
+/// plain and with the Huber weight, and the octopus arm (597) and a 12-element one, each
+/// with an occluded marker; without `covariance` none, and the iteration itself
+/// unchanged (same answer, bit for bit).
+#[test]
+fn full_strain_variance_is_the_diagonal_of_the_inverse_gauss_newton_matrix() {
+    // (name, arm, Huber threshold, tolerance): the 12-element octopus arm (thin, 0.8 cm,
+    // so a weak prior) has posteriors 2·10⁶ times tighter than the prior, where both the
+    // Woodbury and the plain dense inverse lose digits to the conditioning of the
+    // products (`UUᵀ`, `UᵀU`; measured 2.6e-9 and 5.4e-9 off the refined inverse)
+    for (name, arm, huber, tolerance) in [
+        ("br2", Arm::preset("br2").unwrap(), None, 1e-9),
+        ("br2 huber", Arm::preset("br2").unwrap(), Some(0.01), 1e-9),
+        ("octopus", Arm::preset("octopus").unwrap(), None, 1e-9),
+        ("octopus-12", small_arm("octopus", 12), None, 1e-8),
+    ] {
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let s = smooth_strain(&arm, &mut rng, 1.0);
+        let mut frame = noisy_frame(&arm, &s, (0.003, 0.01), &mut rng);
+        if name.starts_with("octopus") {
+            frame.valid[1] = false;
+        }
+        let opts = LmOptions {
+            huber,
+            max_iterations: 500,
+            ..tight()
+        };
+        let mut lm = FullLm::new(
+            &arm,
+            LmOptions {
+                covariance: true,
+                ..opts
+            },
+        )
+        .unwrap();
+        let mut z = arm.rest_strain().clone();
+        let r = lm.solve(&frame, &mut z).unwrap();
+        assert!(r.stop.converged(), "{name}: {:?}", r.stop);
+        let var = lm.variance().expect("variances").to_vec();
+        assert_eq!(var.len(), lm.variables());
+        let (rows, order) = lm.jacobian_rows();
+        assert_eq!(order, lm.variable_order());
+        let (dense, exact) = dense_variance(&arm, rows, &order);
+        let w = energy_weights(&arm);
+        let relative = |a: f64, b: f64| (a - b).abs() / b;
+        let (mut worst, mut worst_dense, mut tightest) = (0.0_f64, 0.0_f64, 1.0_f64);
+        for (j, (c, i)) in order.iter().enumerate() {
+            assert!(var[j] > 0.0 && var[j].is_finite(), "{name}: {j}");
+            worst = worst.max(relative(var[j], exact[j]));
+            worst_dense = worst_dense.max(relative(dense[j], exact[j]));
+            // the markers only tighten the prior 1/W
+            let prior = 1.0 / w.get(*c, *i);
+            assert!(var[j] <= prior * (1.0 + 1e-12), "{name}: {j}");
+            tightest = tightest.min(var[j] / prior);
+        }
+        eprintln!(
+            "{name}: {} variances, worst relative difference to the refined dense inverse \
+             {worst:.2e} (the plain dense inverse's own {worst_dense:.2e}; posterior/prior \
+             variance down to {tightest:.1e})",
+            var.len()
+        );
+        assert!(worst < tolerance, "{name}: relative difference {worst:e}");
+
+        // without asking: none, and the same answer bit for bit
+        let mut plain = FullLm::new(&arm, opts).unwrap();
+        let mut z_plain = arm.rest_strain().clone();
+        let rp = plain.solve(&frame, &mut z_plain).unwrap();
+        assert!(plain.variance().is_none());
+        assert_eq!(z_plain, z, "{name}");
+        assert_eq!(rp.iterations, r.iterations);
+        assert_eq!(rp.terms, r.terms);
+    }
+}
+
+/// The cost of the variances: a warm sequence of BR2 and octopus frames solved with and
+/// without `covariance` (the variances are computed once per solve, after the iteration).
+#[test]
+fn full_strain_variance_costs_one_woodbury_pass_per_frame() {
+    use std::time::Instant;
+    for name in ["br2", "octopus"] {
+        let arm = Arm::preset(name).unwrap();
+        let strains = trajectory(&arm, 40, 8);
+        let rec = recording(&arm, &strains, (0.002, 0.01), 9);
+        let mut times = [0.0; 2];
+        let mut answers = Vec::new();
+        for (k, covariance) in [false, true].into_iter().enumerate() {
+            let mut lm = FullLm::new(
+                &arm,
+                LmOptions {
+                    covariance,
+                    ..LmOptions::default()
+                },
+            )
+            .unwrap();
+            let mut z = arm.rest_strain().clone();
+            // one untimed pass to warm up, then the best of three
+            let mut best = f64::INFINITY;
+            for pass in 0..4 {
+                z = arm.rest_strain().clone();
+                let start = Instant::now();
+                for f in &rec.frames {
+                    lm.solve(f, &mut z).unwrap();
+                    assert_eq!(lm.variance().is_some(), covariance);
+                }
+                if pass > 0 {
+                    best = best.min(start.elapsed().as_secs_f64() / rec.frames.len() as f64);
+                }
+            }
+            times[k] = best;
+            answers.push(z);
+        }
+        assert_eq!(answers[0], answers[1], "{name}: the iteration changed");
+        eprintln!(
+            "{name}: {:.1} µs per warm frame without variances, {:.1} µs with (+{:.1} µs)",
+            times[0] * 1e6,
+            times[1] * 1e6,
+            (times[1] - times[0]) * 1e6
+        );
+    }
 }
 
 #[test]

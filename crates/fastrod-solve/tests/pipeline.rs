@@ -337,7 +337,27 @@ fn covariance_per_frame_when_asked() {
         },
     )
     .unwrap();
-    assert!(none.covariance.is_none());
+    assert!(none.covariance.is_none() && none.variance.is_none());
+    // lm-full: the strains' variances instead
+    let full = reconstruct(
+        &inputs,
+        rec,
+        &ReconstructOptions {
+            solver: SolverKind::LmFull,
+            ..o
+        },
+    )
+    .unwrap();
+    assert!(full.covariance.is_none());
+    let var = full.variance.expect("variances");
+    let big_n = fastrod_solve::FullLm::new(inputs.arm, LmOptions::default())
+        .unwrap()
+        .variables();
+    assert_eq!(var.len(), 3);
+    assert!(
+        var.iter()
+            .all(|v| v.len() == big_n && v.iter().all(|x| x.is_finite() && *x > 0.0))
+    );
 }
 
 /// Regression: at the jump between two runs of a recording, warm `lm` in a PCA basis

@@ -36,8 +36,10 @@ pub struct LmOptions {
     /// error over `L`): markers beyond it weigh `δ/√Φ_m` (iteratively reweighted).
     /// `None`: plain least squares (`--huber`; default `None`).
     pub huber: Option<f64>,
-    /// Compute the posterior covariance of the coefficients, `H⁻¹` at the answer (basis
-    /// solves only; `--covariance`; default `false`).
+    /// Compute the posterior uncertainty at the answer (`--covariance`; default
+    /// `false`): in a basis the covariance of the coefficients, `H⁻¹`
+    /// ([`BasisLm::covariance`]); on the full strain the variance of each free strain,
+    /// `diag(H⁻¹)` ([`FullLm::variance`]).
     pub covariance: bool,
     /// Return [`SolveError::NotConverged`] when the iteration cap stops the solve instead
     /// of the estimate (default `false`: capped solves are normal for refinement).

@@ -9,7 +9,7 @@ use fastrod_io::MarkerRecording;
 use fastrod_io::npz::NpzOut;
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
+    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -127,8 +127,12 @@ pub struct Args {
     /// Worker threads for frames run in parallel (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
-    /// Also write the posterior covariance of the coefficients per frame (`lm`,
-    /// `nn+lm`) to this .npz (`covariance (T, P, P)`, `time (T)`).
+    /// Also write the posterior uncertainty per frame to this .npz, with `time (T)`: for
+    /// `lm` and `nn+lm` the covariance of the coefficients (`covariance (T, P, P)`), for
+    /// `lm-full` the variance of each free strain (`strain_variance (T, N)`, the
+    /// diagonal of the posterior covariance; its layout in `strain_variance_component
+    /// (N)`, 0–5 for κ₁ κ₂ κ₃ ν₁ ν₂ ν₃, and `strain_variance_point (N)`, the grid point).
+    /// NaN for flagged frames.
     #[arg(long)]
     covariance: Option<PathBuf>,
 }
@@ -223,6 +227,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("cannot start the worker threads")?;
     }
+    if args.covariance.is_some() && matches!(args.solver, SolverKind::Nn | SolverKind::Fb) {
+        bail!("{}", covariance_needs(args.solver));
+    }
     let recording = MarkerRecording::read_npz(&args.recording)
         .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
     let loaded = load(&args.inputs, &recording)?;
@@ -254,27 +261,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     if let Some(path) = &args.covariance {
-        let Some(cov) = &out.covariance else {
-            bail!(
-                "--covariance needs a solver in a basis (lm or nn+lm), not {}",
-                args.solver
-            );
+        let what = match (&out.covariance, &out.variance) {
+            (Some(_), _) => "coefficients' posterior covariance",
+            (None, Some(_)) => "strains' posterior variances",
+            (None, None) => bail!("{}", covariance_needs(args.solver)),
         };
-        let t = cov.len();
-        let p = out
-            .reconstruction
-            .frames
-            .first()
-            .map_or(0, |f| f.coefficients.len());
+        let t = recording.time.len();
         let mut npz = NpzOut::create(path, false)?;
         npz.f64("time", &[t], recording.time.clone())?;
-        npz.f64("covariance", &[t, p, p], cov.concat())?;
+        if let Some(cov) = &out.covariance {
+            let p = out
+                .reconstruction
+                .frames
+                .first()
+                .map_or(0, |f| f.coefficients.len());
+            npz.f64("covariance", &[t, p, p], cov.concat())?;
+        }
+        if let Some(var) = &out.variance {
+            let order = FullLm::new(&loaded.arm, LmOptions::default())?.variable_order();
+            let n = order.len();
+            npz.f64("strain_variance", &[t, n], var.concat())?;
+            let component = order.iter().map(|(c, _)| c.index() as i64).collect();
+            let point = order.iter().map(|(_, g)| *g as i64).collect();
+            npz.i64("strain_variance_component", &[n], component)?;
+            npz.i64("strain_variance_point", &[n], point)?;
+        }
         npz.finish()
             .with_context(|| format!("cannot write `{}`", path.display()))?;
-        eprintln!(
-            "wrote the coefficients' posterior covariance to {}",
-            path.display()
-        );
+        eprintln!("wrote the {what} to {}", path.display());
     }
     Ok(())
+}
+
+/// The message for `--covariance` with a solver that has none.
+fn covariance_needs(solver: SolverKind) -> String {
+    format!(
+        "--covariance needs a Levenberg–Marquardt solver (lm or nn+lm: the coefficients' covariance; lm-full: the strains' variances), not {solver}"
+    )
 }
