@@ -16,7 +16,7 @@ use crate::so3;
 pub struct MarkerNoise {
     /// `σ_p`, the position standard deviation as a fraction of the arm's length.
     pub position: f64,
-    /// `σ_a`, the standard deviation of each rotation-vector component [rad].
+    /// `σ_a`, the standard deviation of each rotation-vector component \[rad\].
     pub angle: f64,
 }
 

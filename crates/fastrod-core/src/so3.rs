@@ -102,7 +102,7 @@ pub fn rodrigues_coefficients(theta2: f64) -> (f64, f64, f64) {
     rodrigues_coefficients_fused::<false>(theta2)
 }
 
-/// [`rodrigues_coefficients`] over [`madd`](crate::linalg::fused::madd).
+/// [`rodrigues_coefficients`] over [`madd`].
 #[inline(always)]
 #[must_use]
 pub fn rodrigues_coefficients_fused<const F: bool>(theta2: f64) -> (f64, f64, f64) {
@@ -191,7 +191,7 @@ fn exp_from_coefficients_fused<const F: bool>(phi: Vec3, theta2: f64, a: f64, b:
     ])
 }
 
-/// [`exp`] over [`madd`](crate::linalg::fused::madd).
+/// [`exp`] over [`madd`].
 #[inline(always)]
 #[must_use]
 pub fn exp_fused<const F: bool>(phi: Vec3) -> Mat3 {
@@ -200,7 +200,7 @@ pub fn exp_fused<const F: bool>(phi: Vec3) -> Mat3 {
     exp_from_coefficients_fused::<F>(phi, theta2, a, b)
 }
 
-/// [`exp_and_right_jacobian`] over [`madd`](crate::linalg::fused::madd).
+/// [`exp_and_right_jacobian`] over [`madd`].
 #[inline(always)]
 #[must_use]
 pub fn exp_and_right_jacobian_fused<const F: bool>(phi: Vec3) -> (Mat3, Mat3) {

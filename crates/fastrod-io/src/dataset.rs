@@ -13,7 +13,7 @@ use crate::npz::{NpzIn, NpzOut};
 /// One recorded frame: its time, the run it belongs to, the posture and its exact strains.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StrainFrame {
-    /// Time since the start of its run [s].
+    /// Time since the start of its run \[s\].
     pub time: f64,
     /// Which simulation run the frame came from.
     pub run: i64,

@@ -24,7 +24,7 @@ pub struct ReconstructedFrame {
     pub error: f64,
     /// The normalised loss `J/(η·N_m)` over the valid markers.
     pub normalized_loss: f64,
-    /// Wall time of this frame [s].
+    /// Wall time of this frame \[s\].
     pub latency_s: f64,
     /// Solver iterations (0 for the network alone).
     pub iterations: u32,
@@ -39,7 +39,7 @@ pub struct ReconstructedFrame {
 pub struct Reconstruction {
     /// The arm.
     pub arm: Arm,
-    /// Frame times [s].
+    /// Frame times \[s\].
     pub time: Vec<f64>,
     /// The frames.
     pub frames: Vec<ReconstructedFrame>,

@@ -31,9 +31,9 @@ pub struct GroundTruth {
 pub struct MarkerRecording {
     /// The arm the recording was made for, when the file says (`arm`).
     pub arm: Option<Arm>,
-    /// Frame times [s].
+    /// Frame times \[s\].
     pub time: Vec<f64>,
-    /// Marker arc lengths `s_m` [m].
+    /// Marker arc lengths `s_m` \[m\].
     pub marker_s: Vec<f64>,
     /// One frame of marker poses per time.
     pub frames: Vec<MarkerFrame>,

@@ -4,9 +4,9 @@
 //! # Brief overview
 //!
 //! [`StrainBasis::fit`] reduces a dataset's strains to a PCA basis per free strain
-//! component (`ε = ε̄ + A·α`, [`StrainBasis::map`]). A [`TrainingSet`] ([`sample`]) draws
+//! component (`ε = ε̄ + A·α`, [`StrainBasis::map`]). A [`TrainingSet`] ([`sample()`]) draws
 //! coefficients from the Gaussian of the dataset's own coefficients, integrates them and
-//! reads noisy marker poses. [`train`] fits an [`Mlp`] from the `9·N_m` marker features to
+//! reads noisy marker poses. [`train()`] fits an [`Mlp`] from the `9·N_m` marker features to
 //! the coefficients by minimising the reconstruction objective `J = U + η/2·Φ` itself,
 //! back-propagating its exact gradient `∂J/∂α` (one reverse sweep of `fastrod-core`, eight
 //! samples at a time in SIMD lanes) through the network; Adam, batches, a validation split,

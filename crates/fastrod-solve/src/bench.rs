@@ -151,11 +151,11 @@ pub struct BenchRow {
     pub frames: Vec<usize>,
     /// Its statistics.
     pub summary: Summary,
-    /// Time per frame [s] (flagged frames included).
+    /// Time per frame \[s\] (flagged frames included).
     pub latency: Vec<f64>,
     /// Normalised loss per reconstructed frame.
     pub normalized_loss: Vec<f64>,
-    /// Mean centreline error per reconstructed frame [m] (empty without ground truth).
+    /// Mean centreline error per reconstructed frame \[m\] (empty without ground truth).
     pub centreline: Vec<f64>,
 }
 
@@ -174,7 +174,7 @@ pub struct BenchReport {
     pub rows: Vec<BenchRow>,
 }
 
-/// Runs the comparison (see the [module docs](self)).
+/// Runs the comparison of the solvers on a recording (time per frame, normalised loss, centreline error per solver).
 ///
 /// # Errors
 /// [`SolveError::InvalidOption`], [`SolveError::MissingInput`] when a requested solver

@@ -50,7 +50,7 @@ use crate::input::{check_fit_frame, check_strain, diverged_at_start, hold_fixed_
 /// Settings of the FB baseline.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FbOptions {
-    /// Normalised gradient step (see the [module docs](self)): guaranteed stable below
+    /// Normalised gradient step (`α_c = step/(B·T_c)` per strain component): guaranteed stable below
     /// `2`, measured stable up to `4` on both presets and divergent at `8`
     /// (`--fb-step`; default `1`).
     pub step: f64,

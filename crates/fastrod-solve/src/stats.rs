@@ -78,16 +78,16 @@ pub fn quantile_sorted(sorted: &[f64], p: f64) -> f64 {
 /// Errors against ground truth over the frames that were reconstructed (not flagged).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TruthErrors {
-    /// Per frame, the mean distance of the nodes to the true nodes [m].
+    /// Per frame, the mean distance of the nodes to the true nodes \[m\].
     pub centreline: Distribution,
-    /// Per frame, the distance of the tip to the true tip [m].
+    /// Per frame, the distance of the tip to the true tip \[m\].
     pub tip: Distribution,
     /// RMS of `κ − κ_true` over the reconstructed curvature components [1/m].
     pub kappa_rms: f64,
     /// RMS of `ν − ν_true` over the reconstructed shear/stretch components (NaN when the
     /// arm holds `ν` fixed).
     pub nu_rms: f64,
-    /// The arm's length `L` [m], for errors in % of `L`.
+    /// The arm's length `L` \[m\], for errors in % of `L`.
     pub length: f64,
 }
 
@@ -100,7 +100,7 @@ pub struct Summary {
     pub frames: usize,
     /// Frames flagged (not reconstructed).
     pub flagged: usize,
-    /// Time per frame [s].
+    /// Time per frame \[s\].
     pub latency: Distribution,
     /// Normalised loss `J/(η·N_m)` per frame (valid markers).
     pub normalized_loss: Distribution,
@@ -110,7 +110,7 @@ pub struct Summary {
     pub error: Distribution,
     /// Iterations per frame.
     pub iterations: Distribution,
-    /// Total time over total iterations [s] (`None` without iterations).
+    /// Total time over total iterations \[s\] (`None` without iterations).
     pub time_per_iteration: Option<f64>,
     /// Against ground truth, when the recording has it.
     pub truth: Option<TruthErrors>,

@@ -98,7 +98,7 @@ pub struct DemoOptions {
     pub learning_rate: f64,
     /// The learning-rate schedule. (default: [`LrSchedule::Cosine`])
     pub lr_schedule: LrSchedule,
-    /// Duration of the held-out trajectory [s]. (default: `3`)
+    /// Duration of the held-out trajectory \[s\]. (default: `3`)
     pub heldout_duration: f64,
     /// Marker noise of the training set and of the held-out recording.
     /// (default: [`MarkerNoise::REFERENCE`], 0.02·L and 0.02 rad)
@@ -147,11 +147,11 @@ pub struct DemoReport {
     /// The same loss at the true coefficients of the validation samples.
     pub noise_floor: f64,
     /// Mean over frames of the mean centreline error of the held-out `nn+lm`
-    /// reconstruction [m].
+    /// reconstruction \[m\].
     pub mean_centreline_error: f64,
-    /// Mean over frames of the tip error [m].
+    /// Mean over frames of the tip error \[m\].
     pub mean_tip_error: f64,
-    /// Median time per reconstructed frame of `nn+lm` [s].
+    /// Median time per reconstructed frame of `nn+lm` \[s\].
     pub median_latency: f64,
     /// The solver comparison, when it ran.
     pub bench: Option<BenchReport>,

@@ -10,9 +10,9 @@ use fastrod_io::{GroundTruth, Reconstruction};
 /// Per-frame distance of the reconstructed centreline to the true one.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CentrelineError {
-    /// Mean over the nodes of `|x_j − x̂_j|`, per frame [m].
+    /// Mean over the nodes of `|x_j − x̂_j|`, per frame \[m\].
     pub mean: Vec<f64>,
-    /// Tip distance `|x_n − x̂_n|`, per frame [m].
+    /// Tip distance `|x_n − x̂_n|`, per frame \[m\].
     pub tip: Vec<f64>,
 }
 

@@ -460,37 +460,37 @@ impl Arm {
         self.rest_lengths.len()
     }
 
-    /// Rest length `L` [m].
+    /// Rest length `L` \[m\].
     #[must_use]
     pub fn length(&self) -> f64 {
         self.spec.length
     }
 
-    /// Rest element lengths `l0_k` (n) [m].
+    /// Rest element lengths `l0_k` (n) \[m\].
     #[must_use]
     pub fn rest_lengths(&self) -> &[f64] {
         &self.rest_lengths
     }
 
-    /// Rest Voronoi lengths `D0_i = (l0_i + l0_{i+1})/2` (n − 1) [m].
+    /// Rest Voronoi lengths `D0_i = (l0_i + l0_{i+1})/2` (n − 1) \[m\].
     #[must_use]
     pub fn rest_voronoi_lengths(&self) -> &[f64] {
         &self.rest_voronoi_lengths
     }
 
-    /// Node arc lengths `s_node[j] = Σ_{k<j} l0_k` (n + 1) [m].
+    /// Node arc lengths `s_node[j] = Σ_{k<j} l0_k` (n + 1) \[m\].
     #[must_use]
     pub fn node_arc_lengths(&self) -> &[f64] {
         &self.node_arc_lengths
     }
 
-    /// Element centres `c_k = s_node[k] + l0_k/2` (n) [m].
+    /// Element centres `c_k = s_node[k] + l0_k/2` (n) \[m\].
     #[must_use]
     pub fn element_centres(&self) -> &[f64] {
         &self.element_centres
     }
 
-    /// Element radii `r_k` (n) [m].
+    /// Element radii `r_k` (n) \[m\].
     #[must_use]
     pub fn element_radius(&self) -> &[f64] {
         &self.element_radius
@@ -502,19 +502,19 @@ impl Arm {
         &self.bend_stiffness
     }
 
-    /// Diagonal of the shear/stretch stiffness `S_k` on the elements (n) [N].
+    /// Diagonal of the shear/stretch stiffness `S_k` on the elements (n) \[N\].
     #[must_use]
     pub fn shear_stiffness(&self) -> &[Vec3] {
         &self.shear_stiffness
     }
 
-    /// Nodal masses `m_j` (n + 1) [kg].
+    /// Nodal masses `m_j` (n + 1) \[kg\].
     #[must_use]
     pub fn mass(&self) -> &[f64] {
         &self.mass
     }
 
-    /// Element rest volumes `V_k` (n) [m³].
+    /// Element rest volumes `V_k` (n) \[m³\].
     #[must_use]
     pub fn volume(&self) -> &[f64] {
         &self.volume
@@ -526,7 +526,7 @@ impl Arm {
         &self.mass_second_moment
     }
 
-    /// Total mass [kg].
+    /// Total mass \[kg\].
     #[must_use]
     pub fn total_mass(&self) -> f64 {
         self.mass.iter().sum()
@@ -550,7 +550,7 @@ impl Arm {
         &self.markers
     }
 
-    /// Marker arc lengths `s_m` [m].
+    /// Marker arc lengths `s_m` \[m\].
     #[must_use]
     pub fn marker_arc_lengths(&self) -> &[f64] {
         &self.spec.markers.arc_lengths

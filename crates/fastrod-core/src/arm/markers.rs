@@ -9,7 +9,7 @@ pub enum OrientationSource {
     Between {
         /// Voronoi index `i` (frame `i` and curvature `κ_i`).
         voronoi: usize,
-        /// Arc length past the centre of element `i` [m].
+        /// Arc length past the centre of element `i` \[m\].
         h: f64,
     },
     /// `s ≥ c_{n−1}`: the last element's frame `R_{n−1}`.
@@ -19,11 +19,11 @@ pub enum OrientationSource {
 /// A marker's place on the grid, computed once from its arc length.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MarkerLocation {
-    /// Arc length `s_m` [m].
+    /// Arc length `s_m` \[m\].
     pub arc_length: f64,
     /// Element `k` whose segment holds the marker: `s_node[k] < s_m ≤ s_node[k+1]`.
     pub element: usize,
-    /// `a = s_m − s_node[k] ∈ (0, l0_k]`, so that `x(s_m) = x_k + a·R_k·ν_k` [m].
+    /// `a = s_m − s_node[k] ∈ (0, l0_k]`, so that `x(s_m) = x_k + a·R_k·ν_k` \[m\].
     pub offset: f64,
     /// Where its orientation comes from.
     pub orientation: OrientationSource,

@@ -40,9 +40,9 @@ pub struct ArmSpec {
     pub name: String,
     /// Number of elements `n` (the rod has `n + 1` nodes and `n − 1` Voronoi points).
     pub elements: usize,
-    /// Rest length `L` [m].
+    /// Rest length `L` \[m\].
     pub length: f64,
-    /// Rest element lengths `l0` [m] (`n` values summing to `L`); uniform `L/n` when absent.
+    /// Rest element lengths `l0` \[m\] (`n` values summing to `L`); uniform `L/n` when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rest_lengths: Option<Vec<f64>>,
     /// The cross-section radius.
@@ -70,13 +70,13 @@ pub struct ArmSpec {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CrossSectionSpec {
-    /// One radius for every element [m].
+    /// One radius for every element \[m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius: Option<f64>,
-    /// One radius per element (`n` values) [m].
+    /// One radius per element (`n` values) \[m\].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub element_radius: Option<Vec<f64>>,
-    /// One radius per node (`n + 1` values) [m]; an element takes the mean of its two nodes.
+    /// One radius per node (`n + 1` values) \[m\]; an element takes the mean of its two nodes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub node_radius: Option<Vec<f64>>,
 }
@@ -85,9 +85,9 @@ pub struct CrossSectionSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MaterialSpec {
-    /// Young's modulus `E` [Pa].
+    /// Young's modulus `E` \[Pa\].
     pub youngs_modulus: f64,
-    /// Shear modulus `G` [Pa] (PyElastica's default is `E/3`; COBRA passes `E/1.5`).
+    /// Shear modulus `G` \[Pa\] (PyElastica's default is `E/3`; COBRA passes `E/1.5`).
     pub shear_modulus: f64,
     /// Density `ρ` [kg/m³].
     pub density: f64,
@@ -107,7 +107,7 @@ fn default_shear_factor() -> f64 {
 pub struct StiffnessSpec {
     /// `diag B_i = (EI1, EI2, GI3)` at the `n − 1` Voronoi points [N m²].
     pub bend: Vec<Vec3>,
-    /// `diag S_k = (α_c GA, α_c GA, EA)` on the `n` elements [N].
+    /// `diag S_k = (α_c GA, α_c GA, EA)` on the `n` elements \[N\].
     pub shear: Vec<Vec3>,
 }
 
@@ -127,7 +127,7 @@ pub struct RestStrainSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaseSpec {
-    /// Position of node 0 [m].
+    /// Position of node 0 \[m\].
     pub position: Vec3,
     /// Director `d1` of element 0 (unit, orthogonal to `d3`).
     pub d1: Vec3,
@@ -139,7 +139,7 @@ pub struct BaseSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MarkersSpec {
-    /// Arc lengths `s_m` in `(0, L]`, strictly increasing [m].
+    /// Arc lengths `s_m` in `(0, L]`, strictly increasing \[m\].
     pub arc_lengths: Vec<f64>,
 }
 

@@ -10,7 +10,7 @@ use crate::strain::Strain;
 /// A posture of the rod: node positions and element frames, in the arm's reference frame.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub struct Posture {
-    /// Node positions `x_j` (n + 1) [m].
+    /// Node positions `x_j` (n + 1) \[m\].
     pub position: Vec<Vec3>,
     /// Element frames `R_k = [d1 d2 d3]` (n), material → lab.
     pub lab_from_material: Vec<Mat3>,
@@ -38,7 +38,7 @@ impl Posture {
         *self.position.last().expect("a posture has nodes")
     }
 
-    /// Largest node distance to `other` [m].
+    /// Largest node distance to `other` \[m\].
     #[must_use]
     pub fn max_position_diff(&self, other: &Posture) -> f64 {
         self.position

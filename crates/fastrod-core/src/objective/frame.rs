@@ -62,7 +62,7 @@ pub enum FrameError {
 /// Measured marker poses of one frame, in the arm's reference frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MarkerFrame {
-    /// Measured positions `x_m` [m].
+    /// Measured positions `x_m` \[m\].
     pub position: Vec<Vec3>,
     /// Measured frames `R_m = [d1 d2 d3]` (material → lab).
     pub lab_from_material: Vec<Mat3>,

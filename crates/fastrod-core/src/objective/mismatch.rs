@@ -26,7 +26,7 @@ pub struct Objective {
 /// The parts of one evaluation of `J`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ObjectiveTerms {
-    /// Elastic energy `U` [J].
+    /// Elastic energy `U` \[J\].
     pub energy: f64,
     /// Mismatch `Φ` (dimensionless).
     pub mismatch: f64,

@@ -211,7 +211,7 @@ impl StrainBasis {
         StrainBasis::from_arrays(arm, &path, &get)
     }
 
-    /// Writes the basis file (see the [module documentation](self)).
+    /// Writes the basis file (`.npz`, the arrays of the module documentation).
     ///
     /// # Errors
     /// [`LearnError::Io`] when the file cannot be written.
