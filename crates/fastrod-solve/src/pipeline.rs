@@ -455,12 +455,7 @@ impl Setup<'_> {
             return 0;
         }
         if self.options.solver == SolverKind::LmFull {
-            let n = self.arm.elements();
-            self.arm
-                .free_strains()
-                .components()
-                .map(|c| c.grid_len(n))
-                .sum()
+            FullLm::variable_layout(self.arm).len()
         } else {
             let p = self.parameters();
             p * p

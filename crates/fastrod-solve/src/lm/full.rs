@@ -119,26 +119,25 @@ impl<'a> FullLm<'a> {
     pub fn new(arm: &'a Arm, options: LmOptions) -> Result<FullLm<'a>, SolveError> {
         options.validate()?;
         let n = arm.elements();
-        let free = arm.free_strains();
         let w = energy_weights(arm);
         let rest = arm.rest_strain();
-        let mut vars = Vec::new();
-        let mut grid_end = Vec::with_capacity(n);
-        for g in 0..n {
-            for c in free.components() {
-                let var = Var {
-                    nu: !c.is_curvature(),
-                    grid: g,
-                    axis: c.axis(),
-                };
-                if c.is_curvature() && g + 1 >= n {
-                    continue;
-                }
-                vars.push(var);
-            }
-            grid_end.push(vars.len());
+        let vars: Vec<Var> = FullLm::variable_layout(arm)
+            .into_iter()
+            .map(|(c, grid)| Var {
+                nu: !c.is_curvature(),
+                grid,
+                axis: c.axis(),
+            })
+            .collect();
+        // the variables up to grid point g are a prefix (the order within a point does not
+        // matter, the prefix does)
+        let mut grid_end = vec![0; n];
+        for (i, v) in vars.iter().enumerate() {
+            grid_end[v.grid] = i + 1;
         }
-        // κ before ν at each grid point (the order does not matter, the prefix does)
+        for g in 1..n {
+            grid_end[g] = grid_end[g].max(grid_end[g - 1]);
+        }
         let energy: Vec<f64> = vars.iter().map(|v| v.get(&w)).collect();
         let rest_values: Vec<f64> = vars.iter().map(|v| v.get(rest)).collect();
         let big_n = vars.len();
@@ -200,11 +199,21 @@ impl<'a> FullLm<'a> {
     /// [`variance`](Self::variance).
     #[must_use]
     pub fn variable_order(&self) -> Vec<(StrainComponent, usize)> {
-        self.vars
-            .iter()
-            .map(|v| {
-                let c = StrainComponent::ALL[v.axis + if v.nu { 3 } else { 0 }];
-                (c, v.grid)
+        FullLm::variable_layout(self.arm)
+    }
+
+    /// The variables of a solver for `arm` (see [`variable_order`](Self::variable_order)),
+    /// without building one: each free component at each grid point `g = 0…n−1` where it
+    /// lives (curvatures on the `n − 1` Voronoi points).
+    #[must_use]
+    pub fn variable_layout(arm: &Arm) -> Vec<(StrainComponent, usize)> {
+        let n = arm.elements();
+        let free = arm.free_strains();
+        (0..n)
+            .flat_map(|g| {
+                free.components()
+                    .filter(move |c| !(c.is_curvature() && g + 1 >= n))
+                    .map(move |c| (c, g))
             })
             .collect()
     }

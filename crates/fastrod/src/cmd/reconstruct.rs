@@ -278,7 +278,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             npz.f64("covariance", &[t, p, p], cov.concat())?;
         }
         if let Some(var) = &out.variance {
-            let order = FullLm::new(&loaded.arm, LmOptions::default())?.variable_order();
+            let order = FullLm::variable_layout(&loaded.arm);
             let n = order.len();
             npz.f64("strain_variance", &[t, n], var.concat())?;
             let component = order.iter().map(|(c, _)| c.index() as i64).collect();
