@@ -25,6 +25,7 @@
 #![deny(missing_docs)]
 
 pub mod arm;
+pub mod guess;
 pub mod kinematics;
 pub mod linalg;
 mod linear_map;
@@ -35,6 +36,7 @@ pub mod so3;
 mod strain;
 
 pub use arm::{Arm, ArmError, ArmSpec, MarkerLocation, OrientationSource};
+pub use guess::{GuessSession, InitialGuess};
 pub use kinematics::{Posture, integrate, integrate_batch, integrate_into, strain_of_posture};
 pub use linalg::{Mat3, Vec3};
 pub use linear_map::{EnergyQuadratic, LinearMapError, LinearStrainMap};

@@ -20,9 +20,12 @@
 
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 use fastrod_core::objective::batched::{LinearPosture, LinearPostureScratch};
-use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, Posture, Strain};
+use fastrod_core::{
+    Arm, GuessSession, InitialGuess, LinearStrainMap, MarkerFrame, Posture, Strain,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use safetensors::{Dtype, SafeTensors, tensor::TensorView};
@@ -720,6 +723,53 @@ impl Model {
             output_std,
             training: meta.training,
         })
+    }
+}
+
+/// The network of a trained model as the starting guess of the solvers: marker poses →
+/// coefficients of its basis (`fastrod-solve`'s reconstructor refines them).
+impl InitialGuess for Model {
+    fn arm(&self) -> &Arm {
+        Model::arm(self)
+    }
+
+    fn map(&self) -> &LinearStrainMap {
+        self.basis().map()
+    }
+
+    fn session(self: Arc<Self>) -> Box<dyn GuessSession> {
+        let scratch = self.scratch();
+        Box::new(ModelSession {
+            model: self,
+            scratch,
+        })
+    }
+}
+
+/// One thread's use of a shared model: the model and its scratch buffers.
+struct ModelSession {
+    model: Arc<Model>,
+    scratch: Scratch,
+}
+
+impl GuessSession for ModelSession {
+    fn coefficients_into(&mut self, frame: &MarkerFrame, out: &mut [f64]) {
+        self.model.coefficients_into(frame, &mut self.scratch, out);
+    }
+
+    /// The fused network → strains → posture kernel
+    /// ([`Model::reconstruct_parts_into`]).
+    fn reconstruct_into(
+        &mut self,
+        frame: &MarkerFrame,
+        _arm: &Arm,
+        _map: &LinearStrainMap,
+        coefficients: &mut [f64],
+        strain: &mut Strain,
+        posture: &mut Posture,
+    ) {
+        self.model
+            .reconstruct_parts_into(frame, &mut self.scratch, coefficients, strain, posture);
     }
 }
 

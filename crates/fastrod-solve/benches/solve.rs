@@ -1,9 +1,12 @@
-//! Criterion benchmark `solve`: time per frame of `nn`, `nn+lm`, `lm` (warm), `lm-full`
-//! (warm), FB (cold and warm) and the time of 100 FB iterations, for both presets, with
-//! small models trained here on `fastrod-learn`'s synthetic families (BR2: 3 markers,
-//! p = 9; octopus: 8 markers, p = 24) and held-out noisy frames. One thread.
+//! Criterion benchmark `solve`: time per frame of `nn`, `nn+lm` (the one-frame
+//! `Reconstructor`, what a user calls), `lm` (warm; the solver alone and through the
+//! reconstructor), `lm-full` (warm), FB (cold and warm) and the time of 100 FB iterations,
+//! for both presets, with small models trained here on `fastrod-learn`'s synthetic families
+//! (BR2: 3 markers, p = 9; octopus: 8 markers, p = 24) and held-out noisy frames. One
+//! thread.
 
 use std::hint::black_box;
+use std::sync::Arc;
 use std::time::Duration;
 
 use common::{HELD_OUT_NOISE, small_model};
@@ -12,7 +15,10 @@ use fastrod_core::Arm;
 use fastrod_io::{MarkerRecording, StrainDataset};
 use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
 use fastrod_learn::{BasisOptions, Model, StrainBasis};
-use fastrod_solve::{Basis, BasisLm, FbOptions, ForwardBackward, FullLm, LmOptions, Refiner};
+use fastrod_solve::{
+    Basis, BasisLm, FbOptions, ForwardBackward, FullLm, Inputs, LmOptions, Reconstructor,
+    ReconstructorOptions, SolverKind,
+};
 
 // the fixtures of the integration tests (the model trained as theirs are)
 #[path = "../tests/common/mod.rs"]
@@ -85,26 +91,29 @@ fn bench(c: &mut Criterion) {
         let p = case.basis.parameters();
         let tag = &case.name;
 
-        let mut nn = Refiner::new(&case.model, &case.basis, None).unwrap();
-        let mut coefficients = vec![0.0; p];
+        let inputs = Inputs {
+            arm: arm.clone(),
+            basis: Some(case.basis.clone()),
+            guess: Some(Arc::new(case.model.clone())),
+        };
+        let reconstructor =
+            |solver| Reconstructor::new(inputs.clone(), ReconstructorOptions::new(solver)).unwrap();
         let mut k = 0;
-        c.bench_function(&format!("nn/{tag}"), |b| {
+        for solver in [SolverKind::Nn, SolverKind::NnLm] {
+            let mut r = reconstructor(solver);
+            c.bench_function(&format!("{solver}/{tag}"), |b| {
+                b.iter(|| {
+                    k = (k + 1) % frames.len();
+                    r.reconstruct(black_box(&frames[k])).unwrap().terms.value
+                })
+            });
+        }
+        let mut through = reconstructor(SolverKind::Lm);
+        c.bench_function(&format!("reconstructor_lm_warm/{tag}"), |b| {
             b.iter(|| {
                 k = (k + 1) % frames.len();
-                nn.reconstruct(black_box(&frames[k]), &mut coefficients)
-                    .unwrap()
-                    .terms
-                    .value
-            })
-        });
-
-        let mut refined =
-            Refiner::new(&case.model, &case.basis, Some(LmOptions::refinement())).unwrap();
-        c.bench_function(&format!("nn+lm/{tag}"), |b| {
-            b.iter(|| {
-                k = (k + 1) % frames.len();
-                refined
-                    .reconstruct(black_box(&frames[k]), &mut coefficients)
+                through
+                    .reconstruct(black_box(&frames[k]))
                     .unwrap()
                     .terms
                     .value

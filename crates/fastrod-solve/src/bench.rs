@@ -16,10 +16,8 @@ use fastrod_io::{GroundTruth, MarkerRecording, ReconstructedFrame, Reconstructio
 use crate::error::{SolveError, check_option};
 use crate::fb::FbOptions;
 use crate::lm::LmOptions;
-use crate::pipeline::{
-    FrameSolver, Inputs, ReconstructOptions, Setup, SolverKind, at_frame, blank_frame,
-    check_recording, resolve_basis,
-};
+use crate::pipeline::{blank_frame, check_recording, write_frame};
+use crate::reconstructor::{Inputs, Reconstructor, ReconstructorOptions, SolverKind, at_frame};
 use crate::stats::{Summary, format_seconds};
 
 /// A solver as the benchmark runs it.
@@ -180,7 +178,7 @@ pub struct BenchReport {
 /// [`SolveError::InvalidOption`], [`SolveError::MissingInput`] when a requested solver
 /// lacks its model or basis, the recording's checks, and solver errors.
 pub fn bench_reconstruct(
-    inputs: &Inputs<'_>,
+    inputs: &Inputs,
     recording: &MarkerRecording,
     options: &BenchOptions,
 ) -> Result<BenchReport, SolveError> {
@@ -202,7 +200,7 @@ pub fn bench_reconstruct(
         0,
         "at least 1 (leave it out for every frame)",
     )?;
-    let arm = inputs.arm;
+    let arm = &inputs.arm;
     check_recording(arm, recording)?;
     let total = options
         .max_frames
@@ -217,11 +215,7 @@ pub fn bench_reconstruct(
         Some(s) => s.clone(),
         None => BenchSolver::ALL
             .into_iter()
-            .filter(|s| {
-                let k = s.kind();
-                (!k.needs_model() || inputs.guess.is_some())
-                    && (!k.needs_basis() || inputs.guess.is_some() || inputs.basis.is_some())
-            })
+            .filter(|s| inputs.allows(s.kind()))
             .collect(),
     };
     let mut rows = Vec::new();
@@ -235,26 +229,20 @@ pub fn bench_reconstruct(
             BenchSolver::FbWarm => (0..options.fb_warm_frames.min(total)).collect(),
             _ => (0..total).collect(),
         };
-        let reconstruct_options = ReconstructOptions {
-            solver: solver.kind(),
-            lm: options.lm,
-            refine: options.refine,
-            fb: options.fb,
-            warm_start: solver.warm(),
-            chunk: 0,
-            parallel: false,
-        };
-        reconstruct_options.validate()?;
-        let mut owned = None;
-        let basis = resolve_basis(inputs, solver.kind(), &mut owned)?;
-        let setup = Setup {
-            arm,
-            basis,
-            guess: inputs.guess,
-            options: &reconstruct_options,
-        };
-        parameters = parameters.max(setup.parameters());
-        let row = run_solver(&setup, solver, recording, &frames, options.warmup)?;
+        let frame_options = ReconstructorOptions::new(solver.kind())
+            .with_lm(options.lm)
+            .with_refine(options.refine)
+            .with_fb(options.fb)
+            .with_warm_start(solver.warm());
+        let mut reconstructor = Reconstructor::new(inputs.clone(), frame_options)?;
+        parameters = parameters.max(reconstructor.parameters());
+        let row = run_solver(
+            &mut reconstructor,
+            solver,
+            recording,
+            &frames,
+            options.warmup,
+        )?;
         rows.push(row);
     }
     Ok(BenchReport {
@@ -267,30 +255,26 @@ pub fn bench_reconstruct(
 }
 
 fn run_solver(
-    setup: &Setup<'_>,
+    reconstructor: &mut Reconstructor,
     solver: BenchSolver,
     recording: &MarkerRecording,
     frames: &[usize],
     warmup: usize,
 ) -> Result<BenchRow, SolveError> {
-    let arm = setup.arm;
-    let n = arm.elements();
-    let p = setup.parameters();
-    let blank = || blank_frame(n, p);
-    let mut engine = FrameSolver::new(setup)?;
-    let mut scratch = blank();
-    let mut covariance = vec![0.0; setup.uncertainty_len()];
     for &t in frames.iter().take(warmup) {
-        engine
-            .solve(&recording.frames[t], &mut scratch, &mut covariance)
+        reconstructor
+            .reconstruct(&recording.frames[t])
             .map_err(|e| at_frame(e, t))?;
     }
-    engine.reset();
-    let mut out: Vec<ReconstructedFrame> = frames.iter().map(|_| blank()).collect();
+    reconstructor.reset();
+    let arm = reconstructor.arm().clone();
+    let (n, p) = (arm.elements(), reconstructor.parameters());
+    let mut out: Vec<ReconstructedFrame> = frames.iter().map(|_| blank_frame(n, p)).collect();
     for (o, &t) in out.iter_mut().zip(frames) {
-        engine
-            .solve(&recording.frames[t], o, &mut covariance)
+        let result = reconstructor
+            .reconstruct(&recording.frames[t])
             .map_err(|e| at_frame(e, t))?;
+        write_frame(result, o, &mut []);
     }
     let reconstruction = Reconstruction {
         arm: arm.clone(),

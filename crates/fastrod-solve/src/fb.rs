@@ -38,6 +38,8 @@
 //! which a stable gradient step never does, or turns NaN) and reported with the advice to
 //! lower the step.
 
+use std::sync::Arc;
+
 use fastrod_core::arm::OrientationSource;
 use fastrod_core::objective::energy_weights;
 use fastrod_core::{
@@ -120,8 +122,8 @@ pub struct FbReport {
 /// The FB baseline with its scratch space: one per thread, [`solve`](Self::solve) per
 /// frame (allocation-free).
 #[derive(Clone, Debug)]
-pub struct ForwardBackward<'a> {
-    arm: &'a Arm,
+pub struct ForwardBackward {
+    arm: Arc<Arm>,
     objective: Objective,
     options: FbOptions,
     /// `α_c` of the rates per component (0 for fixed ones).
@@ -136,12 +138,12 @@ pub struct ForwardBackward<'a> {
     suffix: Vec<f64>,
 }
 
-impl<'a> ForwardBackward<'a> {
+impl ForwardBackward {
     /// The baseline on `arm`; computes the step normalisation `T_c`.
     ///
     /// # Errors
     /// [`SolveError::InvalidOption`] for settings out of range.
-    pub fn new(arm: &'a Arm, options: FbOptions) -> Result<ForwardBackward<'a>, SolveError> {
+    pub fn new(arm: &Arm, options: FbOptions) -> Result<ForwardBackward, SolveError> {
         options.validate()?;
         let n = arm.elements();
         let l0 = arm.rest_lengths();
@@ -161,7 +163,7 @@ impl<'a> ForwardBackward<'a> {
             }
         }
         Ok(ForwardBackward {
-            arm,
+            arm: Arc::new(arm.clone()),
             objective,
             options,
             step,
@@ -204,7 +206,8 @@ impl<'a> ForwardBackward<'a> {
         frame: &MarkerFrame,
         strain: &mut Strain,
     ) -> Result<FbReport, SolveError> {
-        let arm = self.arm;
+        let arm = Arc::clone(&self.arm);
+        let arm = &*arm;
         check_strain(strain, arm.elements())?;
         check_fit_frame(frame, arm)?;
         hold_fixed_at_rest(arm, strain);

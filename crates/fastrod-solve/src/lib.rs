@@ -1,26 +1,41 @@
-//! Reconstruction solvers for soft arms: the forward–backward baseline of the prior work,
-//! Levenberg–Marquardt in a basis and on the full strain field, a network's answer refined
-//! to the optimum, and the benchmark that compares them, all on the same objective
-//! `J = U + η/2·Φ` (conventions §4).
+//! Reconstruction solvers for soft arms: the one-frame [`Reconstructor`] over the
+//! forward–backward baseline of the prior work, Levenberg–Marquardt in a basis and on the
+//! full strain field, and a network's answer refined to the optimum, all on the same
+//! objective `J = U + η/2·Φ` (conventions §4); the loop over a recording and the benchmark
+//! that compares the solvers.
 //!
 //! # Brief overview
 //!
-//! A [`Basis`] is a [`LinearStrainMap`](fastrod_core::LinearStrainMap) checked against an
-//! [`Arm`](fastrod_core::Arm), with its constant energy Hessian. [`BasisLm`] minimises `J`
+//! A [`Reconstructor`] is the per-frame entry point: built once from [`Inputs`] (a network
+//! as an [`InitialGuess`], a [`Basis`], or an arm alone) and
+//! [`ReconstructorOptions`], it turns each [`MarkerFrame`](fastrod_core::MarkerFrame) into
+//! a [`FrameResult`] (posture, strains, coefficients, `J` and its parts, iterations,
+//! latency, per-marker status, uncertainty), allocation-free, warm-started from the
+//! previous frame, serving occluded markers and flagging frames with nothing to fit.
+//! [`reconstruct`] (and [`Reconstructor::reconstruct_recording`]) loops it over a
+//! [`MarkerRecording`](fastrod_io::MarkerRecording) into a
+//! [`Reconstruction`](fastrod_io::Reconstruction) with a [`Summary`];
+//! [`bench_reconstruct`] compares the solvers frame by frame.
+//!
+//! Underneath, each solver owns its scratch space: a [`Basis`] is a
+//! [`LinearStrainMap`](fastrod_core::LinearStrainMap) checked against an
+//! [`Arm`](fastrod_core::Arm), with its constant energy Hessian; [`BasisLm`] minimises `J`
 //! over its coefficients (Marquardt-scaled Levenberg–Marquardt, Huber marker weights,
 //! posterior covariance); [`FullLm`] over every free strain (closed-form serial-chain
 //! Jacobian, Woodbury solve); [`ForwardBackward`] is the strain-rate gradient method of
-//! Kim et al. (ICRA 2022). An [`InitialGuess`] (a trained network) gives a [`Refiner`] its
-//! start, which 1–3 LM steps bring to the optimum. [`reconstruct`] runs one of them over a
-//! [`MarkerRecording`](fastrod_io::MarkerRecording) into a
-//! [`Reconstruction`](fastrod_io::Reconstruction) with a [`Summary`]
-//! ([`reconstruct_with_model`] for a trained `fastrod_learn::Model`);
-//! [`bench_reconstruct`] compares them frame by frame. Each solver owns its scratch space:
-//! one per thread, and the per-frame path does not allocate.
+//! Kim et al. (ICRA 2022).
+//!
+//! # Layers
+//! `fastrod-solve` depends on `fastrod-core` (kinematics, objective, the guess trait) and
+//! `fastrod-io` (recordings and reconstructions) only. It knows no network: a trained
+//! `fastrod_learn::Model` implements `fastrod-core`'s `InitialGuess`, and the `fastrod`
+//! facade composes the two (a reconstructor from a model file). A crate that serves a
+//! stream (e.g. a live node) needs this crate and a model loaded by the facade, or any
+//! other `InitialGuess`.
 //!
 //! ```
 //! use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, StrainComponent};
-//! use fastrod_solve::{Basis, BasisLm, LmOptions};
+//! use fastrod_solve::{Basis, Reconstructor, ReconstructorOptions};
 //!
 //! let arm = Arm::preset("br2")?;
 //! // a small smooth basis: 2 profiles per curvature component
@@ -31,14 +46,14 @@
 //!     .collect();
 //! let map = LinearStrainMap::from_component_profiles(arm.rest_strain().clone(), &columns)?;
 //! let basis = Basis::new(&arm, &map)?;
-//! // the exact markers of a bent arm, reconstructed from the straight start
+//! // the exact markers of a bent arm, reconstructed by Levenberg–Marquardt in the basis
 //! let truth = [3.0, -1.0, 2.0, 0.5, 0.4, 0.0];
 //! let frame = MarkerFrame::exact(&arm, &map.apply(&truth));
-//! let mut lm = BasisLm::new(&basis, LmOptions::default())?;
-//! let mut c = vec![0.0; 6];
-//! let report = lm.solve(&frame, &mut c)?;
-//! assert!(report.stop.converged());
-//! assert!(report.terms.normalized_loss() < 1e-3);
+//! let mut reconstructor = Reconstructor::with_basis(basis, ReconstructorOptions::default())?;
+//! let result = reconstructor.reconstruct(&frame)?;
+//! assert!(result.converged);
+//! assert!(result.normalized_loss() < 1e-3);
+//! assert_eq!(result.coefficients.len(), 6);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
@@ -49,18 +64,20 @@ mod error;
 mod fb;
 mod input;
 mod lm;
-mod model;
 mod pipeline;
+mod reconstructor;
 mod refine;
 mod stats;
 
 pub use bench::{BenchOptions, BenchReport, BenchRow, BenchSolver, Ratio, bench_reconstruct};
 pub use error::SolveError;
+pub use fastrod_core::{GuessSession, InitialGuess};
 pub use fb::{FbOptions, FbReport, ForwardBackward};
 pub use lm::{Basis, BasisLm, FullLm, LmOptions, LmReport, StopReason};
-pub use model::{reconstruct_with_basis, reconstruct_with_model};
 pub use pipeline::{
-    Inputs, ReconstructOptions, ReconstructionOutput, SolverKind, check_recording, reconstruct,
+    ReconstructOptions, ReconstructionOutput, RecordingOptions, check_recording, reconstruct,
 };
-pub use refine::{GuessSession, InitialGuess, RefineReport, Refiner};
+pub use reconstructor::{
+    FrameResult, FrameStatus, Inputs, MarkerStatus, Reconstructor, ReconstructorOptions, SolverKind,
+};
 pub use stats::{Distribution, Summary, TruthErrors, format_seconds, quantile_sorted};

@@ -7,54 +7,20 @@
 //! markers that are valid, so the answer rests on measurements alone. A frame without any
 //! valid marker has nothing to fit: the pipeline flags it.
 
+use std::sync::Arc;
+
 use fastrod_core::kinematics::marker_poses_into;
-use fastrod_core::objective::apply_map_into;
 use fastrod_core::{
-    Arm, LinearStrainMap, MarkerFrame, ObjectiveTerms, Pose, Posture, Strain, Workspace,
+    GuessSession, InitialGuess, MarkerFrame, ObjectiveTerms, Pose, Posture, Strain, Workspace,
 };
 
 use crate::error::SolveError;
-use crate::input::{check_coefficients, check_fit_frame};
-use crate::lm::{Basis, BasisLm, LmOptions, LmReport};
-
-/// A source of starting coefficients in a basis: a trained network (`fastrod-learn`'s
-/// model), or anything else that maps marker poses to coefficients.
-pub trait InitialGuess: Sync {
-    /// The arm it was made for (markers included).
-    fn arm(&self) -> &Arm;
-    /// Its basis `ε = ε̄ + A·c`.
-    fn map(&self) -> &LinearStrainMap;
-    /// Per-thread state (the network's scratch buffers), made once per thread.
-    fn session(&self) -> Box<dyn GuessSession + '_>;
-}
-
-/// One thread's use of an [`InitialGuess`].
-pub trait GuessSession {
-    /// The coefficients for `frame`, whose markers are all valid, into `out`
-    /// (`p` values). Allocation-free.
-    fn coefficients_into(&mut self, frame: &MarkerFrame, out: &mut [f64]);
-
-    /// The coefficients, their strains `ε̄ + A·c` and the posture for `frame` (all markers
-    /// valid). Allocation-free. The default applies `map` and integrates; a network with a
-    /// fused kernel overrides it.
-    fn reconstruct_into(
-        &mut self,
-        frame: &MarkerFrame,
-        arm: &Arm,
-        map: &LinearStrainMap,
-        coefficients: &mut [f64],
-        strain: &mut Strain,
-        posture: &mut Posture,
-    ) {
-        self.coefficients_into(frame, coefficients);
-        apply_map_into(map, coefficients, strain);
-        fastrod_core::integrate_into(arm, strain, posture);
-    }
-}
+use crate::input::{check_coefficients, check_fit_frame, check_strain};
+use crate::lm::{Basis, BasisLm, LmOptions, LmReport, copy_posture, copy_strain};
 
 /// What one refined frame took.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RefineReport {
+pub(crate) struct RefineReport {
     /// `J` at the answer (over the valid markers).
     pub terms: ObjectiveTerms,
     /// `J` at the network's answer, before refinement.
@@ -74,11 +40,12 @@ impl RefineReport {
 }
 
 /// Network + refinement for one thread: [`reconstruct`](Self::reconstruct) per frame
-/// (allocation-free), in order when frames have occluded markers.
-pub struct Refiner<'b> {
-    session: Box<dyn GuessSession + 'b>,
-    basis: &'b Basis,
-    lm: Option<BasisLm<'b>>,
+/// (allocation-free), in order when frames have occluded markers. The engine of the
+/// [`Reconstructor`](crate::Reconstructor)'s `nn` and `nn+lm`.
+pub(crate) struct Refiner {
+    session: Box<dyn GuessSession>,
+    basis: Basis,
+    lm: Option<BasisLm>,
     ws: Workspace,
     filled: MarkerFrame,
     previous: Vec<Pose>,
@@ -86,7 +53,7 @@ pub struct Refiner<'b> {
     rest: Vec<Pose>,
 }
 
-impl<'b> Refiner<'b> {
+impl Refiner {
     /// The network `guess` refined in `basis` (its own basis, checked against its arm)
     /// with `refine` (`None`: the network alone).
     ///
@@ -94,10 +61,10 @@ impl<'b> Refiner<'b> {
     /// [`SolveError::BasisMismatch`] when `basis` is not the guess's, and
     /// [`SolveError::InvalidOption`] for refinement settings out of range.
     pub fn new(
-        guess: &'b dyn InitialGuess,
-        basis: &'b Basis,
+        guess: &Arc<dyn InitialGuess>,
+        basis: &Basis,
         refine: Option<LmOptions>,
-    ) -> Result<Refiner<'b>, SolveError> {
+    ) -> Result<Refiner, SolveError> {
         if guess.map().parameters() != basis.parameters()
             || guess.map().elements() != basis.map().elements()
         {
@@ -119,8 +86,8 @@ impl<'b> Refiner<'b> {
         let mut rest = vec![Pose::IDENTITY; arm.marker_count()];
         marker_poses_into(arm, rest_strain, &rest_posture, &mut rest);
         Ok(Refiner {
-            session: guess.session(),
-            basis,
+            session: Arc::clone(guess).session(),
+            basis: basis.clone(),
             lm,
             ws: Workspace::new(arm),
             filled: MarkerFrame::empty(arm.marker_count()),
@@ -136,7 +103,9 @@ impl<'b> Refiner<'b> {
         self.has_previous = false;
     }
 
-    /// The evaluation at the last answer (posture, marker poses, strains).
+    /// The evaluation at the last answer: its marker poses (`marker_pose`); with the
+    /// refinement also its posture and strains (the network alone writes those to the
+    /// caller's buffers only).
     #[must_use]
     pub fn workspace(&self) -> &Workspace {
         self.lm.as_ref().map_or(&self.ws, BasisLm::workspace)
@@ -149,8 +118,15 @@ impl<'b> Refiner<'b> {
         self.lm.as_ref().and_then(BasisLm::covariance)
     }
 
+    /// The refinement's Gauss–Newton information matrix at the last answer (see
+    /// [`BasisLm::information`]).
+    #[must_use]
+    pub fn information(&self) -> Option<&[f64]> {
+        self.lm.as_ref().and_then(BasisLm::information)
+    }
+
     /// The network's coefficients for `frame` (occluded markers filled), refined over the
-    /// valid markers; the answer goes to `coefficients`.
+    /// valid markers; the answer goes to `coefficients`, `strain` and `posture`.
     ///
     /// # Errors
     /// [`SolveError::Frame`], [`SolveError::NoValidMarkers`], [`SolveError::Size`], and
@@ -159,9 +135,12 @@ impl<'b> Refiner<'b> {
         &mut self,
         frame: &MarkerFrame,
         coefficients: &mut [f64],
+        strain: &mut Strain,
+        posture: &mut Posture,
     ) -> Result<RefineReport, SolveError> {
         let arm = self.basis.arm();
         check_coefficients(coefficients, self.basis.parameters())?;
+        check_strain(strain, arm.elements())?;
         check_fit_frame(frame, arm)?;
         let mut filled = 0;
         let input = if frame.valid_count() == frame.len() {
@@ -190,24 +169,17 @@ impl<'b> Refiner<'b> {
             Some(lm) => {
                 self.session.coefficients_into(input, coefficients);
                 let report = lm.solve(frame, coefficients)?;
+                let ws = lm.workspace();
+                copy_strain(strain, &ws.strain);
+                copy_posture(posture, &ws.posture);
                 (report.terms, report.start_objective, Some(report))
             }
             None => {
-                // the network alone: its posture straight from the (fused) kernel, J read
-                // off that posture without integrating again
-                let mut strain = std::mem::take(&mut self.ws.strain);
-                let mut posture = std::mem::take(&mut self.ws.posture);
-                self.session.reconstruct_into(
-                    input,
-                    arm,
-                    map,
-                    coefficients,
-                    &mut strain,
-                    &mut posture,
-                );
-                let t = obj.value_at_posture(arm, &strain, &posture, frame, &mut self.ws);
-                self.ws.strain = strain;
-                self.ws.posture = posture;
+                // the network alone: its posture straight from the (fused) kernel into the
+                // caller's buffers, J read off that posture without integrating again
+                self.session
+                    .reconstruct_into(input, arm, map, coefficients, strain, posture);
+                let t = obj.value_at_posture(arm, strain, posture, frame, &mut self.ws);
                 (t, t.value, None)
             }
         };

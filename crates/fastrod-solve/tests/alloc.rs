@@ -1,5 +1,6 @@
 //! The per-frame paths allocate nothing once their solver is made: basis LM, full-strain
-//! LM, FB, and network + refinement (with an occluded marker), counted by a global
+//! LM, FB, and the one-frame reconstructor with every solver (network + refinement with an
+//! occluded marker, the uncertainty, frames from flat arrays), counted by a global
 //! allocator.
 
 mod common;
@@ -7,9 +8,14 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use std::sync::Arc;
+
 use common::*;
-use fastrod_core::Arm;
-use fastrod_solve::{Basis, BasisLm, FbOptions, ForwardBackward, FullLm, LmOptions, Refiner};
+use fastrod_core::{Arm, InitialGuess};
+use fastrod_solve::{
+    Basis, BasisLm, FbOptions, ForwardBackward, FullLm, Inputs, LmOptions, Reconstructor,
+    ReconstructorOptions, SolverKind,
+};
 
 struct Counting;
 
@@ -73,7 +79,43 @@ fn per_frame_solves_do_not_allocate() {
         },
     )
     .unwrap();
-    let mut refiner = Refiner::new(&guess, &basis, Some(LmOptions::refinement())).unwrap();
+    let guess: Arc<dyn InitialGuess> = Arc::new(guess);
+    let inputs = Inputs {
+        arm: arm.clone(),
+        basis: Some(basis.clone()),
+        guess: Some(guess),
+    };
+    let mut refiner =
+        Reconstructor::new(inputs.clone(), ReconstructorOptions::new(SolverKind::NnLm)).unwrap();
+    // every solver through the reconstructor, with the uncertainty where there is one
+    let mut reconstructors: Vec<Reconstructor> = SolverKind::ALL
+        .into_iter()
+        .map(|solver| {
+            let options = ReconstructorOptions::new(solver)
+                .with_covariance(solver != SolverKind::Nn && solver != SolverKind::Fb)
+                .with_fb(FbOptions {
+                    max_iterations: 50,
+                    ..FbOptions::default()
+                });
+            Reconstructor::new(inputs.clone(), options).unwrap()
+        })
+        .collect();
+    // a frame as flat arrays (positions, directors as rows, NaN for an occluded marker)
+    let m = arm.marker_count();
+    let mut position = vec![0.0; 3 * m];
+    let mut director = vec![0.0; 9 * m];
+    for (i, (x, r)) in rec.frames[2]
+        .position
+        .iter()
+        .zip(&rec.frames[2].lab_from_material)
+        .enumerate()
+    {
+        position[3 * i..3 * i + 3].copy_from_slice(&x.0);
+        for a in 0..3 {
+            director[9 * i + 3 * a..9 * i + 3 * a + 3].copy_from_slice(&r.column(a).0);
+        }
+    }
+    position[3] = f64::NAN;
     let mut c = vec![0.0; map.parameters()];
     let mut z = arm.rest_strain().clone();
     let mut w = arm.rest_strain().clone();
@@ -84,8 +126,13 @@ fn per_frame_solves_do_not_allocate() {
     full.solve(&rec.frames[0], &mut z).unwrap();
     full_variance.solve(&rec.frames[0], &mut zv).unwrap();
     fb.solve(&rec.frames[0], &mut w).unwrap();
-    refiner.reconstruct(&rec.frames[0], &mut c).unwrap();
-    refiner.reconstruct(&occluded, &mut c).unwrap();
+    refiner.reconstruct(&rec.frames[0]).unwrap();
+    refiner.reconstruct(&occluded).unwrap();
+    for r in &mut reconstructors {
+        r.reconstruct(&rec.frames[0]).unwrap();
+        r.reconstruct(&occluded).unwrap();
+        r.reconstruct_arrays(&position, &director, None).unwrap();
+    }
     for f in &rec.frames[1..] {
         assert_eq!(
             count(|| {
@@ -117,17 +164,43 @@ fn per_frame_solves_do_not_allocate() {
         );
         assert_eq!(
             count(|| {
-                refiner.reconstruct(f, &mut c).unwrap();
+                refiner.reconstruct(f).unwrap();
             }),
             0,
             "nn+lm"
         );
+        for r in &mut reconstructors {
+            assert_eq!(
+                count(|| {
+                    r.reconstruct(f).unwrap();
+                }),
+                0,
+                "{}",
+                r.solver()
+            );
+        }
     }
     assert_eq!(
         count(|| {
-            refiner.reconstruct(&occluded, &mut c).unwrap();
+            refiner.reconstruct(&occluded).unwrap();
         }),
         0,
         "occluded"
     );
+    for r in &mut reconstructors {
+        let solver = r.solver();
+        assert_eq!(
+            count(|| {
+                let result = r.reconstruct_arrays(&position, &director, None).unwrap();
+                assert_eq!(result.flagged(), solver == SolverKind::Nn);
+            }),
+            0,
+            "{solver} from arrays"
+        );
+        if solver == SolverKind::NnLm || solver == SolverKind::Lm {
+            assert!(r.result().covariance().is_some() && r.result().information().is_some());
+        }
+    }
+    let full = &reconstructors[3];
+    assert!(full.result().strain_variance().is_some());
 }

@@ -18,9 +18,9 @@ fn bench_compares_every_solver_and_writes_its_files() {
     let basis = Basis::new(&arm, &map).unwrap();
     let guess = LinearGuess::fit(&arm, &map, 300, 1);
     let inputs = Inputs {
-        arm: &arm,
-        basis: Some(&basis),
-        guess: Some(&guess),
+        arm: arm.clone(),
+        basis: Some(basis),
+        guess: Some(std::sync::Arc::new(guess)),
     };
     let options = BenchOptions {
         fb_cold_frames: 2,

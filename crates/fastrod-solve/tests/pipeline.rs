@@ -8,6 +8,8 @@ mod common;
 use common::*;
 use fastrod_core::{Arm, LinearStrainMap};
 use fastrod_io::{MarkerRecording, Reconstruction};
+use std::sync::Arc;
+
 use fastrod_solve::{
     Basis, FbOptions, Inputs, LmOptions, ReconstructOptions, SolveError, SolverKind,
     check_recording, reconstruct,
@@ -38,13 +40,21 @@ impl Br2 {
     }
 
     /// The arm and the basis, no network.
-    fn inputs(&self) -> Inputs<'_> {
+    fn inputs(&self) -> Inputs {
         Inputs {
-            arm: &self.arm,
-            basis: Some(&self.basis),
+            arm: self.arm.clone(),
+            basis: Some(self.basis.clone()),
             guess: None,
         }
     }
+}
+
+/// The settings of `solver` with the fast FB and `edit` applied.
+fn options(solver: SolverKind, edit: impl FnOnce(&mut ReconstructOptions)) -> ReconstructOptions {
+    let mut o = ReconstructOptions::new(solver);
+    o.frame.fb = fast_fb();
+    edit(&mut o);
+    o
 }
 
 fn fast_fb() -> FbOptions {
@@ -60,16 +70,12 @@ fn every_solver_writes_the_reconstruction_schema() {
     let rec = &br2.rec;
     let guess = LinearGuess::fit(&br2.arm, &br2.map, 400, 1);
     let inputs = Inputs {
-        guess: Some(&guess),
+        guess: Some(Arc::new(guess)),
         ..br2.inputs()
     };
     let dir = tempfile::tempdir().unwrap();
     for solver in SolverKind::ALL {
-        let o = ReconstructOptions {
-            solver,
-            fb: fast_fb(),
-            ..ReconstructOptions::default()
-        };
+        let o = options(solver, |_| {});
         let out = reconstruct(&inputs, rec, &o).unwrap();
         eprintln!("{}", out.summary.report());
         let r = &out.reconstruction;
@@ -109,22 +115,11 @@ fn parallel_and_chunked_runs_match_the_sequential_one() {
     let (rec, inputs) = (&br2.rec, br2.inputs());
     // cold solvers: frames are independent
     for solver in [SolverKind::Lm, SolverKind::Fb] {
-        let o = ReconstructOptions {
-            solver,
-            warm_start: false,
-            fb: fast_fb(),
-            ..ReconstructOptions::default()
-        };
+        let o = options(solver, |o| o.frame.warm_start = false);
         let par = reconstruct(&inputs, rec, &o).unwrap();
-        let seq = reconstruct(
-            &inputs,
-            rec,
-            &ReconstructOptions {
-                parallel: false,
-                ..o
-            },
-        )
-        .unwrap();
+        let mut one_thread = o.clone();
+        one_thread.recording.parallel = false;
+        let seq = reconstruct(&inputs, rec, &one_thread).unwrap();
         for (a, b) in par
             .reconstruction
             .frames
@@ -136,19 +131,17 @@ fn parallel_and_chunked_runs_match_the_sequential_one() {
         }
     }
     // warm: in order by default; chunks of 5 start cold at frames 0 and 5
-    let o = ReconstructOptions {
-        solver: SolverKind::Lm,
-        ..ReconstructOptions::default()
-    };
-    let seq = reconstruct(&inputs, rec, &o).unwrap();
-    let chunked = reconstruct(&inputs, rec, &ReconstructOptions { chunk: 5, ..o }).unwrap();
+    let seq = reconstruct(&inputs, rec, &options(SolverKind::Lm, |_| {})).unwrap();
+    let chunked = reconstruct(
+        &inputs,
+        rec,
+        &options(SolverKind::Lm, |o| o.recording.chunk = 5),
+    )
+    .unwrap();
     let cold = reconstruct(
         &inputs,
         rec,
-        &ReconstructOptions {
-            warm_start: false,
-            ..o
-        },
+        &options(SolverKind::Lm, |o| o.frame.warm_start = false),
     )
     .unwrap();
     let (s, c, k) = (
@@ -171,40 +164,19 @@ fn parallel_and_chunked_runs_match_the_sequential_one() {
 fn bad_input_is_refused_with_a_clear_error() {
     let br2 = Br2::new(4);
     let (rec, inputs) = (&br2.rec, br2.inputs());
-    let lm = ReconstructOptions {
-        solver: SolverKind::Lm,
-        ..ReconstructOptions::default()
-    };
+    let lm = options(SolverKind::Lm, |_| {});
     // settings out of range
     for (o, needle) in [
         (
-            ReconstructOptions {
-                lm: LmOptions {
-                    max_iterations: 0,
-                    ..LmOptions::default()
-                },
-                ..lm
-            },
+            options(SolverKind::Lm, |o| o.frame.lm.max_iterations = 0),
             "--lm-iterations",
         ),
         (
-            ReconstructOptions {
-                refine: LmOptions {
-                    tolerance: 2.0,
-                    ..LmOptions::refinement()
-                },
-                ..lm
-            },
+            options(SolverKind::Lm, |o| o.frame.refine.tolerance = 2.0),
             "--lm-tolerance",
         ),
         (
-            ReconstructOptions {
-                fb: FbOptions {
-                    step: -0.5,
-                    ..FbOptions::default()
-                },
-                ..lm
-            },
+            options(SolverKind::Lm, |o| o.frame.fb.step = -0.5),
             "--fb-step",
         ),
     ] {
@@ -218,7 +190,7 @@ fn bad_input_is_refused_with_a_clear_error() {
     let e = reconstruct(
         &Inputs {
             basis: None,
-            ..inputs
+            ..inputs.clone()
         },
         rec,
         &lm,
@@ -233,8 +205,8 @@ fn bad_input_is_refused_with_a_clear_error() {
     let other = Basis::new(&octopus, &cosine_basis(&octopus, 2)).unwrap();
     let e = reconstruct(
         &Inputs {
-            basis: Some(&other),
-            ..inputs
+            basis: Some(other),
+            ..inputs.clone()
         },
         rec,
         &lm,
@@ -243,14 +215,11 @@ fn bad_input_is_refused_with_a_clear_error() {
     assert!(matches!(e, SolveError::BasisMismatch { .. }), "{e}");
     // a network made for another arm
     let guess = LinearGuess::fit(&octopus, &cosine_basis(&octopus, 2), 100, 1);
-    let nn = ReconstructOptions {
-        solver: SolverKind::Nn,
-        ..lm
-    };
+    let nn = options(SolverKind::Nn, |_| {});
     let e = reconstruct(
         &Inputs {
-            guess: Some(&guess),
-            ..inputs
+            guess: Some(Arc::new(guess)),
+            ..inputs.clone()
         },
         rec,
         &nn,
@@ -262,16 +231,9 @@ fn bad_input_is_refused_with_a_clear_error() {
     );
     // a recording for another arm (marker layout)
     let e = reconstruct(
-        &Inputs {
-            arm: &octopus,
-            basis: None,
-            guess: None,
-        },
+        &Inputs::with_arm(octopus),
         rec,
-        &ReconstructOptions {
-            solver: SolverKind::LmFull,
-            ..lm
-        },
+        &options(SolverKind::LmFull, |_| {}),
     )
     .unwrap_err();
     assert!(
@@ -289,14 +251,7 @@ fn bad_input_is_refused_with_a_clear_error() {
         "{e}"
     );
     // FB diverging on a frame is reported with its frame
-    let wild = ReconstructOptions {
-        solver: SolverKind::Fb,
-        fb: FbOptions {
-            step: 64.0,
-            ..fast_fb()
-        },
-        ..lm
-    };
+    let wild = options(SolverKind::Fb, |o| o.frame.fb.step = 64.0);
     let e = reconstruct(&inputs, rec, &wild).unwrap_err();
     assert!(e.to_string().contains("--fb-step"), "{e}");
     // the solver names parse and refuse
@@ -313,14 +268,7 @@ fn bad_input_is_refused_with_a_clear_error() {
 fn covariance_per_frame_when_asked() {
     let br2 = Br2::new(3);
     let (rec, inputs) = (&br2.rec, br2.inputs());
-    let o = ReconstructOptions {
-        solver: SolverKind::Lm,
-        lm: LmOptions {
-            covariance: true,
-            ..LmOptions::default()
-        },
-        ..ReconstructOptions::default()
-    };
+    let o = options(SolverKind::Lm, |o| o.frame.lm.covariance = true);
     let out = reconstruct(&inputs, rec, &o).unwrap();
     let cov = out.covariance.expect("covariances");
     assert_eq!(cov.len(), 3);
@@ -328,29 +276,18 @@ fn covariance_per_frame_when_asked() {
         cov.iter()
             .all(|c| c.len() == 81 && c[0] > 0.0 && c.iter().all(|v| v.is_finite()))
     );
-    let none = reconstruct(
-        &inputs,
-        rec,
-        &ReconstructOptions {
-            lm: LmOptions::default(),
-            ..o
-        },
-    )
-    .unwrap();
+    let none = reconstruct(&inputs, rec, &options(SolverKind::Lm, |_| {})).unwrap();
     assert!(none.covariance.is_none() && none.variance.is_none());
     // lm-full: the strains' variances instead
     let full = reconstruct(
         &inputs,
         rec,
-        &ReconstructOptions {
-            solver: SolverKind::LmFull,
-            ..o
-        },
+        &options(SolverKind::LmFull, |o| o.frame.lm.covariance = true),
     )
     .unwrap();
     assert!(full.covariance.is_none());
     let var = full.variance.expect("variances");
-    let big_n = fastrod_solve::FullLm::new(inputs.arm, LmOptions::default())
+    let big_n = fastrod_solve::FullLm::new(&inputs.arm, LmOptions::default())
         .unwrap()
         .variables();
     assert_eq!(var.len(), 3);
@@ -375,24 +312,13 @@ fn warm_solvers_recover_at_a_jump_between_runs() {
     rec.frames = full.frames[90..110].to_vec();
     rec.time = full.time[90..110].to_vec();
     rec.truth = full.truth.as_ref().map(|t| t[90..110].to_vec());
-    let inputs = Inputs {
-        arm: &arm,
-        basis: Some(&basis),
-        guess: None,
-    };
+    let inputs = Inputs::with_basis(basis);
     for solver in [SolverKind::Lm, SolverKind::LmFull] {
-        let o = ReconstructOptions {
-            solver,
-            ..ReconstructOptions::default()
-        };
-        let warm = reconstruct(&inputs, &rec, &o).unwrap();
+        let warm = reconstruct(&inputs, &rec, &ReconstructOptions::new(solver)).unwrap();
         let cold = reconstruct(
             &inputs,
             &rec,
-            &ReconstructOptions {
-                warm_start: false,
-                ..o
-            },
+            &options(solver, |o| o.frame.warm_start = false),
         )
         .unwrap();
         for (t, (w, c)) in warm

@@ -5,18 +5,30 @@
 
 mod common;
 
+use std::sync::Arc;
+
 use common::*;
+use fastrod_learn::Model;
 use fastrod_solve::{
-    Basis, BasisLm, Inputs, LmOptions, ReconstructOptions, Refiner, SolveError, SolverKind,
-    reconstruct, reconstruct_with_model,
+    Basis, BasisLm, FrameStatus, Inputs, LmOptions, MarkerStatus, ReconstructOptions,
+    Reconstructor, ReconstructorOptions, SolveError, SolverKind, reconstruct,
 };
+
+/// The solvers' inputs of a trained model.
+fn model_inputs(model: &Model) -> Inputs {
+    Inputs::with_guess(Arc::new(model.clone()))
+}
 
 #[test]
 fn refinement_reaches_the_optimum_within_one_percent_in_three_iterations() {
     let model = br2_model();
     let rec = br2_held_out(3, 12, 77);
     let basis = Basis::new(model.arm(), model.basis().map()).unwrap();
-    let mut refiner = Refiner::new(&model, &basis, Some(LmOptions::refinement())).unwrap();
+    let mut refiner = Reconstructor::new(
+        model_inputs(&model),
+        ReconstructorOptions::new(SolverKind::NnLm),
+    )
+    .unwrap();
     let mut converged = BasisLm::new(
         &basis,
         LmOptions {
@@ -28,15 +40,15 @@ fn refinement_reaches_the_optimum_within_one_percent_in_three_iterations() {
     let p = basis.parameters();
     let (mut worst, mut worst_network, mut most) = (0.0_f64, 0.0_f64, 0);
     for f in &rec.frames {
-        let mut c = vec![0.0; p];
-        let r = refiner.reconstruct(f, &mut c).unwrap();
-        let mut optimum = c.clone();
+        let r = refiner.reconstruct(f).unwrap();
+        assert_eq!(r.coefficients.len(), p);
+        let mut optimum = r.coefficients.clone();
         let opt = converged.solve(f, &mut optimum).unwrap();
         assert!(opt.stop.converged());
         worst = worst.max(r.terms.value / opt.terms.value - 1.0);
         worst_network = worst_network.max(r.network_objective / opt.terms.value - 1.0);
-        most = most.max(r.iterations());
-        assert_eq!(r.filled, 0);
+        most = most.max(r.iterations);
+        assert!(r.markers.iter().all(|m| *m == MarkerStatus::Fitted));
     }
     eprintln!(
         "{} held-out frames: the network's J up to {:.1} % above the optimum, refined {worst:.2e}, at most {most} iterations",
@@ -62,7 +74,12 @@ fn occluded_markers_are_served_by_the_refinement_and_flagged_otherwise() {
     rec.frames[7].valid = vec![false; 3];
     // an occluded marker may hold anything
     rec.frames[3].position[1].0[0] = f64::NAN;
-    let nnlm = reconstruct_with_model(&model, &rec, &ReconstructOptions::default()).unwrap();
+    let nnlm = reconstruct(
+        &model_inputs(&model),
+        &rec,
+        &ReconstructOptions::new(SolverKind::NnLm),
+    )
+    .unwrap();
     let f = &nnlm.reconstruction.frames;
     for t in [3, 5] {
         assert!(!f[t].flagged, "frame {t}");
@@ -88,13 +105,10 @@ fn occluded_markers_are_served_by_the_refinement_and_flagged_otherwise() {
     eprintln!("{}", nnlm.summary.report());
     assert!(s.centreline.mean < 0.01);
     // the network alone flags every frame with a masked marker
-    let nn = reconstruct_with_model(
-        &model,
+    let nn = reconstruct(
+        &model_inputs(&model),
         &rec,
-        &ReconstructOptions {
-            solver: SolverKind::Nn,
-            ..ReconstructOptions::default()
-        },
+        &ReconstructOptions::new(SolverKind::Nn),
     )
     .unwrap();
     let flagged: Vec<usize> = (0..rec.len())
@@ -102,17 +116,27 @@ fn occluded_markers_are_served_by_the_refinement_and_flagged_otherwise() {
         .collect();
     assert_eq!(flagged, vec![3, 5, 7]);
     assert_eq!(nn.reconstruction.frames[0].iterations, 0);
-    // a single-frame refiner refuses a frame without any valid marker
+    // the one-frame reconstructor flags a frame without any valid marker (and `nn` one
+    // with an occluded marker), with the rest posture and NaN
     let basis = Basis::new(model.arm(), model.basis().map()).unwrap();
-    let mut refiner = Refiner::new(&model, &basis, Some(LmOptions::refinement())).unwrap();
-    let mut c = vec![0.0; basis.parameters()];
-    assert!(matches!(
-        refiner.reconstruct(&rec.frames[7], &mut c),
-        Err(SolveError::NoValidMarkers { .. })
-    ));
+    for (solver, t, status) in [
+        (SolverKind::NnLm, 7, FrameStatus::NoValidMarkers),
+        (SolverKind::Nn, 7, FrameStatus::NoValidMarkers),
+        (SolverKind::Nn, 3, FrameStatus::Occluded),
+    ] {
+        let mut one =
+            Reconstructor::new(model_inputs(&model), ReconstructorOptions::new(solver)).unwrap();
+        let r = one.reconstruct(&rec.frames[t]).unwrap();
+        assert_eq!(r.status, status, "{solver} frame {t}");
+        assert!(r.flagged() && r.objective().is_nan() && r.error().is_nan());
+        assert!(r.coefficients.iter().all(|c| c.is_nan()));
+        assert_eq!(r.markers[1], MarkerStatus::Occluded);
+        let rest = fastrod_core::integrate(model.arm(), model.arm().rest_strain());
+        assert_eq!(r.posture.max_position_diff(&rest), 0.0);
+    }
     // the bench with a model's inputs
     let report = fastrod_solve::bench_reconstruct(
-        &Inputs::with_model(&model),
+        &model_inputs(&model),
         &rec,
         &fastrod_solve::BenchOptions {
             solvers: Some(vec![
@@ -133,13 +157,9 @@ fn occluded_markers_are_served_by_the_refinement_and_flagged_otherwise() {
     );
     // nn and nn+lm need the model
     let e = reconstruct(
-        &Inputs {
-            arm: model.arm(),
-            basis: Some(&basis),
-            guess: None,
-        },
+        &Inputs::with_basis(basis),
         &rec,
-        &ReconstructOptions::default(),
+        &ReconstructOptions::new(SolverKind::NnLm),
     )
     .unwrap_err();
     assert!(

@@ -15,11 +15,11 @@ use fastrod_sim::{Protocol, RunOptions, Schedule, SimulationSetup, simulate_prot
 use thiserror::Error;
 
 use fastrod_solve::{
-    BenchOptions, BenchReport, Inputs, ReconstructOptions, ReconstructionOutput, SolverKind,
-    bench_reconstruct, format_seconds, reconstruct_with_model,
+    BenchOptions, BenchReport, ReconstructOptions, ReconstructionOutput, RecordingOptions,
+    SolverKind, bench_reconstruct, format_seconds,
 };
 
-use crate::figures;
+use crate::{figures, model_inputs, reconstruct_with_model};
 
 /// Why the demo stopped.
 #[derive(Debug, Error)]
@@ -400,9 +400,11 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     for solver in [SolverKind::Nn, SolverKind::NnLm] {
         // one thread, frames in order: the latencies of a live loop
         let opts = ReconstructOptions {
-            solver,
-            parallel: false,
-            ..ReconstructOptions::default()
+            recording: RecordingOptions {
+                parallel: false,
+                ..RecordingOptions::default()
+            },
+            ..ReconstructOptions::new(solver)
         };
         let out = reconstruct_with_model(&model, &recording, &opts)?;
         let s = &out.summary;
@@ -433,7 +435,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     // the comparison of the solvers on the same recording (FB on a few frames: it is slow)
     let bench = if opts.bench {
         let b = bench_reconstruct(
-            &Inputs::with_model(&model),
+            &model_inputs(model.clone()),
             &recording,
             &BenchOptions {
                 fb_cold_frames: 3,

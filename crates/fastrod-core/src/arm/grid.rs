@@ -574,6 +574,18 @@ impl Arm {
         self.spec.reconstruction.eta
     }
 
+    /// The same arm with another weight `η` of the marker mismatch in `J = U + η/2·Φ`
+    /// (`reconstruction.eta`; the rod and its markers are unchanged, so
+    /// [`difference`](Self::difference) finds none).
+    ///
+    /// # Errors
+    /// [`ArmError::Invalid`] unless `eta` is positive and finite.
+    pub fn with_eta(&self, eta: f64) -> Result<Arm, ArmError> {
+        let mut spec = self.spec.clone();
+        spec.reconstruction.eta = eta;
+        Arm::from_spec(spec)
+    }
+
     /// The same arm with other marker arc lengths.
     ///
     /// # Errors

@@ -118,6 +118,53 @@ impl MarkerFrame {
         }
     }
 
+    /// Fills the frame in place from flat arrays in the file layout of a marker recording
+    /// (`docs/conventions.md`): `position` holds `x y z` per marker (`3·M` values), `director`
+    /// per marker the directors `d1, d2, d3` as rows (`9·M` values, `director[m][i][k]` =
+    /// component `k` of `d_(i+1)`, PyElastica's form; in memory `R_m = [d1 d2 d3]`),
+    /// `valid` whether each marker was seen. Without `valid`, a marker whose position or
+    /// directors hold NaN (the usual mark of an occlusion in motion-capture exports) is
+    /// occluded and every other marker valid. The number of markers `M` is kept; the
+    /// valid markers are then checked as by [`check`](Self::check). Allocation-free.
+    ///
+    /// # Errors
+    /// [`FrameError::Length`] when an array does not hold `M` markers, and the errors of
+    /// [`check`](Self::check).
+    pub fn fill_from_arrays(
+        &mut self,
+        position: &[f64],
+        director: &[f64],
+        valid: Option<&[bool]>,
+    ) -> Result<(), FrameError> {
+        let m = self.len();
+        let lengths = [
+            ("position", position.len(), 3 * m),
+            ("director", director.len(), 9 * m),
+            ("valid", valid.map_or(m, <[bool]>::len), m),
+        ];
+        for (field, got, expected) in lengths {
+            if got != expected {
+                return Err(FrameError::Length {
+                    field,
+                    expected,
+                    got,
+                });
+            }
+        }
+        for i in 0..m {
+            let x = &position[3 * i..3 * i + 3];
+            let d = &director[9 * i..9 * i + 9];
+            let row = |r: usize| Vec3::new(d[3 * r], d[3 * r + 1], d[3 * r + 2]);
+            self.position[i] = Vec3::new(x[0], x[1], x[2]);
+            self.lab_from_material[i] = Mat3::from_columns(row(0), row(1), row(2));
+            self.valid[i] = match valid {
+                Some(v) => v[i],
+                None => x.iter().chain(d).all(|v| !v.is_nan()),
+            };
+        }
+        self.check()
+    }
+
     /// Number of markers (valid or not).
     #[must_use]
     pub fn len(&self) -> usize {

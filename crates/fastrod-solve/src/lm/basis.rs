@@ -14,6 +14,8 @@
 //! rod into a spurious minimum; shortening it along its direction does not avoid that,
 //! turning it toward the gradient does).
 
+use std::sync::Arc;
+
 use fastrod_core::{
     Arm, EnergyQuadratic, LinearStrainMap, MarkerFrame, NormalEquations, Objective, ObjectiveTerms,
     StrainComponent, Workspace,
@@ -25,9 +27,13 @@ use crate::input::{check_coefficients, check_fit_frame, check_frame, diverged_at
 use crate::lm::iteration::{LmProblem, iterate};
 use crate::lm::{LmOptions, LmReport, robust_value};
 
-/// A basis checked against an arm, with its constant energy quadratic `U(c)`.
+/// A basis checked against an arm, with its constant energy quadratic `U(c)`. Cheap to
+/// clone (the data is shared): every solver in the basis holds one.
 #[derive(Clone, Debug)]
-pub struct Basis {
+pub struct Basis(Arc<BasisData>);
+
+#[derive(Debug)]
+struct BasisData {
     arm: Arm,
     map: LinearStrainMap,
     energy: EnergyQuadratic,
@@ -95,52 +101,52 @@ impl Basis {
                 stretch_scale[j] = stretch_scale[j].max(v);
             }
         }
-        Ok(Basis {
+        Ok(Basis(Arc::new(BasisData {
             arm: arm.clone(),
             map: map.clone(),
             energy: map.energy_quadratic(arm),
             objective: Objective::new(arm),
             rotation_scale,
             stretch_scale,
-        })
+        })))
     }
 
     /// The arm.
     #[must_use]
     pub fn arm(&self) -> &Arm {
-        &self.arm
+        &self.0.arm
     }
 
     /// The map `ε = ε̄ + A·c`.
     #[must_use]
     pub fn map(&self) -> &LinearStrainMap {
-        &self.map
+        &self.0.map
     }
 
     /// Number of coefficients `p`.
     #[must_use]
     pub fn parameters(&self) -> usize {
-        self.map.parameters()
+        self.0.map.parameters()
     }
 
     /// The objective (the arm's `η`).
     #[must_use]
     pub fn objective(&self) -> &Objective {
-        &self.objective
+        &self.0.objective
     }
 
     /// The energy as a quadratic in the coefficients.
     #[must_use]
     pub fn energy(&self) -> &EnergyQuadratic {
-        &self.energy
+        &self.0.energy
     }
 }
 
 /// Levenberg–Marquardt in a basis, with all its scratch space: make one per thread and
 /// call [`solve`](Self::solve) per frame (allocation-free).
 #[derive(Clone, Debug)]
-pub struct BasisLm<'b> {
-    basis: &'b Basis,
+pub struct BasisLm {
+    basis: Basis,
     options: LmOptions,
     ws: Workspace,
     ne: NormalEquations,
@@ -152,23 +158,25 @@ pub struct BasisLm<'b> {
     trial_weights: Vec<f64>,
     covariance: Vec<f64>,
     has_covariance: bool,
+    /// Whether `ne.hessian` is the Gauss–Newton matrix at the last answer.
+    has_information: bool,
     /// `A·δ` of a step, for the step bound.
     step_strain: fastrod_core::Strain,
 }
 
-impl<'b> BasisLm<'b> {
+impl BasisLm {
     /// A solver for `basis` with `options`.
     ///
     /// # Errors
     /// [`SolveError::InvalidOption`] for settings out of range.
-    pub fn new(basis: &'b Basis, options: LmOptions) -> Result<BasisLm<'b>, SolveError> {
+    pub fn new(basis: &Basis, options: LmOptions) -> Result<BasisLm, SolveError> {
         options.validate()?;
         let p = basis.parameters();
-        let m = basis.arm.marker_count();
+        let m = basis.arm().marker_count();
         Ok(BasisLm {
-            basis,
+            basis: basis.clone(),
             options,
-            ws: Workspace::new(&basis.arm),
+            ws: Workspace::new(basis.arm()),
             ne: NormalEquations::new(m, p),
             trial: vec![0.0; p],
             step: vec![0.0; p],
@@ -178,14 +186,15 @@ impl<'b> BasisLm<'b> {
             trial_weights: vec![1.0; m],
             covariance: vec![0.0; p * p],
             has_covariance: false,
-            step_strain: fastrod_core::Strain::zeros(basis.arm.elements()),
+            has_information: false,
+            step_strain: fastrod_core::Strain::zeros(basis.arm().elements()),
         })
     }
 
     /// The basis.
     #[must_use]
-    pub fn basis(&self) -> &'b Basis {
-        self.basis
+    pub fn basis(&self) -> &Basis {
+        &self.basis
     }
 
     /// The settings.
@@ -211,6 +220,18 @@ impl<'b> BasisLm<'b> {
         self.has_covariance.then_some(&self.covariance[..])
     }
 
+    /// The Gauss–Newton information matrix `H` of `J` at the last answer (row-major
+    /// `p × p`; the inverse of [`covariance`](Self::covariance), and the measurement
+    /// information of a filter in coefficient space), when [`LmOptions::covariance`] is
+    /// set:
+    /// ```text
+    /// H = AᵀWA + Σ_m ω_m (w_x J_xᵀJ_x + 2w_R J_φᵀJ_φ)     (ω_m the Huber weights, 1 without)
+    /// ```
+    #[must_use]
+    pub fn information(&self) -> Option<&[f64]> {
+        self.has_information.then_some(&self.ne.hessian[..])
+    }
+
     /// The minimised objective (`J`, or `J` with the Huber weight) at `coefficients` on
     /// `frame`, for choosing between starts. Allocation-free.
     ///
@@ -221,11 +242,11 @@ impl<'b> BasisLm<'b> {
         frame: &MarkerFrame,
         coefficients: &[f64],
     ) -> Result<f64, SolveError> {
-        let basis = self.basis;
-        check_coefficients(coefficients, basis.parameters())?;
+        let basis = Arc::clone(&self.basis.0);
+        check_coefficients(coefficients, basis.map.parameters())?;
         check_frame(frame, &basis.arm)?;
         let (_, value) = evaluate(
-            basis,
+            &basis,
             self.options.huber,
             coefficients,
             frame,
@@ -247,7 +268,7 @@ impl<'b> BasisLm<'b> {
         frame: &MarkerFrame,
         coefficients: &mut [f64],
     ) -> Result<LmReport, SolveError> {
-        let basis = self.basis;
+        let basis = Arc::clone(&self.basis.0);
         let (arm, map, obj) = (&basis.arm, &basis.map, &basis.objective);
         let p = map.parameters();
         check_coefficients(coefficients, p)?;
@@ -261,12 +282,13 @@ impl<'b> BasisLm<'b> {
         }
         let opts = self.options;
         self.has_covariance = false;
+        self.has_information = false;
 
         // the start: J_H, its weights and the normal equations
         let (terms, value);
         if opts.huber.is_some() {
             (terms, value) = evaluate(
-                basis,
+                &basis,
                 opts.huber,
                 coefficients,
                 frame,
@@ -314,6 +336,7 @@ impl<'b> BasisLm<'b> {
             if !run.linearised_at_estimate {
                 self.normal_equations_at(frame, coefficients);
             }
+            self.has_information = true;
             self.factor.copy_from_slice(&self.ne.hessian);
             if cholesky::factor_in_place(&mut self.factor, p).is_ok() {
                 cholesky::inverse_into(&self.factor, p, &mut self.product, &mut self.covariance);
@@ -328,7 +351,7 @@ impl<'b> BasisLm<'b> {
     /// The normal equations at `coefficients`, evaluated afresh, with the marker weights
     /// of the estimate under Huber.
     fn normal_equations_at(&mut self, frame: &MarkerFrame, coefficients: &[f64]) {
-        let basis = self.basis;
+        let basis = Arc::clone(&self.basis.0);
         basis.objective.normal_equations_weighted(
             &basis.arm,
             &basis.map,
@@ -350,7 +373,7 @@ impl<'b> BasisLm<'b> {
     /// to the grid.
     fn step_bound(&mut self) -> f64 {
         use crate::lm::MAX_STEP;
-        let b = self.basis;
+        let b = Arc::clone(&self.basis.0);
         let rot = scaled_l1(&self.step, &b.rotation_scale);
         let stretch = scaled_l1(&self.step, &b.stretch_scale);
         if rot <= MAX_STEP && stretch <= MAX_STEP {
@@ -381,7 +404,7 @@ impl<'b> BasisLm<'b> {
     fn diagonal_floor(&self) -> f64 {
         let p = self.basis.parameters();
         let max = (0..p)
-            .map(|j| self.basis.energy.hessian[j * p + j])
+            .map(|j| self.basis.0.energy.hessian[j * p + j])
             .fold(0.0, f64::max);
         (max * 1e-12).max(f64::MIN_POSITIVE)
     }
@@ -390,7 +413,7 @@ impl<'b> BasisLm<'b> {
 /// `J` and the minimised `J_H` at `coefficients` on `frame` ([`robust_value`], the marker
 /// weights into `weights`), the evaluation into `ws`.
 fn evaluate(
-    basis: &Basis,
+    basis: &BasisData,
     huber: Option<f64>,
     coefficients: &[f64],
     frame: &MarkerFrame,
@@ -418,15 +441,15 @@ fn evaluate(
 
 /// One [`BasisLm::solve`] as an [`LmProblem`]: `z` the coefficients, `H` and `g` the
 /// normal equations, `D = diag H` (floored).
-struct BasisProblem<'s, 'b> {
-    lm: &'s mut BasisLm<'b>,
+struct BasisProblem<'s> {
+    lm: &'s mut BasisLm,
     frame: &'s MarkerFrame,
     coefficients: &'s mut [f64],
     /// The floor of `diag H` ([`BasisLm::diagonal_floor`]).
     floor: f64,
 }
 
-impl LmProblem for BasisProblem<'_, '_> {
+impl LmProblem for BasisProblem<'_> {
     fn scaled_gradient(&self) -> f64 {
         let p = self.coefficients.len();
         let (g, h) = (&self.lm.ne.gradient, &self.lm.ne.hessian);
@@ -459,7 +482,7 @@ impl LmProblem for BasisProblem<'_, '_> {
 
     fn evaluate_trial(&mut self) -> (ObjectiveTerms, f64) {
         let lm = &mut *self.lm;
-        let basis = lm.basis;
+        let basis = Arc::clone(&lm.basis.0);
         for ((t, c), s) in lm
             .trial
             .iter_mut()
@@ -469,7 +492,7 @@ impl LmProblem for BasisProblem<'_, '_> {
             *t = c + s;
         }
         evaluate(
-            basis,
+            &basis,
             lm.options.huber,
             &lm.trial,
             self.frame,
@@ -503,7 +526,7 @@ impl LmProblem for BasisProblem<'_, '_> {
 
     fn linearise(&mut self) {
         let lm = &mut *self.lm;
-        let basis = lm.basis;
+        let basis = Arc::clone(&lm.basis.0);
         basis.objective.normal_equations_prepared(
             &basis.arm,
             &basis.map,

@@ -30,6 +30,8 @@
 //! variable, `diag(H⁻¹)` at the answer, by the same Woodbury identity
 //! ([`FullLm::variance`]).
 
+use std::sync::Arc;
+
 use fastrod_core::arm::OrientationSource;
 use fastrod_core::objective::energy_weights;
 use fastrod_core::{
@@ -74,8 +76,8 @@ impl Var {
 /// Levenberg–Marquardt on all free strains, with its scratch space: one per thread,
 /// [`solve`](Self::solve) per frame (allocation-free).
 #[derive(Clone, Debug)]
-pub struct FullLm<'a> {
-    arm: &'a Arm,
+pub struct FullLm {
+    arm: Arc<Arm>,
     objective: Objective,
     options: LmOptions,
     vars: Vec<Var>,
@@ -109,14 +111,14 @@ pub struct FullLm<'a> {
     has_variance: bool,
 }
 
-impl<'a> FullLm<'a> {
+impl FullLm {
     /// A solver for `arm` with `options` (with `covariance`, each solve ends with the
     /// posterior variances [`variance`](Self::variance): the diagonal of the `N × N`
     /// posterior covariance).
     ///
     /// # Errors
     /// [`SolveError::InvalidOption`] for settings out of range.
-    pub fn new(arm: &'a Arm, options: LmOptions) -> Result<FullLm<'a>, SolveError> {
+    pub fn new(arm: &Arm, options: LmOptions) -> Result<FullLm, SolveError> {
         options.validate()?;
         let n = arm.elements();
         let w = energy_weights(arm);
@@ -144,7 +146,7 @@ impl<'a> FullLm<'a> {
         let m = arm.marker_count();
         let rows = 6 * m;
         Ok(FullLm {
-            arm,
+            arm: Arc::new(arm.clone()),
             objective: Objective::new(arm),
             options,
             vars,
@@ -199,7 +201,7 @@ impl<'a> FullLm<'a> {
     /// [`variance`](Self::variance).
     #[must_use]
     pub fn variable_order(&self) -> Vec<(StrainComponent, usize)> {
-        FullLm::variable_layout(self.arm)
+        FullLm::variable_layout(&self.arm)
     }
 
     /// The variables of a solver for `arm` (see [`variable_order`](Self::variable_order)),
@@ -275,7 +277,8 @@ impl<'a> FullLm<'a> {
     /// # Errors
     /// [`SolveError::Frame`] or [`SolveError::Size`].
     pub fn value_at(&mut self, frame: &MarkerFrame, strain: &Strain) -> Result<f64, SolveError> {
-        let arm = self.arm;
+        let arm = Arc::clone(&self.arm);
+        let arm = &*arm;
         check_strain(strain, arm.elements())?;
         check_frame(frame, arm)?;
         let (_, value) = evaluate(
@@ -301,7 +304,8 @@ impl<'a> FullLm<'a> {
         frame: &MarkerFrame,
         strain: &mut Strain,
     ) -> Result<LmReport, SolveError> {
-        let arm = self.arm;
+        let arm = Arc::clone(&self.arm);
+        let arm = &*arm;
         check_strain(strain, arm.elements())?;
         check_fit_frame(frame, arm)?;
         if !strain.is_finite() {
@@ -364,7 +368,7 @@ impl<'a> FullLm<'a> {
     /// The rows `U`, the exact gradient `g = W∘(z − z°) + Uᵀρ` and `diag(UᵀU)` at the
     /// evaluation in `self.ws` (which must be that of `strain`).
     fn linearise(&mut self, frame: &MarkerFrame, strain: &Strain) {
-        let arm = self.arm;
+        let arm = &*self.arm;
         let n = arm.elements();
         let big_n = self.vars.len();
         let posture = &self.ws.posture;
@@ -678,15 +682,15 @@ fn evaluate(
 
 /// One [`FullLm::solve`] as an [`LmProblem`]: `z` the free strains, `H = W + UᵀU`,
 /// `D = W` (floored).
-struct FullProblem<'s, 'a> {
-    lm: &'s mut FullLm<'a>,
+struct FullProblem<'s> {
+    lm: &'s mut FullLm,
     frame: &'s MarkerFrame,
     strain: &'s mut Strain,
     /// The floor of the energy weights in `D`.
     floor: f64,
 }
 
-impl LmProblem for FullProblem<'_, '_> {
+impl LmProblem for FullProblem<'_> {
     /// `max_j |g_j|/√(W_j + diag(UᵀU)_j)` (here the full `diag H`).
     fn scaled_gradient(&self) -> f64 {
         let lm = &*self.lm;
@@ -713,7 +717,7 @@ impl LmProblem for FullProblem<'_, '_> {
             *v.get_mut(&mut lm.trial) += d;
         }
         evaluate(
-            lm.arm,
+            &lm.arm,
             &lm.objective,
             lm.options.huber,
             &lm.trial,

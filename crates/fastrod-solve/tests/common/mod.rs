@@ -3,6 +3,8 @@
 //! initial guess standing in for a trained network.
 #![allow(dead_code)]
 
+use std::sync::Arc;
+
 use fastrod_core::kinematics::{marker_features_into, marker_poses_into};
 use fastrod_core::{
     Arm, LinearStrainMap, MarkerFrame, MarkerNoise, Pose, Strain, StrainComponent, integrate,
@@ -189,8 +191,8 @@ impl LinearGuess {
     }
 }
 
-struct LinearSession<'a> {
-    guess: &'a LinearGuess,
+struct LinearSession {
+    guess: Arc<LinearGuess>,
     poses: Vec<Pose>,
     features: Vec<f64>,
 }
@@ -202,7 +204,7 @@ impl InitialGuess for LinearGuess {
     fn map(&self) -> &LinearStrainMap {
         &self.map
     }
-    fn session(&self) -> Box<dyn GuessSession + '_> {
+    fn session(self: Arc<Self>) -> Box<dyn GuessSession> {
         let m = self.arm.marker_count();
         Box::new(LinearSession {
             guess: self,
@@ -212,7 +214,7 @@ impl InitialGuess for LinearGuess {
     }
 }
 
-impl GuessSession for LinearSession<'_> {
+impl GuessSession for LinearSession {
     fn coefficients_into(&mut self, frame: &MarkerFrame, out: &mut [f64]) {
         for (p, (x, r)) in self
             .poses

@@ -2,6 +2,7 @@
 //! choice (`nn`, `nn+lm`, `lm`, `lm-full`, `fb`).
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use fastrod_core::Arm;
@@ -9,7 +10,8 @@ use fastrod_io::MarkerRecording;
 use fastrod_io::npz::NpzOut;
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
+    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, ReconstructorOptions,
+    RecordingOptions, SolverKind, reconstruct,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -142,21 +144,21 @@ pub struct Loaded {
     /// The arm.
     pub arm: Arm,
     /// The model, when given.
-    pub model: Option<Model>,
+    pub model: Option<Arc<Model>>,
     /// The basis (the basis file's), when given.
     pub basis: Option<Basis>,
 }
 
 impl Loaded {
     /// The solvers' inputs.
-    pub fn inputs(&self) -> Inputs<'_> {
+    pub fn inputs(&self) -> Inputs {
         Inputs {
-            arm: &self.arm,
-            basis: self.basis.as_ref(),
+            arm: self.arm.clone(),
+            basis: self.basis.clone(),
             guess: self
                 .model
-                .as_ref()
-                .map(|m| m as &dyn fastrod_solve::InitialGuess),
+                .clone()
+                .map(|m| m as Arc<dyn fastrod_solve::InitialGuess>),
         }
     }
 }
@@ -213,7 +215,11 @@ pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loa
         .map(|b| Basis::new(b.arm(), b.map()))
         .transpose()
         .context("the basis file is unusable")?;
-    Ok(Loaded { arm, model, basis })
+    Ok(Loaded {
+        arm,
+        model: model.map(Arc::new),
+        basis,
+    })
 }
 
 /// Runs `fastrod reconstruct`.
@@ -236,16 +242,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let (lm, mut refine, fb) = args.settings.options();
     refine.covariance = args.covariance.is_some();
     let options = ReconstructOptions {
-        solver: args.solver,
-        lm: LmOptions {
-            covariance: args.covariance.is_some(),
-            ..lm
+        frame: ReconstructorOptions::new(args.solver)
+            .with_lm(LmOptions {
+                covariance: args.covariance.is_some(),
+                ..lm
+            })
+            .with_refine(refine)
+            .with_fb(fb)
+            .with_warm_start(!args.cold),
+        recording: RecordingOptions {
+            chunk: args.chunk,
+            parallel: true,
         },
-        refine,
-        fb,
-        warm_start: !args.cold,
-        chunk: args.chunk,
-        parallel: true,
     };
     let out = reconstruct(&loaded.inputs(), &recording, &options)
         .with_context(|| format!("cannot reconstruct `{}`", args.recording.display()))?;

@@ -1,0 +1,313 @@
+//! What a [`Reconstructor`](crate::Reconstructor) is built from: the solver, its settings,
+//! and the inputs (an arm, a basis, a network).
+
+use std::str::FromStr;
+use std::sync::Arc;
+
+use fastrod_core::{Arm, InitialGuess};
+
+use crate::error::{SolveError, check_option};
+use crate::fb::FbOptions;
+use crate::lm::{Basis, LmOptions};
+
+/// Which solver reconstructs the frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SolverKind {
+    /// The network alone (needs a network); frames with an occluded marker are flagged.
+    Nn,
+    /// The network, refined by 1–3 Levenberg–Marquardt steps in its basis (needs a
+    /// network); serves frames with occluded markers.
+    NnLm,
+    /// Levenberg–Marquardt in a basis (a network's or a basis of its own), warm-started
+    /// from the previous frame (cold: from the basis offset, `c = 0`).
+    Lm,
+    /// Levenberg–Marquardt on the full strain field (needs only the arm).
+    LmFull,
+    /// The forward–backward baseline of the prior work (needs only the arm).
+    Fb,
+}
+
+impl SolverKind {
+    /// All solvers, in the order of their names' listing.
+    pub const ALL: [SolverKind; 5] = [
+        SolverKind::Nn,
+        SolverKind::NnLm,
+        SolverKind::Lm,
+        SolverKind::LmFull,
+        SolverKind::Fb,
+    ];
+
+    /// The name: `nn`, `nn+lm`, `lm`, `lm-full`, `fb`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::Nn => "nn",
+            SolverKind::NnLm => "nn+lm",
+            SolverKind::Lm => "lm",
+            SolverKind::LmFull => "lm-full",
+            SolverKind::Fb => "fb",
+        }
+    }
+
+    /// Whether it needs a network (an [`InitialGuess`]).
+    #[must_use]
+    pub fn needs_model(self) -> bool {
+        matches!(self, SolverKind::Nn | SolverKind::NnLm)
+    }
+
+    /// Whether it needs a basis (a network's or a basis of its own).
+    #[must_use]
+    pub fn needs_basis(self) -> bool {
+        self != SolverKind::LmFull && self != SolverKind::Fb
+    }
+
+    /// Whether its frames depend on the previous frame (`warm_start` for `lm`,
+    /// `lm-full`, `fb`; always for `nn+lm`, whose occluded markers are filled from it).
+    #[must_use]
+    pub fn sequential(self, warm_start: bool) -> bool {
+        match self {
+            SolverKind::Nn => false,
+            SolverKind::NnLm => true,
+            _ => warm_start,
+        }
+    }
+}
+
+impl std::fmt::Display for SolverKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for SolverKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<SolverKind, String> {
+        SolverKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown solver `{s}`: use nn, nn+lm, lm, lm-full or fb"))
+    }
+}
+
+/// Settings of a [`Reconstructor`](crate::Reconstructor). Build them from
+/// [`Default`] (the best solver the inputs allow, the refinement of
+/// [`LmOptions::refinement`], warm start) with the `with_*` methods:
+///
+/// ```
+/// use fastrod_solve::{ReconstructorOptions, SolverKind};
+///
+/// let options = ReconstructorOptions::default()
+///     .with_solver(SolverKind::NnLm)
+///     .with_refine_steps(3)
+///     .with_huber(Some(0.02))
+///     .with_covariance(true);
+/// assert_eq!(options.refine.max_iterations, 3);
+/// assert!(options.validate().is_ok());
+/// ```
+///
+/// New settings arrive as new fields with defaults that keep today's behaviour (the
+/// struct is `#[non_exhaustive]`: it cannot be written as a literal outside this crate).
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct ReconstructorOptions {
+    /// The solver; `None`: the best the inputs allow ([`Inputs::best_solver`]: `nn+lm` with
+    /// a network, `lm` with a basis, `lm-full` with an arm alone). (default: `None`)
+    pub solver: Option<SolverKind>,
+    /// Levenberg–Marquardt settings of `lm` and `lm-full`. (default: [`LmOptions::default`])
+    pub lm: LmOptions,
+    /// The refinement of `nn+lm`. (default: [`LmOptions::refinement`]: at most 2 steps)
+    pub refine: LmOptions,
+    /// The forward–backward baseline's settings. (default: [`FbOptions::default`])
+    pub fb: FbOptions,
+    /// Start `lm`, `lm-full` and `fb` from the previous frame's answer (unless the cold
+    /// start fits the new frame better). `nn+lm` always fills occluded markers from the
+    /// previous answer. (default: `true`)
+    pub warm_start: bool,
+    /// The weight `η` of the marker mismatch in `J = U + η/2·Φ`. (default: `None`, the
+    /// arm's `reconstruction.eta`)
+    pub eta: Option<f64>,
+}
+
+impl Default for ReconstructorOptions {
+    fn default() -> ReconstructorOptions {
+        ReconstructorOptions {
+            solver: None,
+            lm: LmOptions::default(),
+            refine: LmOptions::refinement(),
+            fb: FbOptions::default(),
+            warm_start: true,
+            eta: None,
+        }
+    }
+}
+
+impl ReconstructorOptions {
+    /// The defaults with `solver`.
+    #[must_use]
+    pub fn new(solver: SolverKind) -> ReconstructorOptions {
+        ReconstructorOptions::default().with_solver(solver)
+    }
+
+    /// With `solver`.
+    #[must_use]
+    pub fn with_solver(mut self, solver: SolverKind) -> ReconstructorOptions {
+        self.solver = Some(solver);
+        self
+    }
+
+    /// With at most `steps` Levenberg–Marquardt steps after the network (`nn+lm`).
+    #[must_use]
+    pub fn with_refine_steps(mut self, steps: u32) -> ReconstructorOptions {
+        self.refine.max_iterations = steps;
+        self
+    }
+
+    /// With (`true`) or without warm start.
+    #[must_use]
+    pub fn with_warm_start(mut self, warm_start: bool) -> ReconstructorOptions {
+        self.warm_start = warm_start;
+        self
+    }
+
+    /// With the Huber threshold `δ` on each marker's misfit `√Φ_m` ([`LmOptions::huber`])
+    /// for `lm`, `lm-full` and the refinement; `None` for plain least squares.
+    #[must_use]
+    pub fn with_huber(mut self, delta: Option<f64>) -> ReconstructorOptions {
+        self.lm.huber = delta;
+        self.refine.huber = delta;
+        self
+    }
+
+    /// With (`true`) or without the posterior uncertainty of every frame
+    /// ([`LmOptions::covariance`]): the coefficients' covariance and information matrix of
+    /// the solvers in a basis, the strains' variances of `lm-full`.
+    #[must_use]
+    pub fn with_covariance(mut self, covariance: bool) -> ReconstructorOptions {
+        self.lm.covariance = covariance;
+        self.refine.covariance = covariance;
+        self
+    }
+
+    /// With the marker weight `η` (`None`: the arm's).
+    #[must_use]
+    pub fn with_eta(mut self, eta: Option<f64>) -> ReconstructorOptions {
+        self.eta = eta;
+        self
+    }
+
+    /// With the Levenberg–Marquardt settings of `lm` and `lm-full`.
+    #[must_use]
+    pub fn with_lm(mut self, lm: LmOptions) -> ReconstructorOptions {
+        self.lm = lm;
+        self
+    }
+
+    /// With the refinement settings of `nn+lm`.
+    #[must_use]
+    pub fn with_refine(mut self, refine: LmOptions) -> ReconstructorOptions {
+        self.refine = refine;
+        self
+    }
+
+    /// With the forward–backward settings.
+    #[must_use]
+    pub fn with_fb(mut self, fb: FbOptions) -> ReconstructorOptions {
+        self.fb = fb;
+        self
+    }
+
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidOption`] naming the setting.
+    pub fn validate(&self) -> Result<(), SolveError> {
+        self.lm.validate()?;
+        self.refine.validate()?;
+        self.fb.validate()?;
+        if let Some(eta) = self.eta {
+            check_option(
+                eta.is_finite() && eta > 0.0,
+                "ReconstructorOptions::eta",
+                eta,
+                "a positive weight of the marker mismatch, e.g. 1e4 (leave it out for the arm's)",
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// What a reconstruction uses besides the frames: the arm, and (as the solver needs) a
+/// basis and a network. Cheap to clone (the basis and the network are shared).
+#[derive(Clone)]
+pub struct Inputs {
+    /// The arm.
+    pub arm: Arm,
+    /// A basis for `lm` (the network's is used when absent).
+    pub basis: Option<Basis>,
+    /// A network (or another source of starting coefficients) for `nn` and `nn+lm`.
+    pub guess: Option<Arc<dyn InitialGuess>>,
+}
+
+impl std::fmt::Debug for Inputs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Inputs")
+            .field("arm", &self.arm.name())
+            .field("basis", &self.basis.as_ref().map(Basis::parameters))
+            .field("guess", &self.guess.as_ref().map(|g| g.arm().name()))
+            .finish()
+    }
+}
+
+impl Inputs {
+    /// A network on its own arm (its basis serves `lm`; `lm-full` and `fb` use its arm).
+    #[must_use]
+    pub fn with_guess(guess: Arc<dyn InitialGuess>) -> Inputs {
+        Inputs {
+            arm: guess.arm().clone(),
+            basis: None,
+            guess: Some(guess),
+        }
+    }
+
+    /// A basis on its arm (`lm`; `lm-full` and `fb` use its arm).
+    #[must_use]
+    pub fn with_basis(basis: Basis) -> Inputs {
+        Inputs {
+            arm: basis.arm().clone(),
+            basis: Some(basis),
+            guess: None,
+        }
+    }
+
+    /// An arm alone (`lm-full`, `fb`).
+    #[must_use]
+    pub fn with_arm(arm: Arm) -> Inputs {
+        Inputs {
+            arm,
+            basis: None,
+            guess: None,
+        }
+    }
+
+    /// Whether these inputs serve `solver` (a network for `nn` and `nn+lm`, a basis or a
+    /// network for `lm`).
+    #[must_use]
+    pub fn allows(&self, solver: SolverKind) -> bool {
+        (!solver.needs_model() || self.guess.is_some())
+            && (!solver.needs_basis() || self.guess.is_some() || self.basis.is_some())
+    }
+
+    /// The solver of choice for these inputs: `nn+lm` with a network, `lm` with a basis,
+    /// `lm-full` with an arm alone.
+    #[must_use]
+    pub fn best_solver(&self) -> SolverKind {
+        if self.guess.is_some() {
+            SolverKind::NnLm
+        } else if self.basis.is_some() {
+            SolverKind::Lm
+        } else {
+            SolverKind::LmFull
+        }
+    }
+}

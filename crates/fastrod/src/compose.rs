@@ -1,0 +1,113 @@
+//! The one place where a trained network meets the solvers: a
+//! [`Reconstructor`] from a [`Model`] (or its file), and the recording loops over a model
+//! or a basis file.
+//!
+//! `fastrod-learn` (the network) and `fastrod-solve` (the solvers) do not know each other;
+//! the model enters the solvers as `fastrod-core`'s [`InitialGuess`](fastrod_core::InitialGuess),
+//! which `Model` implements. This module composes them.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use fastrod_io::MarkerRecording;
+use fastrod_learn::{Model, StrainBasis};
+use fastrod_solve::{
+    Basis, Inputs, ReconstructOptions, ReconstructionOutput, Reconstructor, ReconstructorOptions,
+    SolveError, reconstruct,
+};
+
+use crate::Error;
+
+/// Constructors of a [`Reconstructor`] from `fastrod-learn`'s files (a trait, because the
+/// reconstructor is `fastrod-solve`'s and the model `fastrod-learn`'s; bring it into scope
+/// with `use fastrod::prelude::*`).
+pub trait ReconstructorExt: Sized {
+    /// A reconstructor on a trained model: its network, basis and arm (`nn+lm` unless
+    /// `options.solver` says otherwise).
+    ///
+    /// # Errors
+    /// As [`Reconstructor::new`].
+    fn from_model(model: Model, options: ReconstructorOptions) -> Result<Self, SolveError>;
+
+    /// A reconstructor on the model file `path` (from `fastrod train`).
+    ///
+    /// # Errors
+    /// [`Error::Learn`] when the file cannot be read or is not a fastrod model, and as
+    /// [`Reconstructor::new`].
+    fn from_model_file(
+        path: impl AsRef<Path>,
+        options: ReconstructorOptions,
+    ) -> Result<Self, Error>;
+
+    /// A reconstructor in the basis of the basis file `path` (from `fastrod reduce`):
+    /// `lm` unless `options.solver` says otherwise.
+    ///
+    /// # Errors
+    /// [`Error::Learn`] when the file cannot be read, and as [`Reconstructor::new`].
+    fn from_basis_file(
+        path: impl AsRef<Path>,
+        options: ReconstructorOptions,
+    ) -> Result<Self, Error>;
+}
+
+impl ReconstructorExt for Reconstructor {
+    fn from_model(model: Model, options: ReconstructorOptions) -> Result<Self, SolveError> {
+        Reconstructor::with_guess(Arc::new(model), options)
+    }
+
+    fn from_model_file(
+        path: impl AsRef<Path>,
+        options: ReconstructorOptions,
+    ) -> Result<Self, Error> {
+        let model = Model::load(path.as_ref())?;
+        Ok(Reconstructor::from_model(model, options)?)
+    }
+
+    fn from_basis_file(
+        path: impl AsRef<Path>,
+        options: ReconstructorOptions,
+    ) -> Result<Self, Error> {
+        let basis = StrainBasis::read_npz(path.as_ref())?;
+        Ok(Reconstructor::with_basis(basis_of(&basis)?, options)?)
+    }
+}
+
+/// The solvers' inputs of a trained model: its arm and network (its basis serves `lm`).
+#[must_use]
+pub fn model_inputs(model: Model) -> Inputs {
+    Inputs::with_guess(Arc::new(model))
+}
+
+/// A PCA basis checked against its arm, for the solvers.
+///
+/// # Errors
+/// [`SolveError::BasisMismatch`] when the basis does not fit its arm.
+pub fn basis_of(basis: &StrainBasis) -> Result<Basis, SolveError> {
+    Basis::new(basis.arm(), basis.map())
+}
+
+/// Reconstructs `recording` with a trained model: `nn`, `nn+lm`, and `lm` in the model's
+/// basis; `lm-full` and `fb` use only its arm. (The model is copied into the
+/// reconstructor; hold it in [`model_inputs`] to share it instead.)
+///
+/// # Errors
+/// As [`reconstruct`].
+pub fn reconstruct_with_model(
+    model: &Model,
+    recording: &MarkerRecording,
+    options: &ReconstructOptions,
+) -> Result<ReconstructionOutput, SolveError> {
+    reconstruct(&model_inputs(model.clone()), recording, options)
+}
+
+/// Reconstructs `recording` with `lm` in a PCA basis (or `lm-full`, `fb` on its arm).
+///
+/// # Errors
+/// As [`reconstruct`]; [`SolveError::BasisMismatch`] when the basis does not fit its arm.
+pub fn reconstruct_with_basis(
+    basis: &StrainBasis,
+    recording: &MarkerRecording,
+    options: &ReconstructOptions,
+) -> Result<ReconstructionOutput, SolveError> {
+    reconstruct(&Inputs::with_basis(basis_of(basis)?), recording, options)
+}
