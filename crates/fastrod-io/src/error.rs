@@ -102,3 +102,15 @@ pub enum IoError {
         message: String,
     },
 }
+
+impl IoError {
+    /// The underlying file-system error (or this error as one), for callers whose own
+    /// message names the file already.
+    #[must_use]
+    pub fn into_io(self) -> std::io::Error {
+        match self {
+            IoError::Io { source, .. } => source,
+            other => std::io::Error::other(other.to_string()),
+        }
+    }
+}

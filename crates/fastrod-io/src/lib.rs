@@ -25,6 +25,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod atomic;
 mod dataset;
 mod error;
 pub mod layout;

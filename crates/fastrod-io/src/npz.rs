@@ -17,6 +17,7 @@ use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipArchive, ZipWriter};
 
 use crate::IoError;
+use crate::atomic::AtomicFile;
 
 /// An `.npz` archive read into memory.
 pub struct NpzIn {
@@ -336,22 +337,25 @@ fn string_npy(s: &str) -> Vec<u8> {
 
 /// Writes an `.npz` archive member by member; call [`finish`](Self::finish) at the end.
 ///
-/// Entries carry a fixed timestamp, so the same arrays give the same bytes.
+/// The archive is an [`AtomicFile`]: it appears under its name only when
+/// [`finish`](Self::finish) succeeds; dropped before (an error, a panic) or killed, it
+/// leaves nothing, and an older file of that name stays as it was. Entries carry a fixed
+/// timestamp, so the same arrays give the same bytes.
 pub struct NpzOut {
     path: String,
-    zip: ZipWriter<File>,
+    zip: ZipWriter<AtomicFile>,
     options: SimpleFileOptions,
 }
 
 impl NpzOut {
-    /// Creates (truncates) `path`; `compress` chooses deflate (`savez_compressed`) over
-    /// stored (`savez`).
+    /// Starts writing `path` (replaced at [`finish`](Self::finish)); `compress` chooses
+    /// deflate (`savez_compressed`) over stored (`savez`).
     ///
     /// # Errors
     /// [`IoError::Io`] when the file cannot be created.
     pub fn create(path: &Path, compress: bool) -> Result<NpzOut, IoError> {
         let p = path.display().to_string();
-        let file = File::create(path).map_err(|e| io_err(&p, e))?;
+        let file = AtomicFile::create(path)?;
         let method = if compress {
             CompressionMethod::Deflated
         } else {
@@ -431,18 +435,17 @@ impl NpzOut {
         self.member(name, &string_npy(s))
     }
 
-    /// Writes the central directory and closes the file.
+    /// Writes the central directory and puts the complete file in place.
     ///
     /// # Errors
-    /// [`IoError::Io`].
+    /// [`IoError::Io`]; nothing is then left at the path.
     pub fn finish(self) -> Result<(), IoError> {
         let p = self.path;
-        let mut f = self
+        let f = self
             .zip
             .finish()
             .map_err(|e| io_err(&p, std::io::Error::other(e)))?;
-        f.flush().map_err(|e| io_err(&p, e))?;
-        f.sync_all().map_err(|e| io_err(&p, e))
+        f.commit()
     }
 }
 

@@ -161,16 +161,29 @@ impl Figure {
             path: p.display().to_string(),
             message: e,
         };
+        // drawn in memory, then each file written atomically (crate::atomic)
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
         {
-            let root = BitMapBackend::new(&png, size).into_drawing_area();
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
             self.draw(&root, rows, cols, &png)?;
             root.present().map_err(|e| err(&png, e.to_string()))?;
         }
+        let mut text = String::new();
         {
-            let root = SVGBackend::new(&svg, size).into_drawing_area();
+            let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
             self.draw(&root, rows, cols, &svg)?;
             root.present().map_err(|e| err(&svg, e.to_string()))?;
         }
+        crate::atomic::write_atomic(&png, |f| {
+            let mut encoder = png::Encoder::new(f, size.0, size.1);
+            encoder.set_color(png::ColorType::Rgb);
+            encoder.set_depth(png::BitDepth::Eight);
+            let mut w = encoder.write_header().map_err(std::io::Error::other)?;
+            w.write_image_data(&rgb).map_err(std::io::Error::other)?;
+            w.finish().map_err(std::io::Error::other)
+        })
+        .map_err(|e| err(&png, e.to_string()))?;
+        crate::atomic::write_bytes(&svg, text.as_bytes()).map_err(|e| err(&svg, e.to_string()))?;
         Ok([png, svg])
     }
 

@@ -436,9 +436,10 @@ impl Model {
             path: p.clone(),
             problem,
         })?;
-        std::fs::write(path, bytes).map_err(|e| LearnError::Model {
+        // whole or not at all (an interrupted `train` leaves no model file)
+        fastrod_io::atomic::write_bytes(path, &bytes).map_err(|e| LearnError::Model {
             path: p,
-            problem: format!("cannot write it: {e}"),
+            problem: format!("cannot write it: {}", e.into_io()),
         })
     }
 

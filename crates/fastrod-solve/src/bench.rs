@@ -493,9 +493,9 @@ impl BenchReport {
     /// # Errors
     /// [`SolveError::Io`].
     pub fn write_csv(&self, path: &Path) -> Result<(), SolveError> {
-        std::fs::write(path, self.csv()).map_err(|source| SolveError::Io {
+        fastrod_io::atomic::write_bytes(path, self.csv().as_bytes()).map_err(|e| SolveError::Io {
             path: path.display().to_string(),
-            source,
+            source: e.into_io(),
         })
     }
 

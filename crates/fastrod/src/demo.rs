@@ -475,9 +475,9 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     for f in &files {
         let _ = writeln!(body, "  {}", f.display());
     }
-    std::fs::write(&path, &body).map_err(|source| DemoError::Report {
+    fastrod_io::atomic::write_bytes(&path, body.as_bytes()).map_err(|e| DemoError::Report {
         path: path.display().to_string(),
-        source,
+        source: e.into_io(),
     })?;
     files.push(path);
     let truth_errors = main.summary.truth.expect("the recording has ground truth");

@@ -83,13 +83,12 @@ pub fn run(args: Args) -> Result<()> {
         ..RunOptions::default()
     };
     options.validate()?;
-    // fail before simulating, not after
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&args.out)
-        .with_context(|| format!("cannot write the dataset to `{}`", args.out.display()))?;
+    // fail before simulating, not after (a trial file that is never committed: nothing
+    // appears under the output's name until the dataset is complete)
+    drop(
+        fastrod_io::atomic::AtomicFile::create(&args.out)
+            .context("cannot write the dataset there")?,
+    );
 
     let total: u64 = protocol
         .runs
