@@ -29,12 +29,16 @@ pub mod atomic;
 mod dataset;
 mod error;
 pub mod layout;
+mod marker_map;
 pub mod npz;
 pub mod plot;
 mod reconstruction;
 mod recording;
+pub mod rigid;
+pub mod tolerance;
 
 pub use dataset::{StrainDataset, StrainFrame};
 pub use error::IoError;
+pub use marker_map::{CalibrationInfo, MapMarker, MarkerMap, Registration};
 pub use reconstruction::{ReconstructedFrame, Reconstruction};
 pub use recording::{GroundTruth, MarkerRecording};
