@@ -53,9 +53,12 @@ pub mod sample;
 pub mod synthetic;
 pub mod train;
 
-pub use basis::{BasisOptions, ComponentBasis, ComponentCount, StrainBasis};
+pub use basis::{
+    BasisOptions, ComponentBasis, ComponentCount, CountSelection, MAX_SELECTED_FUNCTIONS,
+    StrainBasis, TemporalStatistics, select_counts,
+};
 pub use error::LearnError;
-pub use model::{Model, Scratch, TrainingSummary};
+pub use model::{Model, ModelPrior, Scratch, TrainingSummary};
 pub use network::{Adam, Mlp};
 pub use sample::{Covariance, SampleOptions, TrainingSet, sample};
 pub use train::{LrSchedule, Setup, TrainHistory, TrainOptions, TrainOutcome, Trainer, train};

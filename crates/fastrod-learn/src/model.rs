@@ -9,14 +9,16 @@
 //! | `network.{0,2,4}.weight`, `network.{0,2,4}.bias` | F32 `(out, in)`, `(out)` | the layers of `nn.Sequential(Linear, SiLU, Linear, SiLU, Linear)` (strip `network.` for `load_state_dict`) |
 //! | `input_mean`, `input_std` | F64 `(9·N_m)` | network input `u = (f − input_mean)/input_std` of the features `f` |
 //! | `output_mean`, `output_std` | F64 `(P)` | coefficients `α = output_mean + output_std·y` of the network output `y` |
-//! | `basis.<array>` | F64 | the arrays of the basis file (`basis.mean_kappa1`, `basis.components_kappa1`, `basis.columns_kappa`, …) |
+//! | `basis.<array>` | F64 | the arrays of the basis file (`basis.mean_kappa1`, `basis.components_kappa1`, `basis.columns_kappa`, …; `basis.process_*`: the coefficients' frame-to-frame statistics) |
+//! | `prior.mean`, `prior.covariance` | F64 `(P)`, `(P, P)` | the Gaussian the training set's coefficients were drawn from: the prior of the MAP refinement (absent in files written before fastrod stored it) |
 //!
 //! `__metadata__` holds `format` (`fastrod-model`), `format_version`, `checksum`
 //! (FNV-1a 64 over every tensor's name, dtype, shape and bytes, in name order: corruption
 //! is detected on load) and `fastrod`, a JSON document with the arm description, the basis
 //! (components, functions, explained variance), the architecture, the input conventions
 //! (feature order `marker-major: x−x_base, d1, d3`, marker arc lengths, scaling), the
-//! training settings and the final losses.
+//! training settings (with the training set's marker noise, the stated noise of the MAP
+//! refinement) and the final losses, and `prior` (its covariance kind) when the file has one.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -91,6 +93,26 @@ struct Meta {
     architecture: Architecture,
     features: FeatureMeta,
     training: TrainingSummary,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    prior: Option<PriorMeta>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct PriorMeta {
+    covariance: String,
+    form: String,
+}
+
+/// The coefficient prior stored with a model: the Gaussian `N(mean, covariance)` its
+/// training set's coefficients were drawn from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelPrior {
+    /// `μ` (`P`).
+    pub mean: Vec<f64>,
+    /// `Σ`, row-major `P × P`.
+    pub covariance: Vec<f64>,
+    /// Whether the training set drew the coefficients independently or jointly.
+    pub covariance_kind: crate::sample::Covariance,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -134,6 +156,7 @@ pub struct Model {
     output_mean: Vec<f64>,
     output_std: Vec<f64>,
     training: TrainingSummary,
+    prior: Option<ModelPrior>,
 }
 
 /// Per-thread buffers of [`Model::coefficients_into`] and [`Model::reconstruct_into`].
@@ -204,6 +227,7 @@ impl Model {
             output_mean,
             output_std,
             training: TrainingSummary::default(),
+            prior: None,
         })
     }
 
@@ -255,6 +279,39 @@ impl Model {
 
     pub(crate) fn set_training(&mut self, t: TrainingSummary) {
         self.training = t;
+    }
+
+    /// The coefficient prior: the Gaussian its training set was drawn from (`None` for
+    /// an untrained model and for files written before fastrod stored it).
+    #[must_use]
+    pub fn prior(&self) -> Option<&ModelPrior> {
+        self.prior.as_ref()
+    }
+
+    /// Sets (or removes) the coefficient prior.
+    ///
+    /// # Panics
+    /// If the prior has another number of coefficients than the model.
+    pub fn set_prior(&mut self, prior: Option<ModelPrior>) {
+        if let Some(p) = &prior {
+            let n = self.parameters();
+            assert!(
+                p.mean.len() == n && p.covariance.len() == n * n,
+                "a prior of {} coefficients for a model of {n}",
+                p.mean.len()
+            );
+        }
+        self.prior = prior;
+    }
+
+    /// The stated marker noise: the noise of the training set the model was trained on
+    /// (position `σ_p` as a fraction of L, angle `σ_a` in rad).
+    #[must_use]
+    pub fn noise(&self) -> fastrod_core::MarkerNoise {
+        fastrod_core::MarkerNoise {
+            position: self.training.noise[0],
+            angle: self.training.noise[1],
+        }
     }
 
     /// Number of network inputs `9·N_m`.
@@ -516,6 +573,15 @@ impl Model {
                 f64s(&a.data),
             ));
         }
+        if let Some(prior) = &self.prior {
+            t.push(("prior.mean".into(), Dtype::F64, vec![p], f64s(&prior.mean)));
+            t.push((
+                "prior.covariance".into(),
+                Dtype::F64,
+                vec![p, p],
+                f64s(&prior.covariance),
+            ));
+        }
         t.sort_by(|a, b| a.0.cmp(&b.0));
         t
     }
@@ -554,6 +620,10 @@ impl Model {
                 output_scaling: "α = output_mean + output_std·y".into(),
             },
             training: self.training.clone(),
+            prior: self.prior.as_ref().map(|p| PriorMeta {
+                covariance: p.covariance_kind.name().into(),
+                form: "α ~ N(prior.mean, prior.covariance): the training set's coefficient distribution".into(),
+            }),
         }
     }
 
@@ -713,6 +783,36 @@ impl Model {
         if net.params().iter().any(|v| !v.is_finite()) {
             return Err("the network weights hold NaN or infinity".into());
         }
+        let prior = match &meta.prior {
+            None => None,
+            Some(pm) => {
+                let mean = vector("prior.mean", p)?;
+                let covariance = match get_f64("prior.covariance") {
+                    Some((s, d)) if s == [p, p] && d.iter().all(|v| v.is_finite()) => d,
+                    Some((s, _)) if s != [p, p] => {
+                        return Err(format!(
+                            "tensor `prior.covariance` has shape {s:?}, expected [{p}, {p}]"
+                        ));
+                    }
+                    Some(_) => return Err("tensor `prior.covariance` holds NaN or infinity".into()),
+                    None => return Err("F64 tensor `prior.covariance` is missing".into()),
+                };
+                let covariance_kind = match pm.covariance.as_str() {
+                    "full" => crate::sample::Covariance::Full,
+                    "diagonal" => crate::sample::Covariance::Diagonal,
+                    other => {
+                        return Err(format!(
+                            "its prior's covariance kind is `{other}`, not `diagonal` or `full`"
+                        ));
+                    }
+                };
+                Some(ModelPrior {
+                    mean,
+                    covariance,
+                    covariance_kind,
+                })
+            }
+        };
         Ok(Model {
             posture: output_posture(&basis, &output_mean, &output_std),
             basis,
@@ -723,6 +823,7 @@ impl Model {
             output_mean,
             output_std,
             training: meta.training,
+            prior,
         })
     }
 }

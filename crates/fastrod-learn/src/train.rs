@@ -566,6 +566,7 @@ pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, Lea
         noise_floor,
         noise: [set.noise.position, set.noise.angle],
     });
+    model.set_prior(Some(set.prior()));
     Ok(TrainOutcome {
         model,
         runs,

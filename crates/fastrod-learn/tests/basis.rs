@@ -40,6 +40,7 @@ fn reconstructs_a_dataset_of_known_basis_functions_exactly() {
         &BasisOptions {
             components: ComponentCount::Each(2),
             frame_stride: 1,
+            free_strains: None,
         },
     )
     .unwrap();
@@ -89,6 +90,7 @@ fn explained_variance_target_picks_the_count() {
         &BasisOptions {
             components: ComponentCount::ExplainedVariance(0.999_999),
             frame_stride: 1,
+            free_strains: None,
         },
     )
     .unwrap();
@@ -101,6 +103,7 @@ fn explained_variance_target_picks_the_count() {
         &BasisOptions {
             components: ComponentCount::ExplainedVariance(1.5),
             frame_stride: 1,
+            free_strains: None,
         },
     );
     assert!(matches!(bad, Err(LearnError::Option { .. })));
@@ -161,6 +164,7 @@ fn too_few_frames_wrong_counts_and_nan_are_refused() {
         &BasisOptions {
             components: ComponentCount::PerComponent(vec![2, 2]),
             frame_stride: 1,
+            free_strains: None,
         },
     )
     .unwrap_err();

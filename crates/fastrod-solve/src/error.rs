@@ -104,6 +104,12 @@ pub enum SolveError {
         /// What to change.
         advice: &'static str,
     },
+    /// A coefficient prior or process noise is unusable.
+    #[error("the coefficient prior is unusable: {problem}")]
+    InvalidPrior {
+        /// What is wrong, and what to do.
+        problem: String,
+    },
     /// A file could not be written.
     #[error("cannot write `{path}`: {source}")]
     Io {

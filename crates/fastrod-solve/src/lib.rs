@@ -61,19 +61,26 @@
 mod bench;
 pub mod cholesky;
 mod error;
+mod estimation;
 mod fb;
 mod input;
 mod lm;
+mod map;
 mod pipeline;
 mod reconstructor;
 mod refine;
 mod stats;
+pub mod temporal;
 
 pub use bench::{BenchOptions, BenchReport, BenchRow, BenchSolver, Ratio, bench_reconstruct};
 pub use error::SolveError;
+pub use estimation::{
+    CoefficientPrior, FilterOptions, MapOptions, MotionModel, ProcessNoise, Temporal, check_noise,
+};
 pub use fastrod_core::{GuessSession, InitialGuess};
 pub use fb::{FbOptions, FbReport, ForwardBackward};
 pub use lm::{Basis, BasisLm, FullLm, LmOptions, LmReport, StopReason};
+pub use map::{MapNormalEquations, MapObjective};
 pub use pipeline::{
     ReconstructOptions, ReconstructionOutput, RecordingOptions, check_recording, reconstruct,
 };

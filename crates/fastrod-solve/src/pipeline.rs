@@ -6,6 +6,7 @@ use fastrod_io::{MarkerRecording, ReconstructedFrame, Reconstruction};
 use rayon::prelude::*;
 
 use crate::error::SolveError;
+use crate::estimation::Temporal;
 use crate::lm::{copy_posture, copy_strain};
 use crate::reconstructor::{
     FrameResult, Inputs, Reconstructor, ReconstructorOptions, SolverKind, at_frame,
@@ -156,6 +157,14 @@ pub fn reconstruct(
 ) -> Result<ReconstructionOutput, SolveError> {
     options.validate()?;
     check_recording(&inputs.arm, recording)?;
+    if options.frame.temporal == Temporal::Smoother {
+        // the filter forward, then the smoother backward
+        let mut frame = options.frame.clone();
+        frame.filter.motion = Some(frame.filter.motion_for(Temporal::Smoother));
+        frame.temporal = Temporal::Filter;
+        let reconstructor = Reconstructor::new(inputs.clone(), frame)?;
+        return crate::temporal::smooth_recording(&reconstructor, recording);
+    }
     let reconstructor = Reconstructor::new(inputs.clone(), options.frame.clone())?;
     reconstructor.reconstruct_recording(recording, &options.recording)
 }
@@ -202,7 +211,9 @@ impl Reconstructor {
                      frame: &MarkerFrame,
                      out: &mut ReconstructedFrame,
                      cov: &mut [f64]| {
-            let result = r.reconstruct(frame).map_err(|e| at_frame(e, i))?;
+            let result = r
+                .reconstruct_at(frame, recording.time[i])
+                .map_err(|e| at_frame(e, i))?;
             write_frame(result, out, cov);
             Ok::<(), SolveError>(())
         };

@@ -11,10 +11,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use common::*;
+use fastrod_core::MarkerNoise;
 use fastrod_core::{Arm, InitialGuess};
 use fastrod_solve::{
-    Basis, BasisLm, FbOptions, ForwardBackward, FullLm, Inputs, LmOptions, Reconstructor,
-    ReconstructorOptions, SolverKind,
+    Basis, BasisLm, CoefficientPrior, FbOptions, FilterOptions, ForwardBackward, FullLm, Inputs,
+    LmOptions, ProcessNoise, Reconstructor, ReconstructorOptions, SolverKind, Temporal,
 };
 
 struct Counting;
@@ -42,6 +43,25 @@ fn count(f: impl FnOnce()) -> usize {
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     f();
     ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+/// The MAP refinement's prior, noise and process noise (unit Gaussians, the reference noise).
+fn map_inputs(options: ReconstructorOptions) -> ReconstructorOptions {
+    let p = 4 * 6;
+    let mut identity = vec![0.0; p * p];
+    for j in 0..p {
+        identity[j * p + j] = 1.0;
+    }
+    let process = ProcessNoise::new(identity.clone(), identity, 0.01).unwrap();
+    options
+        .with_noise(Some(MarkerNoise::REFERENCE))
+        .with_prior(Some(Arc::new(
+            CoefficientPrior::diagonal(vec![0.0; p], &vec![1.0; p]).unwrap(),
+        )))
+        .with_filter(FilterOptions {
+            process: Some(Arc::new(process)),
+            ..FilterOptions::default()
+        })
 }
 
 #[test]
@@ -97,9 +117,23 @@ fn per_frame_solves_do_not_allocate() {
                     max_iterations: 50,
                     ..FbOptions::default()
                 });
-            Reconstructor::new(inputs.clone(), options).unwrap()
+            Reconstructor::new(inputs.clone(), map_inputs(options)).unwrap()
         })
         .collect();
+    assert!(reconstructors.last().unwrap().filter().is_none());
+    // and the MAP refinement tracked by the temporal filter
+    reconstructors.push(
+        Reconstructor::new(
+            inputs.clone(),
+            map_inputs(
+                ReconstructorOptions::new(SolverKind::NnMap)
+                    .with_covariance(true)
+                    .with_temporal(Temporal::Filter),
+            ),
+        )
+        .unwrap(),
+    );
+    assert!(reconstructors.last().unwrap().filter().is_some());
     // a frame as flat arrays (positions, directors as rows, NaN for an occluded marker)
     let m = arm.marker_count();
     let mut position = vec![0.0; 3 * m];
@@ -197,10 +231,14 @@ fn per_frame_solves_do_not_allocate() {
             0,
             "{solver} from arrays"
         );
-        if solver == SolverKind::NnLm || solver == SolverKind::Lm {
+        if matches!(
+            solver,
+            SolverKind::NnLm | SolverKind::NnMap | SolverKind::Lm
+        ) {
             assert!(r.result().covariance().is_some() && r.result().information().is_some());
         }
     }
-    let full = &reconstructors[3];
+    let full = &reconstructors[4];
+    assert_eq!(full.solver(), SolverKind::LmFull);
     assert!(full.result().strain_variance().is_some());
 }

@@ -53,6 +53,13 @@ impl Br2 {
 fn options(solver: SolverKind, edit: impl FnOnce(&mut ReconstructOptions)) -> ReconstructOptions {
     let mut o = ReconstructOptions::new(solver);
     o.frame.fb = fast_fb();
+    if solver == SolverKind::NnMap {
+        // the MAP refinement: the reference noise, a unit Gaussian prior on the 9 coefficients
+        o.frame.map.noise = Some(fastrod_core::MarkerNoise::REFERENCE);
+        o.frame.map.prior = Some(Arc::new(
+            fastrod_solve::CoefficientPrior::diagonal(vec![0.0; 9], &[1.0; 9]).unwrap(),
+        ));
+    }
     edit(&mut o);
     o
 }

@@ -139,6 +139,7 @@ fn occluded_markers_are_served_and_an_all_masked_frame_is_flagged() {
             max_iterations: 300,
             ..fastrod_solve::FbOptions::default()
         });
+        let options = with_map_prior(options, 9);
         let mut r = Reconstructor::new(c.inputs.clone(), options.clone()).unwrap();
         for f in &c.frames[..3] {
             r.reconstruct(f).unwrap();

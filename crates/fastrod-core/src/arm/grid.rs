@@ -340,6 +340,15 @@ impl Arm {
             ));
         }
         check_positive("reconstruction.eta", rec.eta)?;
+        if let Some(t) = rec.basis_tolerance {
+            check_positive("reconstruction.basis_tolerance", t)?;
+        }
+        if rec.basis_strains.is_some_and(|m| m.count() == 0) {
+            return Err(ArmError::invalid(
+                "reconstruction.basis_strains",
+                "names no component; list at least one (kappa1 … nu3) or leave it out",
+            ));
+        }
         if spec.free_strains.count() == 0 {
             return Err(ArmError::invalid(
                 "free_strains",
@@ -596,9 +605,22 @@ impl Arm {
         Arm::from_spec(spec)
     }
 
+    /// The same arm with other free strain components (e.g. the stretch `ν3` reconstructed
+    /// on an arm whose preset holds it at rest; its stiffness `EA` then enters `U`).
+    ///
+    /// # Errors
+    /// [`ArmError`] when no component is free.
+    pub fn with_free_strains(&self, free: StrainMask) -> Result<Arm, ArmError> {
+        let mut spec = self.spec.clone();
+        spec.free_strains = free;
+        Arm::from_spec(spec)
+    }
+
     /// Whether `other` describes the same rod and marker layout (names may differ):
     /// grid, stiffness, rest strain, base pose and marker arc lengths agree to `1e-12`
-    /// relative. Returns the first difference found.
+    /// relative. Returns the first difference found. The reconstruction settings (which
+    /// strains are free, `η`, basis sizes) are not part of the rod: a recording of an arm
+    /// serves every reconstruction of it.
     #[must_use]
     pub fn difference(&self, other: &Arm) -> Option<String> {
         fn close(a: f64, b: f64) -> bool {
@@ -639,9 +661,6 @@ impl Arm {
             || (self.base.position - other.base.position).max_abs() > 1e-12
         {
             return Some("base poses differ".into());
-        }
-        if self.free_strains() != other.free_strains() {
-            return Some("free strain components differ".into());
         }
         None
     }

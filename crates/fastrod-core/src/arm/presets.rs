@@ -37,8 +37,10 @@ pub fn br2_radius() -> f64 {
 /// The BR2 pneumatic arm as COBRA simulates it for the published dataset (commit ced7301):
 /// 100 elements, `L = 0.288 m`, hanging along −z (`d1 = +x`, `d2 = −y`, `d3 = −z`),
 /// `ρ = 700`, `E = 3 MPa`, `G = 2 MPa` (COBRA's `E/(1 + 0.5)`), `α_c = 27/28`; bend and twist
-/// reconstructed (`ν = e3`), 3 markers at `L/3, 2L/3, L`, 3 basis functions per curvature,
-/// network 27 → 32 → 16 → 9.
+/// free for the solvers on the full strain (`ν = e3`), 3 markers at `L/3, 2L/3, L`; the
+/// learned basis adds the stretch `ν3` and takes its sizes from the dataset
+/// (`reconstruction.basis_tolerance`; the publication's setting: 3 functions per curvature,
+/// network 27 → 32 → 16 → 9).
 #[must_use]
 pub fn br2() -> ArmSpec {
     let length = 0.288;
@@ -72,6 +74,12 @@ pub fn br2() -> ArmSpec {
             basis_functions: 3,
             hidden_layers: vec![32, 16],
             eta: 1e4,
+            // measured (`fastrod bench accuracy`, held-out BR2 schedules): the stretch
+            // (≤ 1.4 % in the simulated arm) and the basis sizes the dataset asks for
+            // (κ1 5, κ2 4, κ3 3, ν3 1) bring the noise-free floor of the basis from 0.28 %
+            // to 0.03 % of L; the publication's 3 per curvature stays one option away
+            basis_strains: Some(StrainMask([true, true, true, false, false, true])),
+            basis_tolerance: Some(2e-4),
         },
     }
 }
@@ -124,6 +132,8 @@ pub fn octopus() -> ArmSpec {
             basis_functions: 4,
             hidden_layers: vec![128, 64],
             eta: 1e4,
+            basis_strains: None,
+            basis_tolerance: None,
         },
     }
 }

@@ -156,6 +156,16 @@ pub struct ReconstructionSpec {
     /// Weight `η` of the marker mismatch in `J = U + η/2·Φ`. (default: `1e4`)
     #[serde(default = "default_eta")]
     pub eta: f64,
+    /// The strain components the learned basis reconstructs (`fastrod reduce`'s default),
+    /// e.g. the stretch `ν3` of an arm whose `free_strains` hold it at rest for the
+    /// solvers on the full strain. (default: `free_strains`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub basis_strains: Option<StrainMask>,
+    /// Choose the basis functions per component from the dataset: the fewest whose posture
+    /// error on held-out runs is at most this fraction of `L` (at most 8 each). (default:
+    /// none: `basis_functions` each)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub basis_tolerance: Option<f64>,
 }
 
 fn default_basis_functions() -> usize {
@@ -174,6 +184,8 @@ impl Default for ReconstructionSpec {
             basis_functions: default_basis_functions(),
             hidden_layers: default_hidden_layers(),
             eta: default_eta(),
+            basis_strains: None,
+            basis_tolerance: None,
         }
     }
 }

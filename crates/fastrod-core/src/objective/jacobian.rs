@@ -134,6 +134,25 @@ impl Objective {
         );
     }
 
+    /// [`marker_jacobian`](Self::marker_jacobian) at the point of the last
+    /// [`value_coefficients_prepared`](Self::value_coefficients_prepared) on `ws` (the
+    /// tangent sweep only: the forward pass is reused), for objectives assembled by the
+    /// caller (e.g. a MAP refinement with its own marker weights and prior).
+    ///
+    /// **Contract:** as [`normal_equations_prepared`](Self::normal_equations_prepared).
+    ///
+    /// # Panics
+    /// If grids or sizes differ.
+    pub fn marker_jacobian_prepared(
+        &self,
+        arm: &Arm,
+        map: &LinearStrainMap,
+        ws: &mut Workspace,
+        jacobian: &mut MarkerJacobian,
+    ) {
+        tangent_sweep(arm, map, ws, jacobian);
+    }
+
     /// `J`, the exact gradient `∂J/∂c` and the Gauss–Newton matrix at `c`, in one forward
     /// and one tangent sweep. `energy` is the map's [`EnergyQuadratic`] for this arm
     /// (constant: compute it once). Allocation-free once `ws` and `out` have seen this `p`.

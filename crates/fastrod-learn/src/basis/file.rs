@@ -12,6 +12,8 @@
 //! | `components_<c>` | (N_b, G) | the kept eigenvectors `φ_ij` (standardised space) |
 //! | `explained_variance_<c>` | (G) or (0,) | every eigenvalue's explained variance ratio, decreasing (the first N_b are kept) |
 //! | `coefficient_mean`, `coefficient_covariance` | (P), (P, P) | of the dataset's own coefficients |
+//! | `process_random_walk`, `process_acceleration` | (P, P), (P, P) | optional: the process noise of the coefficients from frame to frame ([`TemporalStatistics`](crate::basis::TemporalStatistics)) |
+//! | `process_frame_interval`, `process_increments` | (), () | optional: the dataset's frame interval \[s\] and the number of frame pairs |
 //! | `offset_kappa`, `offset_nu` | (3, n−1), (3, n) | `ε̄` (for NumPy users) |
 //! | `columns_kappa`, `columns_nu` | (P, 3, n−1), (P, 3, n) | the columns of `A`: `ε = ε̄ + Σ_j α_j A_j` |
 //!
@@ -98,6 +100,28 @@ impl StrainBasis {
         }
         out.push(array("columns_kappa", vec![p, 3, n - 1], ck));
         out.push(array("columns_nu", vec![p, 3, n], cn));
+        if let Some(t) = &self.temporal {
+            out.push(array(
+                "process_random_walk",
+                vec![p, p],
+                t.random_walk.clone(),
+            ));
+            out.push(array(
+                "process_acceleration",
+                vec![p, p],
+                t.acceleration.clone(),
+            ));
+            out.push(array(
+                "process_frame_interval",
+                vec![],
+                vec![t.frame_interval],
+            ));
+            out.push(array(
+                "process_increments",
+                vec![],
+                vec![t.increments as f64],
+            ));
+        }
         out
     }
 
@@ -177,7 +201,26 @@ impl StrainBasis {
         let p: usize = components.iter().map(|c| c.functions.len()).sum();
         let mean = need("coefficient_mean", Some(&[p]))?;
         let cov = need("coefficient_covariance", Some(&[p, p]))?;
-        StrainBasis::from_parts(arm, components, mean, cov, frames as usize)
+        let mut basis = StrainBasis::from_parts(arm, components, mean, cov, frames as usize)?;
+        // optional (files written before fastrod stored them have none)
+        if get("process_random_walk").is_some() {
+            let random_walk = need("process_random_walk", Some(&[p, p]))?;
+            let acceleration = need("process_acceleration", Some(&[p, p]))?;
+            let frame_interval = need("process_frame_interval", Some(&[]))?[0];
+            let increments = need("process_increments", Some(&[]))?[0];
+            if frame_interval.is_nan() || frame_interval <= 0.0 {
+                return Err(bad(format!(
+                    "array `process_frame_interval` is {frame_interval}, not a positive time"
+                )));
+            }
+            basis.temporal = Some(crate::basis::TemporalStatistics {
+                random_walk,
+                acceleration,
+                frame_interval,
+                increments: increments as usize,
+            });
+        }
+        Ok(basis)
     }
 
     /// Writes the arm and the basis arrays into an open archive (not the format tag).

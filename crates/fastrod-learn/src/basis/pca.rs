@@ -1,7 +1,7 @@
 //! The PCA strain basis: per free strain component, standardise the profiles, eigen-decompose
 //! their correlation matrix, keep the leading eigenvectors.
 
-use fastrod_core::{Arm, LinearStrainMap, Strain, StrainComponent};
+use fastrod_core::{Arm, LinearStrainMap, Strain, StrainComponent, StrainMask};
 use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::LearnError;
@@ -16,25 +16,64 @@ pub enum ComponentCount {
     /// Per component, the smallest count whose explained variance reaches this fraction
     /// (in `(0, 1]`).
     ExplainedVariance(f64),
+    /// Per component, the smallest count (at most `max`) whose posture error on runs held
+    /// out of the fit is at most `tolerance`·L ([`select_counts`](crate::basis::select_counts);
+    /// needs a dataset with runs: [`StrainBasis::fit_dataset`]).
+    PostureError {
+        /// The largest mean centreline error allowed, as a fraction of L.
+        tolerance: f64,
+        /// The most functions per component.
+        max: usize,
+    },
 }
 
 /// Options of [`StrainBasis::fit`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct BasisOptions {
-    /// Basis functions per component. (default: the arm's `reconstruction.basis_functions`)
+    /// Basis functions per component.
     pub components: ComponentCount,
     /// Use every `frame_stride`-th frame of a dataset in [`StrainBasis::fit_dataset`] (the
     /// published BR2 pipeline keeps every 2nd frame). (default: `1`)
     pub frame_stride: usize,
+    /// The strain components to reduce: the basis' arm is the dataset's with these free
+    /// (e.g. the stretch `ν3` of BR2, whose description holds it at rest). `None`: the
+    /// arm's own `free_strains`.
+    pub free_strains: Option<StrainMask>,
 }
 
+/// The most functions per component the dataset-driven selection tries.
+pub const MAX_SELECTED_FUNCTIONS: usize = 8;
+
 impl BasisOptions {
-    /// The arm preset's defaults: `reconstruction.basis_functions` per free component.
+    /// Fixed sizes: `reconstruction.basis_functions` per free component of the arm (for
+    /// BR2 the reference publication's basis: 3 per curvature).
     #[must_use]
     pub fn for_arm(arm: &Arm) -> BasisOptions {
         BasisOptions {
             components: ComponentCount::Each(arm.spec().reconstruction.basis_functions),
             frame_stride: 1,
+            free_strains: None,
+        }
+    }
+
+    /// The arm's recommended basis, `fastrod reduce`'s default: its
+    /// `reconstruction.basis_strains` reduced (BR2: bend, twist and the stretch `ν3`), the
+    /// sizes chosen from the dataset by `reconstruction.basis_tolerance`
+    /// ([`ComponentCount::PostureError`], for [`StrainBasis::fit_dataset`]); an arm without
+    /// those settings gets [`for_arm`](Self::for_arm).
+    #[must_use]
+    pub fn recommended(arm: &Arm) -> BasisOptions {
+        let rec = &arm.spec().reconstruction;
+        BasisOptions {
+            components: match rec.basis_tolerance {
+                Some(tolerance) => ComponentCount::PostureError {
+                    tolerance,
+                    max: MAX_SELECTED_FUNCTIONS,
+                },
+                None => ComponentCount::Each(rec.basis_functions),
+            },
+            frame_stride: 1,
+            free_strains: rec.basis_strains,
         }
     }
 }
@@ -91,6 +130,10 @@ pub struct StrainBasis {
     pub(crate) coefficient_covariance: Vec<f64>,
     pub(crate) frames: usize,
     pub(crate) map: LinearStrainMap,
+    /// The frame-to-frame statistics of the dataset's coefficients (from
+    /// [`fit_dataset`](Self::fit_dataset); `None` for bases fitted on frames without time,
+    /// and in files written before fastrod stored them).
+    pub(crate) temporal: Option<crate::basis::TemporalStatistics>,
 }
 
 /// A standard deviation below `STD_TOLERANCE·(1 + |mean|)` is taken as a constant profile.
@@ -116,6 +159,19 @@ impl StrainBasis {
         strains: &[Strain],
         opts: &BasisOptions,
     ) -> Result<StrainBasis, LearnError> {
+        let freed;
+        let arm = match opts.free_strains {
+            Some(mask) if mask != arm.free_strains() => {
+                freed = arm
+                    .with_free_strains(mask)
+                    .map_err(|e| LearnError::Option {
+                        option: "--free-strains",
+                        problem: e.to_string(),
+                    })?;
+                &freed
+            }
+            _ => arm,
+        };
         let n = arm.elements();
         let t = strains.len();
         for (f, s) in strains.iter().enumerate() {
@@ -190,7 +246,9 @@ impl StrainBasis {
         StrainBasis::from_parts(arm.clone(), components, mean, cov, t)
     }
 
-    /// [`fit`](Self::fit) on every `opts.frame_stride`-th frame of a strain dataset.
+    /// [`fit`](Self::fit) on every `opts.frame_stride`-th frame of a strain dataset, with
+    /// the frame-to-frame statistics of the coefficients over all its frames
+    /// ([`TemporalStatistics`](crate::basis::TemporalStatistics)).
     ///
     /// # Errors
     /// As [`fit`](Self::fit); [`LearnError::Option`] for a zero stride.
@@ -210,7 +268,43 @@ impl StrainBasis {
             .step_by(opts.frame_stride)
             .map(|f| f.strain.clone())
             .collect();
-        StrainBasis::fit(&dataset.arm, &strains, opts)
+        let mut basis = match opts.components {
+            ComponentCount::PostureError { tolerance, max } => {
+                let chosen = crate::basis::select_counts(
+                    dataset,
+                    opts.free_strains,
+                    opts.frame_stride,
+                    tolerance,
+                    max,
+                )?;
+                let counts =
+                    ComponentCount::PerComponent(chosen.iter().map(|c| c.chosen).collect());
+                StrainBasis::fit(
+                    &dataset.arm,
+                    &strains,
+                    &BasisOptions {
+                        components: counts,
+                        ..opts.clone()
+                    },
+                )?
+            }
+            _ => StrainBasis::fit(&dataset.arm, &strains, opts)?,
+        };
+        // the motion statistics on every frame (not only the strided ones)
+        let frames: Vec<(f64, i64, &Strain)> = dataset
+            .frames
+            .iter()
+            .map(|f| (f.time, f.run, &f.strain))
+            .collect();
+        basis.temporal = crate::basis::TemporalStatistics::estimate(&basis, &frames);
+        Ok(basis)
+    }
+
+    /// The frame-to-frame statistics of the dataset's coefficients (the process noise of
+    /// the temporal filter), when the basis was fitted on a dataset with runs and times.
+    #[must_use]
+    pub fn temporal(&self) -> Option<&crate::basis::TemporalStatistics> {
+        self.temporal.as_ref()
     }
 
     /// Assembles a basis and its linear map from its parts (checked).
@@ -247,6 +341,7 @@ impl StrainBasis {
             coefficient_covariance,
             frames,
             map,
+            temporal: None,
         })
     }
 
@@ -371,7 +466,7 @@ impl StrainBasis {
 
 /// What to keep of one component.
 #[derive(Clone, Copy, Debug)]
-enum Keep {
+pub(crate) enum Keep {
     Count(usize),
     Variance(f64),
 }
@@ -403,11 +498,15 @@ fn requested_counts(
             }
             Ok(vec![Keep::Variance(*f); free.len()])
         }
+        ComponentCount::PostureError { .. } => Err(LearnError::Option {
+            option: "--posture-tolerance",
+            problem: "chooses the counts from held-out runs, which plain strain frames do not have; fit on a dataset (StrainBasis::fit_dataset)".into(),
+        }),
     }
 }
 
 /// Fits one component; returns its basis and the coefficients of every frame.
-fn fit_component(
+pub(crate) fn fit_component(
     c: StrainComponent,
     strains: &[Strain],
     n: usize,

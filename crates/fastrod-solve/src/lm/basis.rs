@@ -140,6 +140,35 @@ impl Basis {
     pub fn energy(&self) -> &EnergyQuadratic {
         &self.0.energy
     }
+
+    /// The factor (`≤ 1`) that brings `step` within the trust bound (see
+    /// [`BasisLm`]'s step bound), with `scratch` for `A·δ` on the grid.
+    pub(crate) fn step_bound(&self, step: &[f64], scratch: &mut fastrod_core::Strain) -> f64 {
+        use crate::lm::MAX_STEP;
+        let b = &*self.0;
+        let rot = scaled_l1(step, &b.rotation_scale);
+        let stretch = scaled_l1(step, &b.stretch_scale);
+        if rot <= MAX_STEP && stretch <= MAX_STEP {
+            return 1.0;
+        }
+        b.map.apply_into(step, scratch);
+        let offset = b.map.offset();
+        let d0 = b.arm.rest_voronoi_lengths();
+        let turn = scratch
+            .kappa
+            .iter()
+            .zip(&offset.kappa)
+            .zip(d0)
+            .map(|((k, o), d)| (*k - *o).norm() * d)
+            .fold(0.0, f64::max);
+        let change = scratch
+            .nu
+            .iter()
+            .zip(&offset.nu)
+            .map(|(v, o)| (*v - *o).max_abs())
+            .fold(0.0, f64::max);
+        (MAX_STEP / turn.max(change)).min(1.0)
+    }
 }
 
 /// Levenberg–Marquardt in a basis, with all its scratch space: make one per thread and
@@ -372,32 +401,7 @@ impl BasisLm {
     /// again. A per-column bound clears most steps in `O(p)`; only the others are applied
     /// to the grid.
     fn step_bound(&mut self) -> f64 {
-        use crate::lm::MAX_STEP;
-        let b = Arc::clone(&self.basis.0);
-        let rot = scaled_l1(&self.step, &b.rotation_scale);
-        let stretch = scaled_l1(&self.step, &b.stretch_scale);
-        if rot <= MAX_STEP && stretch <= MAX_STEP {
-            return 1.0;
-        }
-        b.map.apply_into(&self.step, &mut self.step_strain);
-        let offset = b.map.offset();
-        let d0 = b.arm.rest_voronoi_lengths();
-        let turn = self
-            .step_strain
-            .kappa
-            .iter()
-            .zip(&offset.kappa)
-            .zip(d0)
-            .map(|((k, o), d)| (*k - *o).norm() * d)
-            .fold(0.0, f64::max);
-        let change = self
-            .step_strain
-            .nu
-            .iter()
-            .zip(&offset.nu)
-            .map(|(v, o)| (*v - *o).max_abs())
-            .fold(0.0, f64::max);
-        (MAX_STEP / turn.max(change)).min(1.0)
+        self.basis.step_bound(&self.step, &mut self.step_strain)
     }
 
     /// A floor for the Marquardt scaling of columns that carry (almost) no curvature.

@@ -4,7 +4,7 @@
 
 mod basis;
 mod full;
-mod iteration;
+pub(crate) mod iteration;
 
 pub use basis::{Basis, BasisLm};
 pub use full::FullLm;

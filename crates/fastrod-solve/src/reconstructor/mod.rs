@@ -9,9 +9,12 @@ use std::time::Instant;
 use fastrod_core::{Arm, InitialGuess, MarkerFrame, ObjectiveTerms, Posture, Strain, Workspace};
 
 use crate::error::SolveError;
+use crate::estimation::Temporal;
 use crate::fb::ForwardBackward;
 use crate::lm::{Basis, BasisLm, FullLm, copy_posture, copy_strain};
+use crate::map::MapEngine;
 use crate::refine::Refiner;
+use crate::temporal::FrameFilter;
 
 pub use options::{Inputs, ReconstructorOptions, SolverKind};
 pub use result::{FrameResult, FrameStatus, MarkerStatus};
@@ -51,6 +54,7 @@ impl Setup {
                 .map(|b| Basis::new(&b.arm().with_eta(eta).expect("η checked"), b.map()))
                 .transpose()?;
         }
+        check_estimation(solver, &options)?;
         if solver.needs_model() && guess.is_none() {
             return Err(SolveError::MissingInput {
                 solver: solver.name(),
@@ -109,7 +113,7 @@ impl Setup {
     /// variances (`lm-full`).
     fn wants_uncertainty(&self) -> bool {
         match self.solver {
-            SolverKind::NnLm => self.options.refine.covariance,
+            SolverKind::NnLm | SolverKind::NnMap => self.options.refine.covariance,
             SolverKind::Lm | SolverKind::LmFull => self.options.lm.covariance,
             SolverKind::Nn | SolverKind::Fb => false,
         }
@@ -134,6 +138,23 @@ impl Setup {
                 let refine = (self.solver == SolverKind::NnLm).then_some(o.refine);
                 Engine::Network(Box::new(Refiner::new(guess, basis, refine)?))
             }
+            SolverKind::NnMap => {
+                let guess = self.guess.as_ref().expect("resolved");
+                let basis = self.basis.as_ref().expect("resolved");
+                let prior = o.map.prior.as_ref().expect("checked");
+                let noise = o.map.noise.expect("checked");
+                let filter = match o.temporal {
+                    Temporal::None => None,
+                    Temporal::Filter | Temporal::Smoother => Some(FrameFilter::new(
+                        &o.filter,
+                        o.filter.motion_for(o.temporal),
+                        prior,
+                    )?),
+                };
+                Engine::Map(Box::new(MapEngine::new(
+                    guess, basis, noise, prior, o.refine, filter,
+                )?))
+            }
             SolverKind::Lm => {
                 let basis = self.basis.as_ref().expect("resolved");
                 Engine::Basis {
@@ -156,6 +177,7 @@ impl Setup {
 /// A solver with its warm state.
 enum Engine {
     Network(Box<Refiner>),
+    Map(Box<MapEngine>),
     Basis {
         lm: Box<BasisLm>,
         previous: Vec<f64>,
@@ -175,6 +197,7 @@ impl Engine {
     fn workspace(&self) -> &Workspace {
         match self {
             Engine::Network(r) => r.workspace(),
+            Engine::Map(m) => m.workspace(),
             Engine::Basis { lm, .. } => lm.workspace(),
             Engine::Full { lm, .. } => lm.workspace(),
             Engine::Fb { fb, .. } => fb.workspace(),
@@ -263,7 +286,8 @@ const _: fn() = || {
 
 impl Reconstructor {
     /// A reconstructor on `inputs` with `options` (the solver: `options.solver`, else the
-    /// best the inputs allow, [`Inputs::best_solver`]).
+    /// best the inputs allow, [`Inputs::best_solver`], with `nn+map` instead of `nn+lm` when
+    /// the options carry a coefficient prior or a temporal model).
     ///
     /// # Errors
     /// [`SolveError::InvalidOption`] for settings out of range,
@@ -272,7 +296,26 @@ impl Reconstructor {
     /// another arm.
     pub fn new(inputs: Inputs, options: ReconstructorOptions) -> Result<Reconstructor, SolveError> {
         options.validate()?;
-        let solver = options.solver.unwrap_or_else(|| inputs.best_solver());
+        if options.temporal == Temporal::Smoother {
+            return Err(SolveError::InvalidOption {
+                option: "ReconstructorOptions::temporal",
+                value: "smoother".into(),
+                expected: "none or filter for a reconstructor, which serves frames as they come: the smoother needs the whole recording (reconstruct a recording with Temporal::Smoother instead)",
+            });
+        }
+        let solver = options.solver.unwrap_or_else(|| {
+            // with a network and a coefficient prior (a model that stores one) the MAP
+            // refinement, which weighs the markers by their noise; the temporal models
+            // run on it
+            match inputs.best_solver() {
+                SolverKind::NnLm
+                    if options.map.prior.is_some() || options.temporal != Temporal::None =>
+                {
+                    SolverKind::NnMap
+                }
+                best => best,
+            }
+        });
         let setup = Arc::new(Setup::resolve(inputs, solver, options)?);
         let engine = setup.engine()?;
         Ok(Reconstructor::with_engine(setup, engine))
@@ -410,8 +453,10 @@ impl Reconstructor {
     /// independent sequences, or after a gap in a stream.
     pub fn reset(&mut self) {
         self.has_previous = false;
-        if let Engine::Network(r) = &mut self.engine {
-            r.forget();
+        match &mut self.engine {
+            Engine::Network(r) => r.forget(),
+            Engine::Map(m) => m.forget(),
+            _ => {}
         }
     }
 
@@ -430,8 +475,37 @@ impl Reconstructor {
         let start = Instant::now();
         let index = self.frames;
         self.frames += 1;
-        self.solve(frame, start).map_err(|e| at_frame(e, index))?;
+        self.solve(frame, None, start)
+            .map_err(|e| at_frame(e, index))?;
         Ok(&self.result)
+    }
+
+    /// [`reconstruct`](Self::reconstruct) of a frame taken at `time` \[s\]: the temporal
+    /// filter predicts over the time since the previous frame (a gap — dropped frames —
+    /// widens its prediction); without the filter the time is not used.
+    ///
+    /// # Errors
+    /// As [`reconstruct`](Self::reconstruct).
+    pub fn reconstruct_at(
+        &mut self,
+        frame: &MarkerFrame,
+        time: f64,
+    ) -> Result<&FrameResult, SolveError> {
+        let start = Instant::now();
+        let index = self.frames;
+        self.frames += 1;
+        self.solve(frame, Some(time), start)
+            .map_err(|e| at_frame(e, index))?;
+        Ok(&self.result)
+    }
+
+    /// The temporal filter, when the reconstructor tracks frames with one.
+    #[must_use]
+    pub fn filter(&self) -> Option<&crate::temporal::KalmanFilter> {
+        match &self.engine {
+            Engine::Map(m) => m.filter().map(FrameFilter::kalman),
+            _ => None,
+        }
     }
 
     /// [`reconstruct`](Self::reconstruct) from flat arrays in the layout of a recording
@@ -454,7 +528,7 @@ impl Reconstructor {
         self.frames += 1;
         let mut frame = std::mem::replace(&mut self.frame, MarkerFrame::empty(0));
         let outcome = match frame.fill_from_arrays(position, director, valid) {
-            Ok(()) => self.solve(&frame, start),
+            Ok(()) => self.solve(&frame, None, start),
             Err(source) => Err(SolveError::Frame { frame: 0, source }),
         };
         self.frame = frame;
@@ -463,12 +537,21 @@ impl Reconstructor {
     }
 
     /// One frame into `self.result`.
-    fn solve(&mut self, frame: &MarkerFrame, start: Instant) -> Result<(), SolveError> {
+    fn solve(
+        &mut self,
+        frame: &MarkerFrame,
+        time: Option<f64>,
+        start: Instant,
+    ) -> Result<(), SolveError> {
         let setup = &*self.setup;
         let arm = &setup.arm;
         let out = &mut self.result;
         let valid = frame.valid_count();
-        let status = if valid == 0 {
+        let predicted =
+            valid == 0 && matches!(&self.engine, Engine::Map(m) if m.filter().is_some());
+        let status = if predicted {
+            FrameStatus::Predicted
+        } else if valid == 0 {
             FrameStatus::NoValidMarkers
         } else if setup.solver == SolverKind::Nn && valid < frame.len() {
             FrameStatus::Occluded
@@ -501,6 +584,24 @@ impl Reconstructor {
                     (
                         report.terms,
                         report.iterations(),
+                        converged,
+                        report.network_objective,
+                    )
+                }
+                Engine::Map(m) => {
+                    let report = m.reconstruct(
+                        frame,
+                        time,
+                        &mut out.coefficients,
+                        &mut out.strain,
+                        &mut out.posture,
+                    )?;
+                    out.covariance.set(m.covariance());
+                    out.information.set(m.information());
+                    let converged = report.lm.is_none_or(|l| l.stop.converged());
+                    (
+                        report.terms,
+                        report.lm.map_or(0, |l| l.iterations),
                         converged,
                         report.network_objective,
                     )
@@ -562,7 +663,7 @@ impl Reconstructor {
         out.iterations = iterations;
         out.converged = converged;
         out.network_objective = network;
-        out.status = FrameStatus::Reconstructed;
+        out.status = status;
         out.set_markers(frame);
         out.set_misfits(arm, &self.engine.workspace().marker_pose, frame);
         out.latency = start.elapsed();
@@ -577,4 +678,38 @@ pub(crate) fn at_frame(e: SolveError, t: usize) -> SolveError {
         SolveError::NoValidMarkers { .. } => SolveError::NoValidMarkers { frame: t },
         other => other,
     }
+}
+
+/// The settings the MAP refinement and the temporal models need: a noise and a prior for
+/// `nn+map`, `nn+map` for the filter, and no smoother on a stream.
+fn check_estimation(solver: SolverKind, options: &ReconstructorOptions) -> Result<(), SolveError> {
+    if solver == SolverKind::NnMap {
+        if options.map.prior.is_none() {
+            return Err(SolveError::MissingInput {
+                solver: "nn+map",
+                needs: "the coefficient prior of the model's training set (MapOptions::prior); a model file written before fastrod stored it has none: retrain it (`fastrod sample`, then `fastrod train`) or refine with nn+lm",
+            });
+        }
+        if options.map.noise.is_none() {
+            return Err(SolveError::MissingInput {
+                solver: "nn+map",
+                needs: "the stated marker noise (MapOptions::noise: σ_p as a fraction of L, σ_a in rad)",
+            });
+        }
+        if options.refine.huber.is_some() {
+            return Err(SolveError::InvalidOption {
+                option: "LmOptions::huber with nn+map",
+                value: format!("{:?}", options.refine.huber),
+                expected: "none: the MAP refinement weighs the markers by their stated Gaussian noise; Huber weights apply to nn+lm",
+            });
+        }
+    }
+    if options.temporal != Temporal::None && solver != SolverKind::NnMap {
+        return Err(SolveError::InvalidOption {
+            option: "ReconstructorOptions::temporal",
+            value: options.temporal.to_string(),
+            expected: "none with this solver: the temporal filter and smoother run on the MAP refinement (solver nn+map)",
+        });
+    }
+    Ok(())
 }

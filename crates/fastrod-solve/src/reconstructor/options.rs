@@ -7,6 +7,7 @@ use std::sync::Arc;
 use fastrod_core::{Arm, InitialGuess};
 
 use crate::error::{SolveError, check_option};
+use crate::estimation::{CoefficientPrior, FilterOptions, MapOptions, Temporal};
 use crate::fb::FbOptions;
 use crate::lm::{Basis, LmOptions};
 
@@ -18,6 +19,10 @@ pub enum SolverKind {
     /// The network, refined by 1–3 Levenberg–Marquardt steps in its basis (needs a
     /// network); serves frames with occluded markers.
     NnLm,
+    /// The network, refined by 1–3 Gauss–Newton steps to the MAP estimate under the stated
+    /// marker noise and the coefficient prior ([`MapOptions`]; needs a network and the
+    /// prior); serves frames with occluded markers, and the temporal filter.
+    NnMap,
     /// Levenberg–Marquardt in a basis (a network's or a basis of its own), warm-started
     /// from the previous frame (cold: from the basis offset, `c = 0`).
     Lm,
@@ -29,20 +34,22 @@ pub enum SolverKind {
 
 impl SolverKind {
     /// All solvers, in the order of their names' listing.
-    pub const ALL: [SolverKind; 5] = [
+    pub const ALL: [SolverKind; 6] = [
         SolverKind::Nn,
         SolverKind::NnLm,
+        SolverKind::NnMap,
         SolverKind::Lm,
         SolverKind::LmFull,
         SolverKind::Fb,
     ];
 
-    /// The name: `nn`, `nn+lm`, `lm`, `lm-full`, `fb`.
+    /// The name: `nn`, `nn+lm`, `nn+map`, `lm`, `lm-full`, `fb`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             SolverKind::Nn => "nn",
             SolverKind::NnLm => "nn+lm",
+            SolverKind::NnMap => "nn+map",
             SolverKind::Lm => "lm",
             SolverKind::LmFull => "lm-full",
             SolverKind::Fb => "fb",
@@ -52,7 +59,7 @@ impl SolverKind {
     /// Whether it needs a network (an [`InitialGuess`]).
     #[must_use]
     pub fn needs_model(self) -> bool {
-        matches!(self, SolverKind::Nn | SolverKind::NnLm)
+        matches!(self, SolverKind::Nn | SolverKind::NnLm | SolverKind::NnMap)
     }
 
     /// Whether it needs a basis (a network's or a basis of its own).
@@ -67,7 +74,7 @@ impl SolverKind {
     pub fn sequential(self, warm_start: bool) -> bool {
         match self {
             SolverKind::Nn => false,
-            SolverKind::NnLm => true,
+            SolverKind::NnLm | SolverKind::NnMap => true,
             _ => warm_start,
         }
     }
@@ -86,7 +93,9 @@ impl FromStr for SolverKind {
         SolverKind::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown solver `{s}`: use nn, nn+lm, lm, lm-full or fb"))
+            .ok_or_else(|| {
+                format!("unknown solver `{s}`: use nn, nn+lm, nn+map, lm, lm-full or fb")
+            })
     }
 }
 
@@ -112,7 +121,9 @@ impl FromStr for SolverKind {
 #[non_exhaustive]
 pub struct ReconstructorOptions {
     /// The solver; `None`: the best the inputs allow ([`Inputs::best_solver`]: `nn+lm` with
-    /// a network, `lm` with a basis, `lm-full` with an arm alone). (default: `None`)
+    /// a network — `nn+map` when [`map`](Self::map) has a prior, as a model trained by this
+    /// fastrod gives it, or a temporal model is set —, `lm` with a basis, `lm-full` with an
+    /// arm alone). (default: `None`)
     pub solver: Option<SolverKind>,
     /// Levenberg–Marquardt settings of `lm` and `lm-full`. (default: [`LmOptions::default`])
     pub lm: LmOptions,
@@ -127,6 +138,15 @@ pub struct ReconstructorOptions {
     /// The weight `η` of the marker mismatch in `J = U + η/2·Φ`. (default: `None`, the
     /// arm's `reconstruction.eta`)
     pub eta: Option<f64>,
+    /// The MAP refinement's noise and prior (`nn+map`). (default: [`MapOptions::default`]:
+    /// both from the model)
+    pub map: MapOptions,
+    /// Tracking across frames: [`Temporal::Filter`] needs `nn+map`;
+    /// [`Temporal::Smoother`] only runs over a recording ([`reconstruct`](crate::reconstruct)),
+    /// a reconstructor of a stream refuses it. (default: [`Temporal::None`])
+    pub temporal: Temporal,
+    /// The filter's settings. (default: [`FilterOptions::default`])
+    pub filter: FilterOptions,
 }
 
 impl Default for ReconstructorOptions {
@@ -138,6 +158,9 @@ impl Default for ReconstructorOptions {
             fb: FbOptions::default(),
             warm_start: true,
             eta: None,
+            map: MapOptions::default(),
+            temporal: Temporal::None,
+            filter: FilterOptions::default(),
         }
     }
 }
@@ -210,6 +233,34 @@ impl ReconstructorOptions {
         self
     }
 
+    /// With the stated marker noise of the MAP refinement (`None`: the model's).
+    #[must_use]
+    pub fn with_noise(mut self, noise: Option<fastrod_core::MarkerNoise>) -> ReconstructorOptions {
+        self.map.noise = noise;
+        self
+    }
+
+    /// With the MAP refinement's coefficient prior (`None`: the model's).
+    #[must_use]
+    pub fn with_prior(mut self, prior: Option<Arc<CoefficientPrior>>) -> ReconstructorOptions {
+        self.map.prior = prior;
+        self
+    }
+
+    /// With tracking across frames.
+    #[must_use]
+    pub fn with_temporal(mut self, temporal: Temporal) -> ReconstructorOptions {
+        self.temporal = temporal;
+        self
+    }
+
+    /// With the filter's settings.
+    #[must_use]
+    pub fn with_filter(mut self, filter: FilterOptions) -> ReconstructorOptions {
+        self.filter = filter;
+        self
+    }
+
     /// With the forward–backward settings.
     #[must_use]
     pub fn with_fb(mut self, fb: FbOptions) -> ReconstructorOptions {
@@ -225,6 +276,10 @@ impl ReconstructorOptions {
         self.lm.validate()?;
         self.refine.validate()?;
         self.fb.validate()?;
+        self.filter.validate()?;
+        if let Some(noise) = &self.map.noise {
+            crate::estimation::check_noise(noise)?;
+        }
         if let Some(eta) = self.eta {
             check_option(
                 eta.is_finite() && eta > 0.0,

@@ -18,13 +18,17 @@ pub enum FrameStatus {
     /// Flagged: the network alone (`nn`) needs every marker and one is occluded (the result
     /// is as for [`NoValidMarkers`](Self::NoValidMarkers)); `nn+lm` serves such frames.
     Occluded,
+    /// No marker is valid, and the temporal filter served the frame with its prediction
+    /// from the frames before (not flagged: the posture is the model's best estimate; `J`
+    /// has no marker term).
+    Predicted,
 }
 
 impl FrameStatus {
-    /// Whether the frame was flagged (not reconstructed).
+    /// Whether the frame was flagged (neither reconstructed nor predicted).
     #[must_use]
     pub fn flagged(self) -> bool {
-        self != FrameStatus::Reconstructed
+        matches!(self, FrameStatus::NoValidMarkers | FrameStatus::Occluded)
     }
 }
 

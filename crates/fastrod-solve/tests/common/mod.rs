@@ -303,3 +303,16 @@ pub fn br2_held_out(runs: usize, frames_per_run: usize, seed: u64) -> MarkerReco
     let ds = fastrod_learn::synthetic::br2_like(&arm, runs, frames_per_run, seed);
     MarkerRecording::from_dataset(&ds, &HELD_OUT_NOISE, seed)
 }
+
+/// `options` with what the MAP refinement (`nn+map`) needs: the reference marker noise and a
+/// unit Gaussian prior on `p` coefficients.
+pub fn with_map_prior(
+    options: fastrod_solve::ReconstructorOptions,
+    p: usize,
+) -> fastrod_solve::ReconstructorOptions {
+    options
+        .with_noise(Some(MarkerNoise::REFERENCE))
+        .with_prior(Some(Arc::new(
+            fastrod_solve::CoefficientPrior::diagonal(vec![0.0; p], &vec![1.0; p]).unwrap(),
+        )))
+}

@@ -1,0 +1,256 @@
+//! The MAP refinement: its gradient, Gauss–Newton matrix and residual Jacobian against
+//! finite differences, `V = ½|r|²`, and on held-out BR2 frames at the reference noise the
+//! refined answer no worse on average than the network's; bad settings refused.
+
+mod common;
+
+use common::*;
+use fastrod_core::{Arm, MarkerNoise, Workspace};
+use fastrod_solve::{
+    Basis, CoefficientPrior, Inputs, MapNormalEquations, MapObjective, Reconstructor,
+    ReconstructorOptions, SolverKind,
+};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::Arc;
+
+/// A BR2 frame with noise, a cosine basis (p = 9), a point `c` and an SPD prior.
+struct Case {
+    objective: MapObjective,
+    frame: fastrod_core::MarkerFrame,
+    c: Vec<f64>,
+    prior: CoefficientPrior,
+    ws: Workspace,
+}
+
+fn case(seed: u64) -> Case {
+    let arm = Arm::preset("br2").unwrap();
+    let map = cosine_basis(&arm, 3);
+    let basis = Basis::new(&arm, &map).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let truth = basis_coefficients(&map, &mut rng, 1.0);
+    let strain = {
+        let mut s = arm.rest_strain().clone();
+        map.apply_into(&truth, &mut s);
+        s
+    };
+    let frame = noisy_frame(&arm, &strain, (0.02, 0.02), &mut rng);
+    let p = map.parameters();
+    let c: Vec<f64> = truth
+        .iter()
+        .map(|v| v + 0.1 * rng.random::<f64>())
+        .collect();
+    // an SPD covariance A Aᵀ + I/2
+    let a: Vec<f64> = (0..p * p).map(|_| rng.random::<f64>() - 0.5).collect();
+    let mut cov = vec![0.0; p * p];
+    for i in 0..p {
+        for j in 0..p {
+            cov[i * p + j] = (0..p).map(|k| a[i * p + k] * a[j * p + k]).sum::<f64>()
+                + if i == j { 0.5 } else { 0.0 };
+        }
+    }
+    let mean: Vec<f64> = (0..p).map(|_| rng.random::<f64>() - 0.5).collect();
+    let prior = CoefficientPrior::new(mean, cov).unwrap();
+    let objective = MapObjective::new(
+        &basis,
+        MarkerNoise {
+            position: 0.02,
+            angle: 0.02,
+        },
+    )
+    .unwrap();
+    Case {
+        objective,
+        frame,
+        c,
+        prior,
+        ws: Workspace::new(&arm),
+    }
+}
+
+impl Case {
+    fn v(&mut self, c: &[f64]) -> f64 {
+        let (mu, lam) = (self.prior.mean().to_vec(), self.prior.precision().to_vec());
+        self.objective
+            .value(c, &mu, &lam, &self.frame, &mut self.ws)
+            .1
+    }
+
+    fn residuals(&mut self, c: &[f64]) -> Vec<f64> {
+        let mut r = Vec::new();
+        let (mu, l) = (
+            self.prior.mean().to_vec(),
+            self.prior.precision_factor().to_vec(),
+        );
+        self.objective
+            .residuals(c, &mu, &l, &self.frame, &mut self.ws, &mut r);
+        r
+    }
+}
+
+#[test]
+fn gradient_and_jacobian_match_finite_differences() {
+    for seed in 0..3 {
+        let mut k = case(seed);
+        let c = k.c.clone();
+        let p = c.len();
+        let v = k.v(&c);
+        let mut ne = MapNormalEquations::new(3, p);
+        let (mu, lam) = (k.prior.mean().to_vec(), k.prior.precision().to_vec());
+        k.objective
+            .linearise(&c, &mu, &lam, &k.frame, &mut k.ws, &mut ne);
+        // V = ½|r|²
+        let r = k.residuals(&c);
+        let half: f64 = 0.5 * r.iter().map(|x| x * x).sum::<f64>();
+        assert!((half / v - 1.0).abs() < 1e-12, "V {v} vs ½|r|² {half}");
+        // the gradient against central differences of V
+        let h = 1e-6;
+        for j in 0..p {
+            let (mut a, mut b) = (c.clone(), c.clone());
+            a[j] += h;
+            b[j] -= h;
+            let fd = (k.v(&a) - k.v(&b)) / (2.0 * h);
+            let g = ne.gradient[j];
+            assert!(
+                (fd - g).abs() <= 1e-6 * g.abs().max(1.0) + 1e-5 * v.max(1.0) * h.sqrt(),
+                "seed {seed}: ∂V/∂c_{j} = {g}, finite difference {fd}"
+            );
+        }
+        // the residual Jacobian against central differences of the residuals
+        let jac =
+            k.objective
+                .residual_jacobian(&c, k.prior.precision_factor(), &k.frame, &mut k.ws);
+        let n = r.len();
+        assert_eq!(jac.len(), n * p);
+        let scale = jac.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for j in 0..p {
+            let (mut a, mut b) = (c.clone(), c.clone());
+            a[j] += h;
+            b[j] -= h;
+            let (ra, rb) = (k.residuals(&a), k.residuals(&b));
+            for i in 0..n {
+                let fd = (ra[i] - rb[i]) / (2.0 * h);
+                assert!(
+                    (fd - jac[i * p + j]).abs() <= 1e-6 * scale,
+                    "seed {seed}: ∂r_{i}/∂c_{j} = {}, finite difference {fd}",
+                    jac[i * p + j]
+                );
+            }
+        }
+        // the gradient is Jᵀr and the Gauss–Newton matrix JᵀJ
+        for j in 0..p {
+            let g: f64 = (0..n).map(|i| jac[i * p + j] * r[i]).sum();
+            assert!(
+                (g - ne.gradient[j]).abs() <= 1e-9 * g.abs().max(1.0),
+                "seed {seed}: Jᵀr_{j} = {g}, gradient {}",
+                ne.gradient[j]
+            );
+            for l in 0..p {
+                let hjl: f64 = (0..n).map(|i| jac[i * p + j] * jac[i * p + l]).sum();
+                let got = ne.hessian[j * p + l];
+                assert!(
+                    (hjl - got).abs() <= 1e-9 * hjl.abs().max(1.0),
+                    "seed {seed}: (JᵀJ)_{j}{l} = {hjl}, H = {got}"
+                );
+                let lik = got - lam[j * p + l];
+                assert!(
+                    (lik - ne.likelihood_information[j * p + l]).abs() <= 1e-9 * got.abs().max(1.0)
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn the_map_refinement_is_no_worse_than_the_network_at_the_reference_noise() {
+    let model = br2_model();
+    let rec = br2_held_out(6, 30, 91);
+    let truth = rec.truth.as_ref().expect("ground truth");
+    let arm = model.arm().clone();
+    let basis = Basis::new(&arm, model.basis().map()).unwrap();
+    let prior = model
+        .prior()
+        .expect("a model trained by this fastrod stores its prior");
+    let prior =
+        Arc::new(CoefficientPrior::new(prior.mean.clone(), prior.covariance.clone()).unwrap());
+    let guess: Arc<dyn fastrod_core::InitialGuess> = Arc::new(model.clone());
+    let inputs = Inputs {
+        arm: arm.clone(),
+        basis: Some(basis),
+        guess: Some(guess),
+    };
+    let error = |solver: SolverKind| {
+        let options = ReconstructorOptions::new(solver)
+            .with_noise(Some(model.noise()))
+            .with_prior(Some(prior.clone()));
+        let mut r = Reconstructor::new(inputs.clone(), options).unwrap();
+        let mut sum = 0.0;
+        for (f, t) in rec.frames.iter().zip(truth) {
+            r.reset();
+            let out = r.reconstruct(f).unwrap();
+            let (x, xt) = (&out.posture.position, &t.posture.position);
+            let d: f64 = x.iter().zip(xt).map(|(a, b)| (*a - *b).norm()).sum();
+            sum += d / x.len() as f64 / arm.length();
+        }
+        sum / rec.frames.len() as f64
+    };
+    let (nn, map) = (error(SolverKind::Nn), error(SolverKind::NnMap));
+    eprintln!(
+        "mean centreline error: nn {:.3} % L, nn+map {:.3} % L",
+        100.0 * nn,
+        100.0 * map
+    );
+    assert!(map <= nn, "nn+map {map} worse than nn {nn}");
+}
+
+#[test]
+fn bad_estimation_settings_are_refused_with_the_fix() {
+    let arm = Arm::preset("br2").unwrap();
+    let map = cosine_basis(&arm, 3);
+    let guess: Arc<dyn fastrod_core::InitialGuess> = Arc::new(LinearGuess::fit(&arm, &map, 200, 1));
+    let inputs = Inputs {
+        arm: arm.clone(),
+        basis: Some(Basis::new(&arm, &map).unwrap()),
+        guess: Some(guess),
+    };
+    // no prior: nn+map names the fix
+    let e = refused(Reconstructor::new(
+        inputs.clone(),
+        ReconstructorOptions::new(SolverKind::NnMap),
+    ));
+    assert!(e.to_string().contains("retrain"), "{e}");
+    // stated noise ≤ 0 or NaN
+    for noise in [0.0, -0.01, f64::NAN] {
+        let o = with_map_prior(ReconstructorOptions::new(SolverKind::NnMap), 9).with_noise(Some(
+            MarkerNoise {
+                position: noise,
+                angle: 0.02,
+            },
+        ));
+        let e = refused(Reconstructor::new(inputs.clone(), o));
+        assert!(e.to_string().contains("MapOptions::noise.position"), "{e}");
+    }
+    // a smoother on a stream
+    let o = with_map_prior(ReconstructorOptions::new(SolverKind::NnMap), 9)
+        .with_temporal(fastrod_solve::Temporal::Smoother);
+    let e = refused(Reconstructor::new(inputs.clone(), o));
+    assert!(e.to_string().contains("whole recording"), "{e}");
+    // the filter without a process noise
+    let o = with_map_prior(ReconstructorOptions::new(SolverKind::NnMap), 9)
+        .with_temporal(fastrod_solve::Temporal::Filter);
+    let e = refused(Reconstructor::new(inputs.clone(), o));
+    assert!(e.to_string().contains("FilterOptions::process"), "{e}");
+    // the filter on nn+lm
+    let o =
+        ReconstructorOptions::new(SolverKind::NnLm).with_temporal(fastrod_solve::Temporal::Filter);
+    let e = refused(Reconstructor::new(inputs, o));
+    assert!(e.to_string().contains("nn+map"), "{e}");
+}
+
+/// The error of a construction that must fail.
+fn refused(r: Result<Reconstructor, fastrod_solve::SolveError>) -> fastrod_solve::SolveError {
+    match r {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e,
+    }
+}
