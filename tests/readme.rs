@@ -42,6 +42,16 @@ fn the_reconstructor_gives_what_fastrod_reconstruct_writes_with_every_solver() {
             "--out",
             out.to_str().unwrap(),
         ]);
+        if solver == SolverKind::NnMap && model.prior().is_none() {
+            // the README's model predates the stored coefficient prior: the MAP refinement
+            // is refused with the fix named, by the command line and the library alike
+            assert!(!o.status.success(), "{solver} ran without a prior");
+            assert!(stderr(&o).contains("retrain"), "{}", stderr(&o));
+            let options = ReconstructorOptions::new(solver);
+            let e = Reconstructor::from_model(model.clone(), options).err();
+            assert!(e.is_some_and(|e| e.to_string().contains("retrain")));
+            continue;
+        }
         assert!(o.status.success(), "{solver}: {}", stderr(&o));
         let cli = Reconstruction::read_npz(&out).unwrap();
         // the README's loop, in the library

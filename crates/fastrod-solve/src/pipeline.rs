@@ -261,7 +261,10 @@ impl Reconstructor {
             arm: arm.clone(),
             time: recording.time.clone(),
             frames,
-            solver: self.solver().name().to_string(),
+            solver: match self.options().temporal {
+                Temporal::None => self.solver().name().to_string(),
+                temporal => format!("{}+{temporal}", self.solver().name()),
+            },
         };
         let valid: Vec<usize> = recording
             .frames

@@ -12,8 +12,8 @@ use std::sync::Arc;
 use fastrod_io::MarkerRecording;
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, Inputs, ReconstructOptions, ReconstructionOutput, Reconstructor, ReconstructorOptions,
-    SolveError, reconstruct,
+    Basis, CoefficientPrior, Inputs, ProcessNoise, ReconstructOptions, ReconstructionOutput,
+    Reconstructor, ReconstructorOptions, SolveError, reconstruct,
 };
 
 use crate::Error;
@@ -52,6 +52,7 @@ pub trait ReconstructorExt: Sized {
 
 impl ReconstructorExt for Reconstructor {
     fn from_model(model: Model, options: ReconstructorOptions) -> Result<Self, SolveError> {
+        let options = with_model_statistics(&model, options)?;
         Reconstructor::with_guess(Arc::new(model), options)
     }
 
@@ -70,6 +71,41 @@ impl ReconstructorExt for Reconstructor {
         let basis = StrainBasis::read_npz(path.as_ref())?;
         Ok(Reconstructor::with_basis(basis_of(&basis)?, options)?)
     }
+}
+
+/// `options` with what `model` stores filled in where they leave it open (`None`): the MAP
+/// refinement's stated noise (the training set's) and coefficient prior (the Gaussian the
+/// training set was drawn from), and the temporal filter's process noise (the dataset's
+/// frame-to-frame statistics, from its basis). A model file written before fastrod stored
+/// the prior or the process noise leaves them open; `nn+map` and the filter then say so.
+///
+/// # Errors
+/// [`SolveError::InvalidPrior`] when a stored prior or process noise is unusable.
+pub fn with_model_statistics(
+    model: &Model,
+    mut options: ReconstructorOptions,
+) -> Result<ReconstructorOptions, SolveError> {
+    if options.map.noise.is_none() {
+        options.map.noise = Some(model.noise());
+    }
+    if options.map.prior.is_none()
+        && let Some(prior) = model.prior()
+    {
+        options.map.prior = Some(Arc::new(CoefficientPrior::new(
+            prior.mean.clone(),
+            prior.covariance.clone(),
+        )?));
+    }
+    if options.filter.process.is_none()
+        && let Some(t) = model.basis().temporal()
+    {
+        options.filter.process = Some(Arc::new(ProcessNoise::new(
+            t.random_walk.clone(),
+            t.acceleration.clone(),
+            t.frame_interval,
+        )?));
+    }
+    Ok(options)
 }
 
 /// The solvers' inputs of a trained model: its arm and network (its basis serves `lm`).
@@ -97,7 +133,11 @@ pub fn reconstruct_with_model(
     recording: &MarkerRecording,
     options: &ReconstructOptions,
 ) -> Result<ReconstructionOutput, SolveError> {
-    reconstruct(&model_inputs(model.clone()), recording, options)
+    let options = ReconstructOptions {
+        frame: with_model_statistics(model, options.frame.clone())?,
+        ..options.clone()
+    };
+    reconstruct(&model_inputs(model.clone()), recording, &options)
 }
 
 /// Reconstructs `recording` with `lm` in a PCA basis (or `lm-full`, `fb` on its arm).

@@ -49,6 +49,7 @@
 //!   ([`reconstruct_with_model`]), the demo, the figures, the CLI.
 #![deny(missing_docs)]
 
+pub mod accuracy;
 mod compose;
 pub mod demo;
 pub mod figures;
@@ -59,6 +60,7 @@ use thiserror::Error;
 
 pub use compose::{
     ReconstructorExt, basis_of, model_inputs, reconstruct_with_basis, reconstruct_with_model,
+    with_model_statistics,
 };
 pub use fastrod_core::{Arm, InitialGuess, MarkerFrame, Posture, Strain};
 pub use fastrod_io::{MarkerRecording, Reconstruction};

@@ -90,8 +90,28 @@ impl RtsSmoother {
             let (now, next) = (&self.steps[k], &self.steps[k + 1]);
             let f = filter.transition(next.interval);
             // Cᵀ = (P⁻_{k+1})⁻¹ F P_k
-            factor.copy_from_slice(&next.predicted_covariance);
-            cholesky::factor_in_place(&mut factor, n).map_err(|e| SolveError::InvalidPrior {
+            // a prior without variance in some direction (a basis function the dataset
+            // never moved) leaves P⁻ singular there, and P_k with it: a jitter relative to
+            // its largest variance makes the gain vanish in that direction instead
+            let scale = (0..n)
+                .map(|i| next.predicted_covariance[i * n + i])
+                .fold(0.0, f64::max)
+                .max(f64::MIN_POSITIVE);
+            let mut factored = Err(cholesky::NotPositiveDefinite {
+                pivot: 0,
+                value: f64::NAN,
+            });
+            for jitter in [0.0, 1e-12, 1e-9, 1e-6] {
+                factor.copy_from_slice(&next.predicted_covariance);
+                for i in 0..n {
+                    factor[i * n + i] += jitter * scale;
+                }
+                factored = cholesky::factor_in_place(&mut factor, n);
+                if factored.is_ok() {
+                    break;
+                }
+            }
+            factored.map_err(|e| SolveError::InvalidPrior {
                 problem: format!(
                     "the smoother: the predicted covariance of frame {} is not positive definite (pivot {} = {:e})",
                     k + 1,

@@ -5,13 +5,13 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use fastrod_core::Arm;
+use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::MarkerRecording;
 use fastrod_io::npz::NpzOut;
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, ReconstructorOptions,
-    RecordingOptions, SolverKind, reconstruct,
+    Basis, FbOptions, FilterOptions, FullLm, Inputs, LmOptions, MotionModel, ReconstructOptions,
+    ReconstructorOptions, RecordingOptions, SolverKind, Temporal, reconstruct,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -70,6 +70,22 @@ pub struct SolverArgs {
     /// FB: make the base strain a variable too (the prior work holds it fixed).
     #[arg(long)]
     pub fb_free_base: bool,
+    /// `nn+map` and the filter: the stated marker position noise σ_p as a fraction of L
+    /// (default: the model's training noise).
+    #[arg(long)]
+    pub noise_position: Option<f64>,
+    /// `nn+map` and the filter: the stated marker orientation noise σ_a in rad (default:
+    /// the model's training noise).
+    #[arg(long)]
+    pub noise_angle: Option<f64>,
+    /// The filter's motion model: random-walk or constant-velocity (default: random-walk
+    /// for the filter, constant-velocity for the smoother).
+    #[arg(long)]
+    pub motion: Option<MotionModel>,
+    /// A factor on the filter's process noise (from the model's dataset): above 1 it
+    /// follows faster motion, below 1 it smooths more.
+    #[arg(long, default_value_t = 1.0)]
+    pub process_scale: f64,
 }
 
 impl SolverArgs {
@@ -99,6 +115,42 @@ impl SolverArgs {
         };
         (lm, refine, fb)
     }
+
+    /// The stated noise of `--noise-position`/`--noise-angle` (`None` for the model's;
+    /// one given alone takes the other from the model).
+    pub fn noise(&self, model: Option<&Model>) -> anyhow::Result<Option<MarkerNoise>> {
+        let stored = model.map(Model::noise);
+        let noise = match (self.noise_position, self.noise_angle, stored) {
+            (None, None, _) => return Ok(None),
+            (Some(p), Some(a), _) => MarkerNoise {
+                position: p,
+                angle: a,
+            },
+            (Some(p), None, Some(s)) => MarkerNoise {
+                position: p,
+                angle: s.angle,
+            },
+            (None, Some(a), Some(s)) => MarkerNoise {
+                position: s.position,
+                angle: a,
+            },
+            _ => bail!(
+                "give both --noise-position and --noise-angle (there is no model to take the other from)"
+            ),
+        };
+        fastrod_solve::check_noise(&noise)
+            .map_err(|e| anyhow::anyhow!("--noise-position / --noise-angle: {e}"))?;
+        Ok(Some(noise))
+    }
+
+    /// The filter's settings.
+    pub fn filter(&self) -> FilterOptions {
+        FilterOptions {
+            motion: self.motion,
+            process_scale: self.process_scale,
+            ..FilterOptions::default()
+        }
+    }
 }
 
 /// Reconstruct a marker recording: network, refinement, Levenberg–Marquardt or the FB
@@ -111,9 +163,17 @@ pub struct Args {
     /// Output reconstruction (.npz, conventions §6).
     #[arg(long, default_value = "reconstruction.npz")]
     out: PathBuf,
-    /// The solver: nn, nn+lm, lm, lm-full or fb.
-    #[arg(long, default_value = "nn+lm")]
-    solver: SolverKind,
+    /// The solver: nn, nn+lm, nn+map, lm, lm-full or fb (default: nn+map with a model
+    /// that stores its coefficient prior — every model trained by this fastrod — or with
+    /// --temporal; nn+lm with an older model or with --huber; lm with --basis; lm-full with
+    /// --arm).
+    #[arg(long)]
+    solver: Option<SolverKind>,
+    /// Tracking across frames (with nn+map): none, filter (causal Kalman filter in
+    /// coefficient space) or smoother (the filter, then a Rauch–Tung–Striebel pass over the
+    /// whole recording).
+    #[arg(long, default_value_t = Temporal::None)]
+    temporal: Temporal,
     #[command(flatten)]
     inputs: InputArgs,
     #[command(flatten)]
@@ -189,7 +249,8 @@ pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loa
                     m.arm().name()
                 );
             }
-            a
+            // the same rod; the model's reconstruction settings (its free strains)
+            m.arm().clone()
         }
         (Some(m), _, None) => m.arm().clone(),
         (None, Some(b), Some(a)) => {
@@ -200,7 +261,7 @@ pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loa
                     b.arm().name()
                 );
             }
-            a
+            b.arm().clone()
         }
         (None, Some(b), None) => b.arm().clone(),
         (None, None, Some(a)) => a,
@@ -233,23 +294,53 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("cannot start the worker threads")?;
     }
-    if args.covariance.is_some() && matches!(args.solver, SolverKind::Nn | SolverKind::Fb) {
-        bail!("{}", covariance_needs(args.solver));
+    if args.temporal != Temporal::None && args.solver.is_some_and(|s| s != SolverKind::NnMap) {
+        bail!(
+            "--temporal {} runs on the MAP refinement: use --solver nn+map (or leave --solver out)",
+            args.temporal
+        );
     }
     let recording = MarkerRecording::read_npz(&args.recording)
         .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
     let loaded = load(&args.inputs, &recording)?;
+    // the library's choice when none is given: nn+map with a model that stores its prior
+    // (or with a temporal model), nn+lm with an older model, lm with a basis, lm-full
+    // with an arm alone
+    let solver = args
+        .solver
+        .unwrap_or_else(|| match loaded.inputs().best_solver() {
+            // Huber weights (--huber) belong to the plain refinement
+            SolverKind::NnLm
+                if args.temporal != Temporal::None
+                    || (args.settings.huber.is_none()
+                        && loaded.model.as_ref().is_some_and(|m| m.prior().is_some())) =>
+            {
+                SolverKind::NnMap
+            }
+            best => best,
+        });
+    if args.covariance.is_some() && matches!(solver, SolverKind::Nn | SolverKind::Fb) {
+        bail!("{}", covariance_needs(solver));
+    }
     let (lm, mut refine, fb) = args.settings.options();
     refine.covariance = args.covariance.is_some();
+    let mut frame = ReconstructorOptions::new(solver)
+        .with_lm(LmOptions {
+            covariance: args.covariance.is_some(),
+            ..lm
+        })
+        .with_refine(refine)
+        .with_fb(fb)
+        .with_warm_start(!args.cold)
+        .with_noise(args.settings.noise(loaded.model.as_deref())?)
+        .with_temporal(args.temporal)
+        .with_filter(args.settings.filter());
+    if let Some(model) = &loaded.model {
+        frame = fastrod::with_model_statistics(model, frame)
+            .context("the model's estimation statistics are unusable")?;
+    }
     let options = ReconstructOptions {
-        frame: ReconstructorOptions::new(args.solver)
-            .with_lm(LmOptions {
-                covariance: args.covariance.is_some(),
-                ..lm
-            })
-            .with_refine(refine)
-            .with_fb(fb)
-            .with_warm_start(!args.cold),
+        frame,
         recording: RecordingOptions {
             chunk: args.chunk,
             parallel: true,
@@ -264,7 +355,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     eprintln!(
         "wrote {} frames reconstructed with {} on `{}` to {}",
         out.reconstruction.frames.len(),
-        args.solver,
+        out.reconstruction.solver,
         loaded.arm.name(),
         args.out.display()
     );
@@ -272,7 +363,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let what = match (&out.covariance, &out.variance) {
             (Some(_), _) => "coefficients' posterior covariance",
             (None, Some(_)) => "strains' posterior variances",
-            (None, None) => bail!("{}", covariance_needs(args.solver)),
+            (None, None) => bail!("{}", covariance_needs(solver)),
         };
         let t = recording.time.len();
         let mut npz = NpzOut::create(path, false)?;
@@ -304,6 +395,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 /// The message for `--covariance` with a solver that has none.
 fn covariance_needs(solver: SolverKind) -> String {
     format!(
-        "--covariance needs a Levenberg–Marquardt solver (lm or nn+lm: the coefficients' covariance; lm-full: the strains' variances), not {solver}"
+        "--covariance needs a Levenberg–Marquardt solver (lm, nn+lm or nn+map: the coefficients' covariance; lm-full: the strains' variances), not {solver}"
     )
 }

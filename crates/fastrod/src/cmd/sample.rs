@@ -25,8 +25,13 @@ pub struct Args {
     /// Orientation noise σ_a in radians per rotation-vector component.
     #[arg(long, default_value_t = MarkerNoise::REFERENCE.angle)]
     noise_angle: f64,
-    /// Draw from the full covariance of the coefficients instead of per coefficient.
+    /// Draw each coefficient independently, `N(μ_j, σ_j²)` (the reference publication),
+    /// instead of from the full covariance of the dataset's coefficients (the default; it
+    /// also becomes the model's prior for the MAP refinement).
     #[arg(long)]
+    diagonal: bool,
+    /// The full covariance (the default; kept for older scripts).
+    #[arg(long, hide = true, conflicts_with = "diagonal")]
     full_covariance: bool,
     /// No progress bar.
     #[arg(long)]
@@ -47,10 +52,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             position: args.noise_position,
             angle: args.noise_angle,
         },
-        covariance: if args.full_covariance {
-            Covariance::Full
-        } else {
+        covariance: if args.diagonal && !args.full_covariance {
             Covariance::Diagonal
+        } else {
+            Covariance::Full
         },
         progress: !args.quiet,
     };
