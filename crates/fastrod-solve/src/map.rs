@@ -39,9 +39,19 @@ use crate::input::{check_coefficients, check_fit_frame, check_frame, diverged_at
 use crate::lm::iteration::{LmProblem, iterate};
 use crate::lm::{Basis, LmOptions, LmReport, copy_posture, copy_strain};
 
-/// The MAP objective `V(c)` of the [module documentation](self) on a basis, with the marker
-/// weights of a stated noise. The prior is passed per evaluation (the temporal filter
-/// changes it every frame).
+/// The MAP objective of the refinement `nn+map` on a basis, with the marker weights of a
+/// stated noise: the negative log-posterior of the coefficients `c ~ N(μ, Σ)` given markers
+/// with position noise `σ_x = σ_p·L` per coordinate and rotation noise `σ_a` rad,
+/// ```text
+/// V(c) = ½(c − μ)ᵀΛ(c − μ) + Σ_m valid_m·( w_x/2·|x(s_m) − x_m|² + w_R/2·‖R(s_m) − R_m‖²_F )
+/// Λ = Σ⁻¹,   w_x = 1/(σ_p·L)²,   w_R = 1/(2σ_a²)
+/// g = Λ(c − μ) + Σ_m ( J_xᵀ·w_x·(x(s_m) − x_m) + J_φᵀ·w_R·vee(R Rₘᵀ − Rₘ Rᵀ) )
+/// H = Λ + H_L,   H_L = Σ_m ( w_x·J_xᵀJ_x + 2w_R·J_φᵀJ_φ )
+/// ```
+/// (`‖R − R·Exp(a)‖²_F ≈ 2|a|²` to second order; `H⁻¹` is the Laplace approximation of the
+/// posterior covariance, `H_L` the markers' information, the temporal filter's
+/// measurement). The prior is passed per evaluation (the temporal filter changes it every
+/// frame).
 #[derive(Clone, Debug)]
 pub struct MapObjective {
     basis: Basis,
