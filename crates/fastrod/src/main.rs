@@ -45,6 +45,9 @@ enum Command {
     /// Benchmarks: `fastrod bench reconstruct` compares the solvers on a recording.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
+    /// Show files in 3-D: one offline HTML page (orbit, timeline, strains, errors), or
+    /// PNG/SVG snapshots of chosen frames.
+    View(cmd::view::Args),
 }
 
 fn main() -> ExitCode {
@@ -59,6 +62,7 @@ fn main() -> ExitCode {
         Command::Train(a) => cmd::train::run(a),
         Command::Reconstruct(a) => cmd::reconstruct::run(a),
         Command::Bench(c) => cmd::bench::run(c),
+        Command::View(a) => cmd::view::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,6 +9,7 @@ pub mod reduce;
 pub mod sample;
 pub mod simulate;
 pub mod train;
+pub mod view;
 
 use std::path::Path;
 

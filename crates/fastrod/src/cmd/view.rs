@@ -1,0 +1,124 @@
+//! `fastrod view`: files → one self-contained HTML page, or PNG/SVG 3-D snapshots.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use fastrod_view::{Scene, SnapshotOptions, ViewInput, write_html, write_snapshot};
+
+/// Show strain datasets, marker recordings and reconstructions in 3-D: one offline HTML
+/// page (data and script inside; open it in any browser), or PNG/SVG snapshots of chosen
+/// frames. Files of one trajectory are layers of one view.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The files (.npz): strain datasets, marker recordings, reconstructions of one
+    /// trajectory (the same frames), e.g. a recording and its reconstructions.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// The page to write. (default: `view.html`, unless only --png/--svg are asked for)
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// A preset name or an arm file, for files that do not embed their arm.
+    #[arg(long)]
+    arm: Option<String>,
+    /// Title of the page and the snapshots. (default: the file names)
+    #[arg(long)]
+    title: Option<String>,
+    /// Write a PNG snapshot of --frames (a 3-D projection, without a browser).
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Write an SVG snapshot of --frames.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// Frames of the snapshots, comma-separated, from 0. (default: first, middle, last)
+    #[arg(long, value_delimiter = ',')]
+    frames: Option<Vec<usize>>,
+    /// Camera of the snapshots: azimuth,elevation in degrees.
+    #[arg(
+        long,
+        default_value = "35,20",
+        value_delimiter = ',',
+        num_args = 2,
+        allow_negative_numbers = true
+    )]
+    camera: Vec<f64>,
+    /// Size of the snapshots in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1200x900")]
+    size: String,
+}
+
+fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) = s
+        .split_once(['x', 'X', '×'])
+        .with_context(|| format!("--size {s}: give WIDTHxHEIGHT, e.g. 1200x900"))?;
+    Ok((
+        w.trim()
+            .parse()
+            .with_context(|| format!("--size {s}: width"))?,
+        h.trim()
+            .parse()
+            .with_context(|| format!("--size {s}: height"))?,
+    ))
+}
+
+/// Runs `fastrod view`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let snapshots = args.png.is_some() || args.svg.is_some();
+    if args.frames.is_some() && !snapshots {
+        bail!(
+            "--frames picks the frames of --png/--svg snapshots; add --png <file> or --svg <file>"
+        );
+    }
+    let arm = super::optional_arm(args.arm.as_deref())?;
+    let mut inputs = Vec::with_capacity(args.files.len());
+    for path in &args.files {
+        let input = ViewInput::read(path, arm.as_ref())
+            .with_context(|| format!("cannot show `{}`", path.display()))?;
+        inputs.push((path.display().to_string(), input));
+    }
+    let title = args.title.unwrap_or_else(|| {
+        args.files
+            .iter()
+            .map(|p| {
+                p.file_name().map_or_else(
+                    || p.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(" + ")
+    });
+    let mut scene = Scene::new(title);
+    // a recording without its arm is drawn on --arm, else on the first arm of the others
+    scene.set_default_arm(arm.or_else(|| inputs.iter().find_map(|(_, i)| i.arm().cloned())));
+    for (path, input) in inputs {
+        scene
+            .add(&path, input)
+            .context("these files do not make one view")?;
+    }
+    if let Some(frames) = &args.frames {
+        scene.check_frames(frames).context("--frames")?;
+    }
+    let out = match (&args.out, snapshots) {
+        (Some(o), _) => Some(o.clone()),
+        (None, false) => Some(PathBuf::from("view.html")),
+        (None, true) => None,
+    };
+    if let Some(out) = out {
+        let summary = write_html(&scene, &out)?;
+        eprintln!("wrote {summary}");
+    }
+    if snapshots {
+        let opts = SnapshotOptions {
+            frames: args.frames.clone(),
+            size: parse_size(&args.size)?,
+            azimuth: args.camera[0],
+            elevation: args.camera[1],
+            ..SnapshotOptions::default()
+        };
+        for path in args.png.iter().chain(&args.svg) {
+            write_snapshot(&scene, path, &opts)?;
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}
