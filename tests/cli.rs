@@ -231,6 +231,7 @@ fn demo_runs_end_to_end_on_a_small_arm() {
         "tip.svg",
         "error.png",
         "error.svg",
+        "view.html",
     ] {
         assert!(out.join(f).exists(), "the demo did not write {f}");
     }

@@ -62,6 +62,9 @@ pub enum DemoError {
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] fastrod_io::plot::PlotError),
+    /// The 3-D view could not be written.
+    #[error(transparent)]
+    View(#[from] fastrod_view::ViewError),
     /// The report could not be written.
     #[error("cannot write `{path}`: {source}")]
     Report {
@@ -464,6 +467,21 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     )?);
     files.extend(figures::tip_trajectory(&out.join("tip"), &rec, &truth)?);
     files.extend(figures::error_over_time(&out.join("error"), &rec, &truth)?);
+    let view = fastrod_view::write_reconstruction_view(
+        &out.join("view.html"),
+        "BR2 demo: held-out trajectory, nn+lm reconstruction",
+        ("heldout_recording.npz", &recording),
+        ("reconstruction.npz", &rec),
+    )?;
+    say(
+        &mut text,
+        format!(
+            "view       {} ({:.2} MB; open it in a browser)",
+            view.path.display(),
+            view.bytes as f64 / 1e6
+        ),
+    );
+    files.push(view.path);
     say(
         &mut text,
         format!("total      {:.1} s", started.elapsed().as_secs_f64()),

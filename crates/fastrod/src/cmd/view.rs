@@ -32,15 +32,10 @@ pub struct Args {
     /// Frames of the snapshots, comma-separated, from 0. (default: first, middle, last)
     #[arg(long, value_delimiter = ',')]
     frames: Option<Vec<usize>>,
-    /// Camera of the snapshots: azimuth,elevation in degrees.
-    #[arg(
-        long,
-        default_value = "35,20",
-        value_delimiter = ',',
-        num_args = 2,
-        allow_negative_numbers = true
-    )]
-    camera: Vec<f64>,
+    /// Camera of the snapshots: azimuth,elevation in degrees (azimuth about the vertical
+    /// axis from the first horizontal one).
+    #[arg(long, default_value = "35,20", allow_hyphen_values = true)]
+    camera: String,
     /// Size of the snapshots in pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "1200x900")]
     size: String,
@@ -60,6 +55,17 @@ fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
     ))
 }
 
+fn parse_camera(s: &str) -> anyhow::Result<(f64, f64)> {
+    let bad = || format!("--camera {s}: give AZIMUTH,ELEVATION in degrees, e.g. 35,20");
+    let (a, e) = s.split_once(',').with_context(bad)?;
+    let (a, e): (f64, f64) = (
+        a.trim().parse().with_context(bad)?,
+        e.trim().parse().with_context(bad)?,
+    );
+    anyhow::ensure!(a.is_finite() && (-90.0..=90.0).contains(&e), "{}", bad());
+    Ok((a, e))
+}
+
 /// Runs `fastrod view`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let snapshots = args.png.is_some() || args.svg.is_some();
@@ -68,6 +74,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--frames picks the frames of --png/--svg snapshots; add --png <file> or --svg <file>"
         );
     }
+    // options first: a bad one stops before any work
+    let (azimuth, elevation) = parse_camera(&args.camera)?;
+    let size = parse_size(&args.size)?;
     let arm = super::optional_arm(args.arm.as_deref())?;
     let mut inputs = Vec::with_capacity(args.files.len());
     for path in &args.files {
@@ -110,9 +119,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if snapshots {
         let opts = SnapshotOptions {
             frames: args.frames.clone(),
-            size: parse_size(&args.size)?,
-            azimuth: args.camera[0],
-            elevation: args.camera[1],
+            size,
+            azimuth,
+            elevation,
             ..SnapshotOptions::default()
         };
         for path in args.png.iter().chain(&args.svg) {
