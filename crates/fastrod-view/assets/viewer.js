@@ -44,21 +44,26 @@
 
   // 16-bit codes stored as residuals of a prediction: optionally along the frame (to the
   // previous vector), then in time (order 0: none, 1: the previous frame, 2: linear
-  // extrapolation 2c[t-1] - c[t-2]); low bytes then high bytes;
-  // value = centre[c] + step[c] * code (encode.rs). Kept as codes; frames decoded on demand.
+  // extrapolation 2c[t-1] - c[t-2]). Residuals are zigzag-coded (0, -1, 1, -2, ... as
+  // 0, 1, 2, 3, ...) in one byte, or 255 and two bytes; value = centre[c] + step[c] * code
+  // (encode.rs). Kept as codes; frames are decoded on demand.
   class Quantised {
     constructor(a, bytes) {
       const n = a.count, f = a.frame, order = a.order;
-      const lo = bytes.subarray(a.offset, a.offset + n);
-      const hi = bytes.subarray(a.offset + n, a.offset + 2 * n);
       const codes = new Int16Array(n); // assignment wraps mod 2^16, as the encoder does
-      // the residuals, zigzag-coded (0, -1, 1, -2, ... stored as 0, 1, 2, 3, ...)
-      const r = (i) => { const z = lo[i] | (hi[i] << 8); return (z >>> 1) ^ -(z & 1); };
-      const first = order === 0 ? n : Math.min(f, n), second = order === 2 ? Math.min(2 * f, n) : first;
-      for (let i = 0; i < first; i++) codes[i] = r(i);
-      for (let i = first; i < second; i++) codes[i] = codes[i - f] + r(i);
-      if (order === 1) for (let i = first; i < n; i++) codes[i] = codes[i - f] + r(i);
-      else if (order === 2) for (let i = second; i < n; i++) codes[i] = 2 * codes[i - f] - codes[i - 2 * f] + r(i);
+      let p = a.offset;
+      for (let i = 0; i < n; i++) {
+        let z = bytes[p++];
+        if (z === 255) { z = bytes[p] | (bytes[p + 1] << 8); p += 2; }
+        codes[i] = (z >>> 1) ^ -(z & 1);
+      }
+      if (p !== a.offset + a.bytes) throw new Error(`array ${a.name} is damaged`);
+      if (order === 1) {
+        for (let i = f; i < n; i++) codes[i] += codes[i - f];
+      } else if (order === 2) {
+        for (let i = f; i < Math.min(2 * f, n); i++) codes[i] += codes[i - f];
+        for (let i = 2 * f; i < n; i++) codes[i] += 2 * codes[i - f] - codes[i - 2 * f];
+      }
       if (a.spatial) {
         // differences to the previous vector of the frame: sum them back along the frame
         const c = a.components;
@@ -89,7 +94,7 @@
         out[a.name] = new Float32Array(bytes.buffer.slice(bytes.byteOffset + a.offset, bytes.byteOffset + a.offset + 4 * a.count));
       } else if (a.type === "u8") {
         out[a.name] = bytes.subarray(a.offset, a.offset + a.count);
-      } else if (a.type === "i16p") {
+      } else if (a.type === "v8") {
         out[a.name] = new Quantised(a, bytes);
       } else {
         throw new Error("unknown array type " + a.type);
@@ -233,9 +238,20 @@
   const extent = Math.max(V.norm(V.sub(hi, lo)), 0.2 * length, 1e-3);
   const fov = (35 * Math.PI) / 180;
   const cam = {};
+  // what the camera frames: the arms and markers over all frames, and the floor grid
+  function framedSphere() {
+    const a = lo.slice(), b = hi.slice();
+    for (const p of [world(grid.a0, grid.b0, grid.floor), world(grid.a1, grid.b1, grid.floor)]) {
+      for (let i = 0; i < 3; i++) { a[i] = Math.min(a[i], p[i]); b[i] = Math.max(b[i], p[i]); }
+    }
+    return { centre: [0, 1, 2].map((i) => 0.5 * (a[i] + b[i])), radius: 0.5 * V.norm(V.sub(b, a)) };
+  }
   function resetCamera(az, el) {
-    cam.target = centre.slice();
-    cam.dist = (0.62 * extent) / Math.tan(fov / 2);
+    const sphere = framedSphere();
+    const aspect = viewport.w / viewport.h;
+    const narrow = aspect >= 1 ? fov : 2 * Math.atan(Math.tan(fov / 2) * aspect);
+    cam.target = sphere.centre;
+    cam.dist = (1.0 * sphere.radius) / Math.sin(narrow / 2);
     cam.az = az === undefined ? (35 * Math.PI) / 180 : az;
     cam.el = el === undefined ? (18 * Math.PI) / 180 : el;
     requestRender();
@@ -581,8 +597,10 @@ void main() { gl_FragColor = v_color; }`;
         lines.push(world(g.a0, b, g.floor), world(g.a1, b, g.floor), Math.abs(b) < 1e-12 ? major : minor, dpr);
         if (i % every === 0 && i < nb) labels.push({ p: world(g.a1, b, g.floor), text: label(b), color: "#888", dx: 3, dy: 3 });
       }
-      labels.push({ p: world(0.5 * (g.a0 + g.a1), g.b1, g.floor), text: "xyz"[h1] + " [m]", color: "#666", dx: 10, dy: 22 });
-      labels.push({ p: world(g.a1, 0.5 * (g.b0 + g.b1), g.floor), text: "xyz"[h2] + " [m]", color: "#666", dx: 34, dy: 4 });
+      // axis titles beyond the labelled edges, away from the grid's centre on screen
+      const mid = world(0.5 * (g.a0 + g.a1), 0.5 * (g.b0 + g.b1), g.floor);
+      labels.push({ p: world(0.5 * (g.a0 + g.a1), g.b1, g.floor), from: mid, text: "xyz"[h1] + " [m]", color: "#555" });
+      labels.push({ p: world(g.a1, 0.5 * (g.b0 + g.b1), g.floor), from: mid, text: "xyz"[h2] + " [m]", color: "#555" });
       const axisLen = niceStep(0.25 * length);
       for (let a = 0; a < 3; a++) {
         const tip = [0, 0, 0];
@@ -682,7 +700,18 @@ void main() { gl_FragColor = v_color; }`;
       if (!s) continue;
       octx.font = (l.bold ? "bold 14px " : "11px ") + "system-ui, sans-serif";
       octx.fillStyle = l.color;
-      octx.fillText(l.text, s[0] + l.dx, s[1] + l.dy);
+      if (l.from) {
+        const c = project(l.from);
+        if (!c) continue;
+        const d = [s[0] - c[0], s[1] - c[1]], n = Math.hypot(d[0], d[1]) || 1;
+        octx.textAlign = "center";
+        octx.textBaseline = "middle";
+        octx.fillText(l.text, s[0] + (d[0] / n) * 44, s[1] + (d[1] / n) * 30);
+        octx.textAlign = "left";
+        octx.textBaseline = "top";
+      } else {
+        octx.fillText(l.text, s[0] + l.dx, s[1] + l.dy);
+      }
     }
     octx.font = "13px system-ui, sans-serif";
     octx.fillStyle = "#333";
@@ -755,12 +784,17 @@ void main() { gl_FragColor = v_color; }`;
       ctx.textBaseline = "middle";
       let [y0, y1] = this.yr;
       if (this.opts.log) {
+        // decades, and 2 and 5 times them when the range spans less than three decades
+        const few = Math.log10(y1 / y0) < 3;
         for (let e = Math.floor(Math.log10(y0)); e <= Math.ceil(Math.log10(y1)); e++) {
-          const v = Math.pow(10, e);
-          if (v < y0 || v > y1) continue;
-          const py = this.y(v);
-          ctx.beginPath(); ctx.moveTo(l, py); ctx.lineTo(w - r, py); ctx.stroke();
-          ctx.fillText("1e" + e, l - 4, py);
+          for (const m of few ? [1, 2, 5] : [1]) {
+            const v = m * Math.pow(10, e);
+            if (v < y0 || v > y1) continue;
+            const py = this.y(v);
+            ctx.strokeStyle = m === 1 ? "#e0e0e0" : "#f0f0f0";
+            ctx.beginPath(); ctx.moveTo(l, py); ctx.lineTo(w - r, py); ctx.stroke();
+            ctx.fillText((m === 1 ? "" : m + "e") + (m === 1 ? "1e" + e : e), l - 4, py);
+          }
         }
       } else {
         const ys = niceStep((y1 - y0) / Math.max(2, Math.floor((h - t - b) / 28)));
@@ -1073,10 +1107,10 @@ void main() { gl_FragColor = v_color; }`;
     setupControls();
     setupMouse();
     api.timings.setup = performance.now();
-    resetCamera();
     new ResizeObserver(resize).observe($("view"));
     new ResizeObserver(() => { for (const ch of strainCharts.concat(seriesCharts)) ch.resize(); requestRender(); }).observe(document.body);
     resize();
+    resetCamera();
     setFrame(0);
     if (!gl) fail(new Error("WebGL is not available in this browser, so the 3-D view is empty (the charts work); enable hardware acceleration or use a current browser"));
     api.setFrame = (i) => { setPlaying(false); setFrame(i); };

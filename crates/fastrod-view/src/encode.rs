@@ -7,9 +7,11 @@
 //! with its own `DecompressionStream` (no script library), sums the differences back and
 //! scales each code as `value = centre + step·code`.
 //!
-//! Precision: a quantity with range `[lo, hi]` over the trajectory is kept to
-//! `step/2 = (hi − lo)/131068` — for positions within the scene's bounding box, 3.8 µm on
-//! a 0.5 m box; unit quaternions to `1/65534` per component (≈ 6e-5 rad).
+//! Precision: a quantity with range `[lo, hi]` over the trajectory is kept to half a step,
+//! `(hi − lo)/(2·(2^bits − 2))`: positions with [`POSITION_BITS`] = 16 bits over the
+//! scene's bounding box (3.8 µm on a 0.5 m box); unit quaternions and strains with
+//! [`DISPLAY_BITS`] = 12 bits (quaternion components to 2.4e-4, strains to 1/8188 of their
+//! range over the trajectory).
 
 use std::io::Write;
 
@@ -21,6 +23,14 @@ use serde_json::{Value, json};
 /// Largest magnitude of a 16-bit code (symmetric, so that `−code` is a code too).
 const CODE_MAX: f64 = 32767.0;
 
+/// Bits of the positions: steps of 1/65534 of the scene's bounding box (a few µm for an arm
+/// of decimetres), what one measures on screen.
+pub(crate) const POSITION_BITS: u32 = 16;
+/// Bits of the directors and strains: steps of 1/4094 of their range (unit quaternions to
+/// 2.4e-4, ≈ 0.03°; strains to 1/8188 of their range), far below what the page can show, and
+/// coarse enough that the frame-to-frame noise of an estimate costs few bits.
+pub(crate) const DISPLAY_BITS: u32 = 12;
+
 /// How one quantised array maps back to values.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Quantisation {
@@ -31,9 +41,12 @@ pub(crate) struct Quantisation {
 }
 
 impl Quantisation {
-    /// The codes spanning `[lo[c], hi[c]]` per component (a constant gets a step of 1e-9 of
-    /// its size, so it is kept exactly enough).
-    pub fn spanning(lo: &[f64], hi: &[f64]) -> Quantisation {
+    /// Codes of `bits` bits (at most 16) spanning `[lo[c], hi[c]]` per component: the range
+    /// in `2^bits − 2` steps (a constant gets a step of 1e-9 of its size, so it is kept
+    /// exactly enough).
+    pub fn spanning(lo: &[f64], hi: &[f64], bits: u32) -> Quantisation {
+        assert!((2..=16).contains(&bits), "codes of 2 to 16 bits");
+        let steps = f64::from((1u32 << bits) - 2);
         let centre = lo.iter().zip(hi).map(|(a, b)| 0.5 * (a + b)).collect();
         let step = lo
             .iter()
@@ -41,7 +54,7 @@ impl Quantisation {
             .map(|(a, b)| {
                 let span = b - a;
                 if span > 0.0 {
-                    span / (2.0 * CODE_MAX)
+                    span / steps
                 } else {
                     1e-9 * a.abs().max(1e-9)
                 }
@@ -50,8 +63,9 @@ impl Quantisation {
         Quantisation { centre, step }
     }
 
-    /// The range of each component over `values` (component `c` at `index % components`).
-    pub fn fitting(values: &[f64], components: usize) -> Quantisation {
+    /// Codes of `bits` bits over the range of each component of `values` (component `c` at
+    /// `index % components`).
+    pub fn fitting(values: &[f64], components: usize, bits: u32) -> Quantisation {
         let mut lo = vec![f64::INFINITY; components];
         let mut hi = vec![f64::NEG_INFINITY; components];
         for (i, v) in values.iter().enumerate() {
@@ -66,7 +80,7 @@ impl Quantisation {
                 (lo[c], hi[c]) = (0.0, 0.0);
             }
         }
-        Quantisation::spanning(&lo, &hi)
+        Quantisation::spanning(&lo, &hi, bits)
     }
 
     fn code(&self, c: usize, v: f64) -> i16 {
@@ -85,7 +99,9 @@ impl Quantisation {
 
 /// The arrays of a page, packed one after another (each 4-byte aligned).
 ///
-/// Quantised arrays: residuals zigzag-coded (`0, −1, 1, −2, …` → `0, 1, 2, 3, …`).
+/// Quantised arrays (`"type": "v8"`): residuals zigzag-coded (`0, −1, 1, −2, …` →
+/// `0, 1, 2, 3, …`), one byte each when below 255, else the byte 255 and the residual in
+/// two bytes (little-endian); a trajectory's residuals nearly all fit in one byte.
 #[derive(Default)]
 pub(crate) struct Blob {
     raw: Vec<u8>,
@@ -179,9 +195,14 @@ impl Blob {
                     .wrapping_add(c[i - 2 * per_frame]),
             }
         };
-        // the cost of a residual: about the bits deflate will spend on it
+        // the cost of a residual: about the bits deflate will spend on it; taken over up to
+        // ~1000 frames spread over the trajectory
+        let frames = codes.len() / per_frame;
+        let stride = frames.div_ceil(1000).max(1);
         let cost = |c: &[i16], order: usize| -> f64 {
-            (0..c.len())
+            (0..frames)
+                .step_by(stride)
+                .flat_map(|t| t * per_frame..(t + 1) * per_frame)
                 .map(|i| f64::from(residual(c, order, i).unsigned_abs()).ln_1p())
                 .sum()
         };
@@ -195,16 +216,19 @@ impl Blob {
         self.align();
         let offset = self.raw.len();
         let n = values.len();
-        self.raw.resize(offset + 2 * n, 0);
-        let (lo, hi) = self.raw[offset..].split_at_mut(n);
         for i in 0..n {
-            let [l, h] = zigzag(residual(stored, order, i)).to_le_bytes();
-            lo[i] = l;
-            hi[i] = h;
+            let z = zigzag(residual(stored, order, i));
+            if z < ESCAPE {
+                self.raw.push(z as u8);
+            } else {
+                self.raw.push(ESCAPE as u8);
+                self.raw.extend_from_slice(&z.to_le_bytes());
+            }
         }
         self.arrays.push(json!({
-            "name": name, "type": "i16p", "order": order, "spatial": spatial,
-            "offset": offset, "count": n, "frame": per_frame, "components": components,
+            "name": name, "type": "v8", "order": order, "spatial": spatial,
+            "offset": offset, "bytes": self.raw.len() - offset, "count": n,
+            "frame": per_frame, "components": components,
             "centre": q.centre, "step": q.step,
         }));
     }
@@ -223,16 +247,71 @@ impl Blob {
     }
 }
 
-/// `0, −1, 1, −2, 2, …` → `0, 1, 2, 3, 4, …`: small residuals of either sign get a zero
-/// high byte (two's complement would give −1 a high byte of 0xFF).
+/// A residual byte of this value says that the residual follows in two bytes.
+const ESCAPE: u16 = 255;
+
+/// `0, −1, 1, −2, 2, …` → `0, 1, 2, 3, 4, …`: small residuals of either sign are small
+/// numbers, stored in one byte.
 pub(crate) fn zigzag(r: i16) -> u16 {
     ((r << 1) ^ (r >> 15)) as u16
 }
 
-/// The inverse of [`zigzag`] (what the page does).
+/// The inverse of [`zigzag`].
 #[cfg(test)]
-pub(crate) fn unzigzag(z: u16) -> i16 {
+fn unzigzag(z: u16) -> i16 {
     ((z >> 1) as i16) ^ -((z & 1) as i16)
+}
+
+/// The values of a `v8` array of `raw` described by `entry`, decoded as the page does:
+/// residuals back to codes (the prediction in time, then the sum along the frame), codes to
+/// values. `None` when the entry or the bytes are not those of such an array.
+pub(crate) fn decode_quantised(raw: &[u8], entry: &Value) -> Option<Vec<f64>> {
+    let get = |k: &str| entry[k].as_u64().map(|v| v as usize);
+    let (n, f, c, off, order) = (
+        get("count")?,
+        get("frame")?,
+        get("components")?,
+        get("offset")?,
+        get("order")?,
+    );
+    let centre: Vec<f64> = serde_json::from_value(entry["centre"].clone()).ok()?;
+    let step: Vec<f64> = serde_json::from_value(entry["step"].clone()).ok()?;
+    if f == 0 || c == 0 || f % c != 0 || centre.len() != c || step.len() != c {
+        return None;
+    }
+    let mut codes = vec![0i16; n];
+    let mut p = off;
+    for i in 0..n {
+        let b = *raw.get(p)?;
+        p += 1;
+        let z = if u16::from(b) < ESCAPE {
+            u16::from(b)
+        } else {
+            p += 2;
+            u16::from_le_bytes([*raw.get(p - 2)?, *raw.get(p - 1)?])
+        };
+        let r = ((z >> 1) as i16) ^ -((z & 1) as i16);
+        codes[i] = match (order, i / f) {
+            (0, _) | (_, 0) => r,
+            (1, _) | (2, 1) => codes[i - f].wrapping_add(r),
+            _ => codes[i - f]
+                .wrapping_mul(2)
+                .wrapping_sub(codes[i - 2 * f])
+                .wrapping_add(r),
+        };
+    }
+    if entry["spatial"].as_bool()? {
+        for i in 0..n {
+            if i % f >= c {
+                codes[i] = codes[i].wrapping_add(codes[i - c]);
+            }
+        }
+    }
+    Some(
+        (0..n)
+            .map(|i| centre[(i % f) % c] + step[(i % f) % c] * f64::from(codes[i]))
+            .collect(),
+    )
 }
 
 /// The unit quaternion `(w, x, y, z)` of a rotation matrix `R` (row-major `r[i][j]`), by
@@ -338,39 +417,6 @@ mod tests {
         }
     }
 
-    /// Decodes as the page does: sum the differences, scale the codes.
-    fn decode(raw: &[u8], entry: &Value) -> Vec<f64> {
-        let n = entry["count"].as_u64().unwrap() as usize;
-        let f = entry["frame"].as_u64().unwrap() as usize;
-        let c = entry["components"].as_u64().unwrap() as usize;
-        let off = entry["offset"].as_u64().unwrap() as usize;
-        let centre: Vec<f64> = serde_json::from_value(entry["centre"].clone()).unwrap();
-        let step: Vec<f64> = serde_json::from_value(entry["step"].clone()).unwrap();
-        let order = entry["order"].as_u64().unwrap();
-        let mut codes = vec![0i16; n];
-        for i in 0..n {
-            let r = unzigzag(u16::from_le_bytes([raw[off + i], raw[off + n + i]]));
-            codes[i] = match (order, i / f) {
-                (0, _) | (_, 0) => r,
-                (1, _) | (2, 1) => codes[i - f].wrapping_add(r),
-                _ => codes[i - f]
-                    .wrapping_mul(2)
-                    .wrapping_sub(codes[i - 2 * f])
-                    .wrapping_add(r),
-            };
-        }
-        if entry["spatial"].as_bool().unwrap() {
-            for i in 0..n {
-                if i % f >= c {
-                    codes[i] = codes[i].wrapping_add(codes[i - c]);
-                }
-            }
-        }
-        (0..n)
-            .map(|i| centre[(i % f) % c] + step[(i % f) % c] * f64::from(codes[i]))
-            .collect()
-    }
-
     #[test]
     fn quantised_arrays_decode_to_half_a_step() {
         // smooth (order 2), jumpy (order 1 or 0) and random (order 0) arrays; two
@@ -403,11 +449,11 @@ mod tests {
             .collect();
         let mut orders = Vec::new();
         for values in [&smooth, &jumpy, &random] {
-            let q = Quantisation::fitting(values, 2);
+            let q = Quantisation::fitting(values, 2, 16);
             let mut blob = Blob::default();
             blob.u8("pad", &[1, 2, 3]);
             blob.quantised("v", values, 4, 2, &q);
-            let back = decode(&blob.raw, &blob.arrays[1]);
+            let back = decode_quantised(&blob.raw, &blob.arrays[1]).unwrap();
             for (i, (a, b)) in values.iter().zip(&back).enumerate() {
                 let tol = 0.5 * q.step[i % 2] * (1.0 + 1e-9);
                 assert!((a - b).abs() <= tol, "value {i}: {a} came back as {b}");

@@ -104,6 +104,9 @@ pub enum ViewError {
         /// Frames in the view.
         frames: usize,
     },
+    /// Text that is not a page written by `write_html`.
+    #[error("not a fastrod view page: {0}")]
+    Page(String),
     /// An option is out of range.
     #[error("{0}")]
     Option(String),

@@ -1,12 +1,18 @@
 //! The self-contained page: `assets/viewer.{html,css,js}` with the scene's data inside.
 
+use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::{Path, PathBuf};
+
+use base64::Engine;
 
 use fastrod_core::{StrainComponent, Vec3};
 use serde_json::{Value, json};
 
 use crate::ViewError;
-use crate::encode::{Blob, Quantisation, align_sign, quaternion};
+use crate::encode::{
+    Blob, DISPLAY_BITS, POSITION_BITS, Quantisation, align_sign, decode_quantised, quaternion,
+};
 use crate::scene::{LayerRole, Scene};
 use crate::style;
 
@@ -115,8 +121,9 @@ fn pack(scene: &Scene) -> (Value, crate::encode::Packed, f64) {
     let position_q = Quantisation::spanning(
         &[lo[0] - pad, lo[1] - pad, lo[2] - pad],
         &[hi[0] + pad, hi[1] + pad, hi[2] + pad],
+        POSITION_BITS,
     );
-    let unit_q = Quantisation::spanning(&[-1.0; 4], &[1.0; 4]);
+    let unit_q = Quantisation::spanning(&[-1.0; 4], &[1.0; 4], DISPLAY_BITS);
     let components = plotted_components(scene);
     let mut blob = Blob::default();
     blob.f32("time", scene.time());
@@ -165,7 +172,7 @@ fn pack(scene: &Scene) -> (Value, crate::encode::Packed, f64) {
                     .iter()
                     .flat_map(|s| (0..len).map(move |j| s.get(*c, j)))
                     .collect();
-                let sq = Quantisation::fitting(&values, 1);
+                let sq = Quantisation::fitting(&values, 1, DISPLAY_BITS);
                 strain_resolution[ci] = strain_resolution[ci].max(sq.resolution());
                 for v in values.iter().filter(|v| v.is_finite()) {
                     strain_range[ci].0 = strain_range[ci].0.min(*v);
@@ -364,6 +371,76 @@ pub fn write_html(scene: &Scene, path: &Path) -> Result<HtmlSummary, ViewError> 
     crate::write_atomically(path, page.as_bytes())?;
     summary.path = path.to_path_buf();
     Ok(summary)
+}
+
+/// The data of a page, decoded as the page decodes it (see [`read_page`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PageData {
+    /// The page's description of the scene: layers, arms, components, precision, and the
+    /// table of arrays.
+    pub meta: Value,
+    /// Every array by name: quantised ones as their values, `f32` ones widened, bytes as
+    /// numbers.
+    pub arrays: BTreeMap<String, Vec<f64>>,
+}
+
+/// The text between `<script … id="{id}">` and the next `</script>`.
+fn script_block<'a>(page: &'a str, id: &str) -> Result<&'a str, ViewError> {
+    let tag = format!("id=\"{id}\">");
+    let start = page
+        .find(&tag)
+        .ok_or_else(|| ViewError::Page(format!("no <script id=\"{id}\"> block")))?
+        + tag.len();
+    let end = page[start..]
+        .find("</script>")
+        .ok_or_else(|| ViewError::Page(format!("the block `{id}` does not end")))?;
+    Ok(&page[start..start + end])
+}
+
+/// Reads back the data of a page written by [`write_html`], as its script does (the same
+/// base64, inflate and prediction steps): for tests and for tools that check a page.
+///
+/// # Errors
+/// [`ViewError::Page`] naming what is missing or malformed.
+pub fn read_page(page: &str) -> Result<PageData, ViewError> {
+    let bad = |m: &str| ViewError::Page(m.to_string());
+    let meta: Value = serde_json::from_str(script_block(page, "fastrod-meta")?)
+        .map_err(|e| ViewError::Page(format!("the description is not JSON: {e}")))?;
+    let compressed = base64::engine::general_purpose::STANDARD
+        .decode(script_block(page, "fastrod-data")?.trim())
+        .map_err(|e| ViewError::Page(format!("the data is not base64: {e}")))?;
+    let mut raw = Vec::new();
+    flate2::read::ZlibDecoder::new(&compressed[..])
+        .read_to_end(&mut raw)
+        .map_err(|e| ViewError::Page(format!("the data does not inflate: {e}")))?;
+    let mut arrays = BTreeMap::new();
+    for a in meta["arrays"]
+        .as_array()
+        .ok_or_else(|| bad("no table of arrays"))?
+    {
+        let name = a["name"]
+            .as_str()
+            .ok_or_else(|| bad("an array without a name"))?;
+        let (n, off) = (
+            a["count"].as_u64().unwrap_or(0) as usize,
+            a["offset"].as_u64().unwrap_or(0) as usize,
+        );
+        let values = match a["type"].as_str() {
+            Some("f32") => raw.get(off..off + 4 * n).map(|b| {
+                b.chunks_exact(4)
+                    .map(|c| f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])))
+                    .collect()
+            }),
+            Some("u8") => raw
+                .get(off..off + n)
+                .map(|b| b.iter().map(|v| f64::from(*v)).collect()),
+            Some("v8") => decode_quantised(&raw, a),
+            _ => None,
+        }
+        .ok_or_else(|| ViewError::Page(format!("array `{name}` cannot be decoded")))?;
+        arrays.insert(name.to_string(), values);
+    }
+    Ok(PageData { meta, arrays })
 }
 
 #[cfg(test)]

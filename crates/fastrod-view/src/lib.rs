@@ -40,7 +40,7 @@ use std::io::Write;
 use std::path::Path;
 
 pub use error::ViewError;
-pub use html::{HtmlSummary, html_page, write_html};
+pub use html::{HtmlSummary, PageData, html_page, read_page, write_html};
 pub use scene::{
     ArmTrack, CentrelineError, FileKind, Layer, LayerRole, MarkerTrack, Scene, ViewInput,
 };

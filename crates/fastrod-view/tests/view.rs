@@ -3,14 +3,12 @@
 
 mod common;
 
-use std::io::Read;
-
-use base64::Engine;
 use common::{br2, changed_pixels, drawn_pixels, read_png, trajectory};
 use fastrod_core::Arm;
 use fastrod_io::npz::NpzOut;
 use fastrod_view::{
-    FileKind, LayerRole, Scene, SnapshotOptions, ViewError, html_page, write_html, write_snapshot,
+    FileKind, LayerRole, PageData, Scene, SnapshotOptions, ViewError, html_page, read_page,
+    write_html, write_snapshot,
 };
 use serde_json::Value;
 
@@ -23,78 +21,17 @@ fn scene(frames: usize, elements: usize) -> Scene {
     s
 }
 
-/// The text between `<script … id="{id}">` and `</script>`.
-fn block<'a>(page: &'a str, id: &str) -> &'a str {
-    let tag = format!("id=\"{id}\">");
-    let start = page.find(&tag).unwrap() + tag.len();
-    let end = start + page[start..].find("</script>").unwrap();
-    &page[start..end]
+/// The page's description and its arrays, decoded as `viewer.js` decodes them.
+fn decode(page: &str) -> (Value, PageData) {
+    let data = read_page(page).unwrap();
+    (data.meta.clone(), data)
 }
 
-/// The page's arrays, decoded as `viewer.js` decodes them.
-fn decode(page: &str) -> (Value, Vec<u8>) {
-    let meta: Value = serde_json::from_str(block(page, "fastrod-meta")).unwrap();
-    let compressed = base64::engine::general_purpose::STANDARD
-        .decode(block(page, "fastrod-data").trim())
-        .unwrap();
-    let mut raw = Vec::new();
-    flate2::read::ZlibDecoder::new(&compressed[..])
-        .read_to_end(&mut raw)
-        .unwrap();
-    (meta, raw)
-}
-
-fn array(meta: &Value, raw: &[u8], name: &str) -> Vec<f64> {
-    let a = meta["arrays"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|a| a["name"] == name)
-        .unwrap_or_else(|| panic!("no array {name}"));
-    let (n, off) = (
-        a["count"].as_u64().unwrap() as usize,
-        a["offset"].as_u64().unwrap() as usize,
-    );
-    match a["type"].as_str().unwrap() {
-        "f32" => (0..n)
-            .map(|i| {
-                f64::from(f32::from_le_bytes(
-                    raw[off + 4 * i..off + 4 * i + 4].try_into().unwrap(),
-                ))
-            })
-            .collect(),
-        "i16p" => {
-            let f = a["frame"].as_u64().unwrap() as usize;
-            let order = a["order"].as_u64().unwrap();
-            let c = a["components"].as_u64().unwrap() as usize;
-            let centre: Vec<f64> = serde_json::from_value(a["centre"].clone()).unwrap();
-            let step: Vec<f64> = serde_json::from_value(a["step"].clone()).unwrap();
-            let mut codes = vec![0i16; n];
-            for i in 0..n {
-                let z = u16::from_le_bytes([raw[off + i], raw[off + n + i]]);
-                let d = ((z >> 1) as i16) ^ -((z & 1) as i16);
-                codes[i] = match (order, i / f) {
-                    (0, _) | (_, 0) => d,
-                    (1, _) | (2, 1) => codes[i - f].wrapping_add(d),
-                    _ => codes[i - f]
-                        .wrapping_mul(2)
-                        .wrapping_sub(codes[i - 2 * f])
-                        .wrapping_add(d),
-                };
-            }
-            if a["spatial"].as_bool().unwrap() {
-                for i in 0..n {
-                    if i % f >= c {
-                        codes[i] = codes[i].wrapping_add(codes[i - c]);
-                    }
-                }
-            }
-            (0..n)
-                .map(|i| centre[(i % f) % c] + step[(i % f) % c] * f64::from(codes[i]))
-                .collect()
-        }
-        other => panic!("type {other}"),
-    }
+fn array(_meta: &Value, data: &PageData, name: &str) -> Vec<f64> {
+    data.arrays
+        .get(name)
+        .unwrap_or_else(|| panic!("no array {name}"))
+        .clone()
 }
 
 #[test]
@@ -108,7 +45,7 @@ fn the_page_carries_every_layer_within_its_stated_precision() {
         assert!(!page.contains(needle), "the page refers to `{needle}`");
     }
     let (meta, raw) = decode(&page);
-    assert_eq!(raw.len(), summary.raw_bytes);
+    assert!(summary.raw_bytes > summary.compressed_bytes);
     assert_eq!(meta["frames"], 40);
     let layers = meta["layers"].as_array().unwrap();
     let roles: Vec<&str> = layers.iter().map(|l| l["role"].as_str().unwrap()).collect();
@@ -134,7 +71,7 @@ fn the_page_carries_every_layer_within_its_stated_precision() {
                 .flat_map(|p| p.position.iter().flat_map(|v| v.0))
                 .collect();
             close(&x, &want, resolution * (1.0 + 1e-9), "positions");
-            // directors: the quaternions give back every frame to 1e-4
+            // directors: the 12-bit quaternions give back every frame to 1e-3
             let q = array(&meta, &raw, layers[i]["quaternion"].as_str().unwrap());
             let n = track.arm.elements();
             let sampled: Vec<usize> =
@@ -164,7 +101,7 @@ fn the_page_carries_every_layer_within_its_stated_precision() {
                         2.0 * (x * z - w * y),
                     ];
                     let gap = (fastrod_core::Vec3(d1) - r.column(0)).max_abs();
-                    assert!(gap < 2e-4, "d1 of element {k}, frame {t}");
+                    assert!(gap < 1e-3, "d1 of element {k}, frame {t}: off by {gap:e}");
                 }
             }
             // strains, per component, to their own step
@@ -177,7 +114,7 @@ fn the_page_carries_every_layer_within_its_stated_precision() {
                     .flat_map(|st| (0..n - 1).map(move |j| st.get(comp, j)))
                     .collect();
                 let span = want.iter().fold(0.0f64, |m, v| m.max(v.abs())) * 2.0;
-                close(&v, &want, span / 65534.0 + 1e-12, c);
+                close(&v, &want, span / 8188.0 + 1e-12, c);
             }
         }
         if let Some(m) = &l.markers {
@@ -229,10 +166,17 @@ fn a_long_trajectory_stays_a_few_megabytes() {
         summary.raw_bytes as f64 / 1e6,
         summary.compressed_bytes as f64 / 1e6
     );
-    // two arms of 101 nodes and 100 frames each, 3 strains, markers: ~24 MB of 16-bit codes
-    assert!(summary.raw_bytes > 20_000_000);
+    // two arms of 101 nodes, 33 frames and 3 × 99 strains each per frame, and markers:
+    // 14.7 million numbers
+    let values: u64 = read_page(&std::fs::read_to_string(&path).unwrap())
+        .unwrap()
+        .arrays
+        .values()
+        .map(|a| a.len() as u64)
+        .sum();
+    assert!(values > 14_000_000, "{values} numbers");
     assert!(
-        summary.bytes < 12_000_000,
+        summary.bytes < 7_000_000,
         "the page is {} bytes",
         summary.bytes
     );
@@ -424,16 +368,13 @@ fn occluded_markers_and_markers_alone_make_a_page() {
     assert_eq!(s.layers()[0].role, LayerRole::Markers);
     let (page, _) = html_page(&s).unwrap();
     let (meta, raw) = decode(&page);
-    let valid = meta["layers"][0]["markers"]["valid"].as_str().unwrap();
-    let a = meta["arrays"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|a| a["name"] == valid)
-        .unwrap();
-    let off = a["offset"].as_u64().unwrap() as usize;
-    let v = &raw[off..off + 90];
-    assert_eq!(v.iter().filter(|b| **b == 0).count(), 10);
+    let v = array(
+        &meta,
+        &raw,
+        meta["layers"][0]["markers"]["valid"].as_str().unwrap(),
+    );
+    assert_eq!(v.len(), 90);
+    assert_eq!(v.iter().filter(|b| **b == 0.0).count(), 10);
     // the seen markers are where they were, the occluded ones decode to finite values
     let x = array(
         &meta,

@@ -5,6 +5,8 @@
 //
 //   node check.mjs <page.html> <outdir>            the full check
 //   node check.mjs --measure <page.html> [runs]    open times only (prints JSON)
+//   node check.mjs --screenshot <page.html> <out.png> [frame] [WxH]
+//                                                  a picture of the page at a frame
 //
 // The browser: $FASTROD_CHROMIUM, else /usr/bin/chromium. No browser is downloaded.
 import { chromium } from "playwright-core";
@@ -14,7 +16,8 @@ import { pathToFileURL } from "node:url";
 
 const args = process.argv.slice(2);
 const measure = args[0] === "--measure";
-if (measure) args.shift();
+const screenshot = args[0] === "--screenshot";
+if (measure || screenshot) args.shift();
 const page_path = resolve(args[0]);
 const url = pathToFileURL(page_path).href;
 const executablePath = process.env.FASTROD_CHROMIUM || "/usr/bin/chromium";
@@ -56,7 +59,17 @@ const drawnSince = async (page, n) => {
 };
 
 try {
-  if (measure) {
+  if (screenshot) {
+    const [w, h] = (args[3] || "1280x760").split("x").map((v) => parseInt(v, 10));
+    const context = await browser.newContext({ viewport: { width: w, height: h } });
+    const { page, log, state } = await open(context);
+    if (state.error || log.errors.length) throw new Error(`the page failed: ${state.error || log.errors.join("; ")}`);
+    const frame = args[2] === undefined ? Math.floor((2 * state.frames) / 3) : parseInt(args[2], 10);
+    await page.evaluate((f) => fastrodView.setFrame(f), frame);
+    await waitDrawn(page, frame);
+    await page.screenshot({ path: resolve(args[1]) });
+    console.log(`${resolve(args[1])}: frame ${frame} of ${page_path}`);
+  } else if (measure) {
     const runs = parseInt(args[1] || "3", 10);
     const results = [];
     for (let i = 0; i < runs; i++) {
