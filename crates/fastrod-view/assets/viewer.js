@@ -851,6 +851,7 @@ void main() { gl_FragColor = v_color; }`;
       strainCharts.push(ch);
     }
     if (!strainCharts.length) box.textContent = "no arm in these files";
+    if (!layers.some((L) => L.n && L.truth)) $("strain-title").querySelector(".note").hidden = true;
     const sbox = $("series");
     const est = layers.filter((L) => L.error || L.ce);
     if (!est.length) {
@@ -858,6 +859,7 @@ void main() { gl_FragColor = v_color; }`;
       d.className = "empty";
       d.textContent = "errors over time appear when a reconstruction is shown (with its recording for the centreline error)";
       sbox.appendChild(d);
+      sbox.classList.add("none");
       return;
     }
     const times = A.time;

@@ -60,10 +60,10 @@ pub struct SnapshotOptions {
     pub frames: Option<Vec<usize>>,
     /// Image size in pixels. (default: `(1200, 900)`)
     pub size: (u32, u32),
-    /// Camera azimuth about the vertical axis, from the first horizontal axis [deg].
+    /// Camera azimuth about the vertical axis, from the first horizontal axis \[deg\].
     /// (default: `35`)
     pub azimuth: f64,
-    /// Camera elevation above the horizontal plane [deg]. (default: `20`)
+    /// Camera elevation above the horizontal plane \[deg\]. (default: `20`)
     pub elevation: f64,
     /// Draw the director frames of the measured markers. (default: `true`)
     pub marker_frames: bool,
@@ -343,52 +343,75 @@ fn draw<DB: DrawingBackend>(
     root.draw(&Text::new(scene.title.clone(), (20, 18), title_style))
         .map_err(e)?;
 
-    // grid lines and their labels in metres
+    // grid lines, labelled in metres along the far edges (every other line when there are
+    // many; not at the shared corner), and the axis names beyond the labels
     let grid = RGBColor(205, 205, 205);
     let label = ("sans-serif", 14).into_font().color(&RGBColor(90, 90, 90));
-    let count = |a: f64, b: f64| ((b - a) / step).round() as i64;
-    for i in 0..=count(a0, a1) {
-        let a = a0 + i as f64 * step;
-        let (p, q) = (
-            cam.pixel(world(a, b0, floor)),
-            cam.pixel(world(a, b1, floor)),
-        );
-        root.draw(&PathElement::new(
-            vec![ipt((p.0, p.1)), ipt((q.0, q.1))],
-            grid.stroke_width(1),
-        ))
-        .map_err(e)?;
+    let number = |v: f64| {
+        let s = format!("{v:.3}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" {
+            "0".to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    let (na, nb) = (
+        ((a1 - a0) / step).round() as i64,
+        ((b1 - b0) / step).round() as i64,
+    );
+    let every = if na.max(nb) > 8 { 2 } else { 1 };
+    let centre = cam.pixel(world(0.5 * (a0 + a1), 0.5 * (b0 + b1), floor));
+    let away = |q: (f64, f64, f64), by: f64| {
+        let (dx, dy) = (q.0 - centre.0, q.1 - centre.1);
+        let n = (dx * dx + dy * dy).sqrt().max(1e-9);
+        (q.0 + dx / n * by, q.1 + dy / n * by)
+    };
+    let centred = |size: u32| {
+        ("sans-serif", size)
+            .into_font()
+            .color(&RGBColor(90, 90, 90))
+            .pos(Pos::new(HPos::Center, VPos::Center))
+    };
+    for (lines, first, other, along_a) in [(na, a0, (b0, b1), true), (nb, b0, (a0, a1), false)] {
+        for i in 0..=lines {
+            let v = first + i as f64 * step;
+            let (p, q) = if along_a {
+                (
+                    cam.pixel(world(v, other.0, floor)),
+                    cam.pixel(world(v, other.1, floor)),
+                )
+            } else {
+                (
+                    cam.pixel(world(other.0, v, floor)),
+                    cam.pixel(world(other.1, v, floor)),
+                )
+            };
+            root.draw(&PathElement::new(
+                vec![ipt((p.0, p.1)), ipt((q.0, q.1))],
+                grid.stroke_width(1),
+            ))
+            .map_err(e)?;
+            if i % every == 0 && i < lines {
+                root.draw(&Text::new(number(v), ipt(away(q, 16.0)), centred(13)))
+                    .map_err(e)?;
+            }
+        }
+        let mid = 0.5 * (first + first + lines as f64 * step);
+        let edge = if along_a {
+            cam.pixel(world(mid, other.1, floor))
+        } else {
+            cam.pixel(world(other.1, mid, floor))
+        };
+        let name = ["x", "y", "z"][if along_a { h1 } else { h2 }];
         root.draw(&Text::new(
-            format!("{:.3}", a)
-                .trim_end_matches('0')
-                .trim_end_matches('.')
-                .to_string(),
-            ipt((q.0 + 4.0, q.1)),
-            label.clone(),
+            format!("{name} [m]"),
+            ipt(away(edge, 46.0)),
+            centred(15),
         ))
         .map_err(e)?;
     }
-    for i in 0..=count(b0, b1) {
-        let b = b0 + i as f64 * step;
-        let (p, q) = (
-            cam.pixel(world(a0, b, floor)),
-            cam.pixel(world(a1, b, floor)),
-        );
-        root.draw(&PathElement::new(
-            vec![ipt((p.0, p.1)), ipt((q.0, q.1))],
-            grid.stroke_width(1),
-        ))
-        .map_err(e)?;
-        root.draw(&Text::new(
-            format!("{:.3}", b)
-                .trim_end_matches('0')
-                .trim_end_matches('.')
-                .to_string(),
-            ipt((q.0 + 4.0, q.1)),
-            label.clone(),
-        ))
-        .map_err(e)?;
-    }
+    let _ = label;
     let axis_names = ["x", "y", "z"];
     let floor_label = format!(
         "floor {} = {}; grid {}",
@@ -524,7 +547,7 @@ fn draw<DB: DrawingBackend>(
     for (at, text, color) in &tip_labels {
         root.draw(&Text::new(
             text.clone(),
-            ipt((at.0 + 10.0, at.1 + 6.0)),
+            ipt((at.0 + 14.0, at.1 + 10.0)),
             ("sans-serif", 15)
                 .into_font()
                 .color(&rgb(color.darker(0.2))),
