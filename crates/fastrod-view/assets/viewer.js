@@ -179,8 +179,10 @@
   // ---------------------------------------------------------------- scene
   let A; // decoded arrays
   const T = meta.frames;
-  const vAxis = meta.vertical, h1 = (vAxis + 1) % 3, h2 = (vAxis + 2) % 3;
-  const up = V.axis(vAxis);
+  // the vertical axis (the floor is below along it); h1, h2 = the next two keep the frame
+  // right-handed. Changed with the page's "up" choice (setUp).
+  let vAxis = meta.vertical, h1 = (vAxis + 1) % 3, h2 = (vAxis + 2) % 3;
+  let up = V.axis(vAxis);
   const length = meta.length;
   const layers = [];
   const opt = { tube: true, frames: false, markers: true, grid: true, ortho: false };
@@ -542,16 +544,19 @@ void main() { gl_FragColor = v_color; }`;
   }
 
   // ---------------------------------------------------------------- the grid (a floor)
-  const gridStep = niceStep(Math.max(hi[h1] - lo[h1], hi[h2] - lo[h2], 0.3 * length) / 6);
-  const grid = (() => {
+  let gridStep, grid;
+  function setUp(axis) {
+    vAxis = axis; h1 = (axis + 1) % 3; h2 = (axis + 2) % 3; up = V.axis(axis);
+    gridStep = niceStep(Math.max(hi[h1] - lo[h1], hi[h2] - lo[h2], 0.3 * length) / 6);
     const pad = 0.08 * length;
     const snap = (x, upw) => (upw ? Math.ceil(x / gridStep) : Math.floor(x / gridStep)) * gridStep;
-    return {
+    grid = {
       a0: snap(lo[h1] - pad, false), a1: snap(hi[h1] + pad, true),
       b0: snap(lo[h2] - pad, false), b1: snap(hi[h2] + pad, true),
       floor: lo[vAxis] - 0.04 * length,
     };
-  })();
+  }
+  setUp(vAxis);
   function world(a, b, c) { const p = [0, 0, 0]; p[h1] = a; p[h2] = b; p[vAxis] = c; return p; }
 
   // ---------------------------------------------------------------- drawing the 3-D view
@@ -775,8 +780,8 @@ void main() { gl_FragColor = v_color; }`;
       ctx.textBaseline = "top";
       const [x0, x1] = this.xr;
       const xs = niceStep((x1 - x0) / Math.max(2, Math.floor((w - l - r) / 70)));
-      for (let v = Math.ceil(x0 / xs) * xs; v <= x1 + 1e-12; v += xs) {
-        const px = this.x(v);
+      for (let k = Math.ceil(x0 / xs - 1e-9); k * xs <= x1 + 1e-9 * xs; k++) {
+        const v = k * xs, px = this.x(v);
         ctx.beginPath(); ctx.moveTo(px, t); ctx.lineTo(px, h - b); ctx.stroke();
         ctx.fillText(fmt(parseFloat(v.toPrecision(6))), px, h - b + 3);
       }
@@ -798,8 +803,8 @@ void main() { gl_FragColor = v_color; }`;
         }
       } else {
         const ys = niceStep((y1 - y0) / Math.max(2, Math.floor((h - t - b) / 28)));
-        for (let v = Math.ceil(y0 / ys) * ys; v <= y1 + 1e-12; v += ys) {
-          const py = this.y(v);
+        for (let k = Math.ceil(y0 / ys - 1e-9); k * ys <= y1 + 1e-9 * ys; k++) {
+          const v = k * ys, py = this.y(v);
           ctx.strokeStyle = Math.abs(v) < ys * 1e-6 ? "#bbb" : "#e6e6e6";
           ctx.beginPath(); ctx.moveTo(l, py); ctx.lineTo(w - r, py); ctx.stroke();
           ctx.fillText(fmt(parseFloat(v.toPrecision(6))), l - 4, py);
@@ -821,16 +826,26 @@ void main() { gl_FragColor = v_color; }`;
       ctx.lineWidth = width;
       ctx.setLineDash(dash || []);
       ctx.beginPath();
-      let pen = false;
+      let run = 0;
+      const dots = [];
       for (let i = 0; i < xs.length; i++) {
         const v = ys[i];
-        if (!Number.isFinite(v) || (this.opts.log && v <= 0)) { pen = false; continue; }
+        const ok = Number.isFinite(v) && !(this.opts.log && v <= 0);
+        if (!ok) { if (run === 1) dots.push(i - 1); run = 0; continue; }
         const px = this.x(xs[i]), py = this.y(v);
-        if (pen) ctx.lineTo(px, py); else ctx.moveTo(px, py);
-        pen = true;
+        if (run > 0) ctx.lineTo(px, py); else ctx.moveTo(px, py);
+        run++;
       }
+      if (run === 1) dots.push(xs.length - 1);
       ctx.stroke();
       ctx.setLineDash([]);
+      // a point without neighbours (one frame, or between gaps) as a dot
+      ctx.fillStyle = color;
+      for (const i of dots) {
+        ctx.beginPath();
+        ctx.arc(this.x(xs[i]), this.y(ys[i]), width + 1.5, 0, 2 * Math.PI);
+        ctx.fill();
+      }
     }
   }
 
@@ -1015,6 +1030,9 @@ void main() { gl_FragColor = v_color; }`;
       box.checked = opt[k];
       box.addEventListener("change", () => { opt[k] = box.checked; requestRender(); });
     }
+    const upSel = $("opt-up");
+    upSel.value = "xyz"[vAxis];
+    upSel.addEventListener("change", () => { setUp("xyz".indexOf(upSel.value)); resetCamera(); });
     $("view-reset").addEventListener("click", () => resetCamera());
     $("view-front").addEventListener("click", () => resetCamera(0, 0));
     $("view-side").addEventListener("click", () => resetCamera(Math.PI / 2, 0));

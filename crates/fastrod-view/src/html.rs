@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use base64::Engine;
 
-use fastrod_core::{StrainComponent, Vec3};
+use fastrod_core::StrainComponent;
 use serde_json::{Value, json};
 
 use crate::ViewError;
@@ -71,17 +71,6 @@ pub(crate) fn plotted_components(scene: &Scene) -> Vec<StrainComponent> {
 pub(crate) fn component_label(c: StrainComponent) -> (&'static str, &'static str) {
     let label = ["κ1", "κ2", "κ3", "ν1", "ν2", "ν3"][c.index()];
     (label, if c.is_curvature() { "1/m" } else { "–" })
-}
-
-/// The axis (0, 1, 2) drawn upwards: the one the first arm's base tangent `d3` is most
-/// along (an arm hanging along −z or standing along +z gets z up).
-pub(crate) fn vertical_axis(scene: &Scene) -> usize {
-    let d3 = scene
-        .first_arm()
-        .map_or(Vec3::Z, |a| a.base().lab_from_material.column(2));
-    (0..3)
-        .max_by(|&a, &b| d3[a].abs().total_cmp(&d3[b].abs()))
-        .unwrap_or(2)
 }
 
 /// Fills `{{NAME}}` placeholders of `template` in one left-to-right pass (inserted text is
@@ -252,7 +241,7 @@ fn pack(scene: &Scene) -> (Value, crate::encode::Packed, f64) {
         layers.push(entry);
     }
     let packed = blob.finish();
-    let vertical = vertical_axis(scene);
+    let vertical = scene.up_axis();
     let comps: Vec<Value> = components
         .iter()
         .enumerate()

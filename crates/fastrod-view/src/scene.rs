@@ -207,6 +207,7 @@ pub struct Scene {
     time: Vec<f64>,
     layers: Vec<Layer>,
     default_arm: Option<Arm>,
+    up: Option<usize>,
 }
 
 /// Two frame times are the same when within this much of each other (relative to 1 s).
@@ -235,6 +236,22 @@ impl Scene {
             title: title.into(),
             ..Scene::default()
         }
+    }
+
+    /// The axis drawn upwards (0, 1, 2 for x, y, z; the floor grid lies across it, below
+    /// everything). (default: z)
+    ///
+    /// # Panics
+    /// If `axis > 2`.
+    pub fn set_up_axis(&mut self, axis: usize) {
+        assert!(axis < 3, "an axis is 0, 1 or 2");
+        self.up = Some(axis);
+    }
+
+    /// The axis drawn upwards (see [`set_up_axis`](Self::set_up_axis)).
+    #[must_use]
+    pub fn up_axis(&self) -> usize {
+        self.up.unwrap_or(2)
     }
 
     /// The arm of a recording that embeds none (for its ground truth).

@@ -16,7 +16,6 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::ViewError;
-use crate::html::vertical_axis;
 use crate::scene::{LayerRole, Scene};
 use crate::style::{Rgb, is_truth_like, layer_color};
 
@@ -60,7 +59,8 @@ pub struct SnapshotOptions {
     pub frames: Option<Vec<usize>>,
     /// Image size in pixels. (default: `(1200, 900)`)
     pub size: (u32, u32),
-    /// Camera azimuth about the vertical axis, from the first horizontal axis \[deg\].
+    /// Camera azimuth about the vertical axis ([`Scene::up_axis`]), from the first horizontal
+    /// axis after it \[deg\].
     /// (default: `35`)
     pub azimuth: f64,
     /// Camera elevation above the horizontal plane \[deg\]. (default: `20`)
@@ -293,7 +293,7 @@ fn draw<DB: DrawingBackend>(
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let (w, h) = (f64::from(opts.size.0), f64::from(opts.size.1));
     root.fill(&WHITE).map_err(e)?;
-    let v = vertical_axis(scene);
+    let v = scene.up_axis();
     let length = scene.length_scale();
     let (lo, hi) = scene.bounding_box();
     let (lo, hi) = (

@@ -220,3 +220,51 @@ fn a_long_trajectory_opens_in_a_real_browser() {
         );
     }
 }
+
+/// Pages of other shapes open without errors and draw something: the octopus arm (six strains,
+/// tapered), markers alone (no arm), a single frame, and y drawn up.
+#[test]
+fn other_pages_open_cleanly() {
+    let Some(chromium) = browser_or_skip("other_pages_open_cleanly") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let keep = std::env::var_os("FASTROD_KEEP_PLOT").map(PathBuf::from);
+    let dir = keep.as_deref().unwrap_or(tmp.path());
+    let octopus = fastrod_core::Arm::preset("octopus").unwrap();
+    let (ds, _, est) = trajectory(&octopus, 40, 30.0, 0.5);
+    let mut a = Scene::new("octopus");
+    a.add_dataset("ds.npz", ds).unwrap();
+    a.add_reconstruction("est.npz", est).unwrap();
+    let (_, mut rec, _) = trajectory(&br2(30), 20, 30.0, 0.0);
+    rec.truth = None;
+    rec.arm = None;
+    let mut b = Scene::new("markers alone");
+    b.add_recording("rec.npz", rec).unwrap();
+    let (_, rec, est) = trajectory(&br2(30), 1, 30.0, 0.3);
+    let mut c = Scene::new("one frame");
+    c.add_recording("rec.npz", rec).unwrap();
+    c.add_reconstruction("est.npz", est).unwrap();
+    c.set_up_axis(1);
+    for (name, scene) in [("octopus", a), ("markers", b), ("single", c)] {
+        let page = dir.join(format!("{name}.html"));
+        write_html(&scene, &page).unwrap();
+        let png = dir.join(format!("{name}.png"));
+        // the driver fails on a console error or an error the page reports
+        run_driver(
+            &chromium,
+            &[
+                "--screenshot",
+                page.to_str().unwrap(),
+                png.to_str().unwrap(),
+                "0",
+            ],
+        );
+        let (_, _, rgba) = read_png(&png);
+        let (drawn, colours) = drawn_pixels(&rgba, 12);
+        assert!(
+            drawn > rgba.len() / 4 / 50 && colours > 50,
+            "{name}: {drawn} pixels in {colours} colours"
+        );
+    }
+}

@@ -36,6 +36,10 @@ pub struct Args {
     /// axis from the first horizontal one).
     #[arg(long, default_value = "35,20", allow_hyphen_values = true)]
     camera: String,
+    /// The axis drawn upwards, in the page (where it can be changed) and the snapshots: the
+    /// floor grid lies across it.
+    #[arg(long, default_value = "z", value_parser = ["x", "y", "z"])]
+    up: String,
     /// Size of the snapshots in pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "1200x900")]
     size: String,
@@ -97,6 +101,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .join(" + ")
     });
     let mut scene = Scene::new(title);
+    scene.set_up_axis(match args.up.as_str() {
+        "x" => 0,
+        "y" => 1,
+        _ => 2,
+    });
     // a recording without its arm is drawn on --arm, else on the first arm of the others
     scene.set_default_arm(arm.or_else(|| inputs.iter().find_map(|(_, i)| i.arm().cloned())));
     for (path, input) in inputs {
