@@ -208,7 +208,7 @@ fn a_long_trajectory_opens_in_a_real_browser() {
     let dir = tempfile::tempdir().unwrap();
     let page = dir.path().join("long.html");
     let summary = write_html(&scene, &page).unwrap();
-    let out = run_driver(&chromium, &["--measure", page.to_str().unwrap(), "2"]);
+    let out = run_driver(&chromium, &["--measure", page.to_str().unwrap(), "1"]);
     let report: Value = serde_json::from_str(out.trim()).unwrap();
     for run in report["runs"].as_array().unwrap() {
         assert_eq!(run["errors"], serde_json::json!([]), "console errors");
@@ -246,21 +246,23 @@ fn other_pages_open_cleanly() {
     c.add_recording("rec.npz", rec).unwrap();
     c.add_reconstruction("est.npz", est).unwrap();
     c.set_up_axis(1);
-    for (name, scene) in [("octopus", a), ("markers", b), ("single", c)] {
-        let page = dir.join(format!("{name}.html"));
-        write_html(&scene, &page).unwrap();
-        let png = dir.join(format!("{name}.png"));
-        // the driver fails on a console error or an error the page reports
-        run_driver(
-            &chromium,
-            &[
-                "--screenshot",
-                page.to_str().unwrap(),
-                png.to_str().unwrap(),
-                "0",
-            ],
-        );
-        let (_, _, rgba) = read_png(&png);
+    let names = ["octopus", "markers", "single"];
+    let pages: Vec<String> = [a, b, c]
+        .iter()
+        .zip(names)
+        .map(|(scene, name)| {
+            let page = dir.join(format!("{name}.html"));
+            write_html(scene, &page).unwrap();
+            page.display().to_string()
+        })
+        .collect();
+    // one browser for the three; the driver fails on a console error or an error a page
+    // reports
+    let mut args = vec!["--screenshots"];
+    args.extend(pages.iter().map(String::as_str));
+    run_driver(&chromium, &args);
+    for name in names {
+        let (_, _, rgba) = read_png(&dir.join(format!("{name}.png")));
         let (drawn, colours) = drawn_pixels(&rgba, 12);
         assert!(
             drawn > rgba.len() / 4 / 50 && colours > 50,

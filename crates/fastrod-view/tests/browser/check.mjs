@@ -7,6 +7,8 @@
 //   node check.mjs --measure <page.html> [runs]    open times only (prints JSON)
 //   node check.mjs --screenshot <page.html> <out.png> [frame] [WxH]
 //                                                  a picture of the page at a frame
+//   node check.mjs --screenshots <page.html>...    each page at its first frame, as
+//                                                  <page>.png; fails on any error
 //
 // The browser: $FASTROD_CHROMIUM, else /usr/bin/chromium. No browser is downloaded.
 import { chromium } from "playwright-core";
@@ -17,9 +19,10 @@ import { pathToFileURL } from "node:url";
 const args = process.argv.slice(2);
 const measure = args[0] === "--measure";
 const screenshot = args[0] === "--screenshot";
-if (measure || screenshot) args.shift();
-const page_path = resolve(args[0]);
-const url = pathToFileURL(page_path).href;
+const screenshots = args[0] === "--screenshots";
+if (measure || screenshot || screenshots) args.shift();
+let page_path = resolve(args[0]);
+let url = pathToFileURL(page_path).href;
 const executablePath = process.env.FASTROD_CHROMIUM || "/usr/bin/chromium";
 
 // the flags that work on a closed-network, GPU-less machine (as root: no sandbox)
@@ -40,10 +43,20 @@ async function open(context) {
     if (m.type() === "error") log.errors.push(m.text());
     else if (m.type() === "warning") log.warnings.push(m.text());
   });
-  page.on("pageerror", (e) => log.errors.push("uncaught: " + e.message));
+  let crashed;
+  const crash = new Promise((_, reject) => { crashed = reject; });
+  crash.catch(() => {}); // later errors are in log.errors
+  page.on("pageerror", (e) => {
+    log.errors.push("uncaught: " + e.message);
+    crashed(new Error("the page threw: " + e.message));
+  });
   const started = Date.now();
   await page.goto(url, { waitUntil: "load", timeout: 60000 });
-  await page.waitForFunction(() => window.fastrodView && (window.fastrodView.ready || window.fastrodView.error), null, { timeout: 60000 });
+  // ready, or an error the page shows, or an uncaught exception (then fail at once)
+  await Promise.race([
+    page.waitForFunction(() => window.fastrodView && (window.fastrodView.ready || window.fastrodView.error), null, { timeout: 60000 }),
+    crash,
+  ]);
   const wall = Date.now() - started;
   const state = await page.evaluate(() => ({ openMs: fastrodView.openMs, timings: fastrodView.timings, error: fastrodView.error, frames: fastrodView.frames, layers: fastrodView.layers }));
   return { page, log, wall, state };
@@ -59,7 +72,19 @@ const drawnSince = async (page, n) => {
 };
 
 try {
-  if (screenshot) {
+  if (screenshots) {
+    for (const p of args) {
+      page_path = resolve(p);
+      url = pathToFileURL(page_path).href;
+      const context = await browser.newContext({ viewport: { width: 1280, height: 760 } });
+      const { page, log, state } = await open(context);
+      if (state.error || log.errors.length) throw new Error(`${p}: ${state.error || log.errors.join("; ")}`);
+      await waitDrawn(page, 0);
+      await page.screenshot({ path: page_path.replace(/\.html$/, "") + ".png" });
+      await context.close();
+      console.log(`${p}: ok`);
+    }
+  } else if (screenshot) {
     const [w, h] = (args[3] || "1280x760").split("x").map((v) => parseInt(v, 10));
     const context = await browser.newContext({ viewport: { width: w, height: h } });
     const { page, log, state } = await open(context);
