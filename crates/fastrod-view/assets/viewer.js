@@ -962,8 +962,14 @@ void main() { gl_FragColor = v_color; }`;
       ctx.font = "10px system-ui, sans-serif";
       ctx.textAlign = "right";
       ctx.textBaseline = "top";
-      const vals = ch.series.filter((s) => s.L.visible && !s.dash).map((s) => fmt(s.ys[current]));
-      ctx.fillText(vals.join(" · "), ch.w - ch.m.r - 2, ch.m.t + 2);
+      // the values at the cursor, each in its layer's colour, right to left
+      let x = ch.w - ch.m.r - 3;
+      for (const s of ch.series.filter((s) => s.L.visible && !s.dash).reverse()) {
+        const text = fmt(s.ys[current]);
+        ctx.fillStyle = css(darker(s.L.color, 0.2));
+        ctx.fillText(text, x, ch.m.t + 2);
+        x -= ctx.measureText(text).width + 8;
+      }
     }
   }
 
