@@ -302,31 +302,12 @@ fn draw<DB: DrawingBackend>(
     );
     let mut cam = Camera::new(v, opts.azimuth, opts.elevation);
 
-    // the floor: a grid at the bottom of the box, in whole steps
-    let (h1, h2) = ((v + 1) % 3, (v + 2) % 3);
-    let step = nice_step((hi[h1] - lo[h1]).max(hi[h2] - lo[h2]) / 6.0);
-    let snap = |x: f64, up: bool| {
-        if up {
-            (x / step).ceil() * step
-        } else {
-            (x / step).floor() * step
-        }
-    };
-    let (a0, a1) = (snap(lo[h1], false), snap(hi[h1], true));
-    let (b0, b1) = (snap(lo[h2], false), snap(hi[h2], true));
-    let floor = lo[v];
-    let world = |a: f64, b: f64, c: f64| {
-        let mut p = Vec3::ZERO;
-        p[h1] = a;
-        p[h2] = b;
-        p[v] = c;
-        p
-    };
+    let floor = Floor::new(v, lo, hi);
     let mut corners = vec![
-        world(a0, b0, floor),
-        world(a1, b1, floor),
-        world(a0, b1, floor),
-        world(a1, b0, floor),
+        floor.world(floor.a0, floor.b0, floor.floor),
+        floor.world(floor.a1, floor.b1, floor.floor),
+        floor.world(floor.a0, floor.b1, floor.floor),
+        floor.world(floor.a1, floor.b0, floor.floor),
     ];
     for x in [lo[0], hi[0]] {
         for y in [lo[1], hi[1]] {
@@ -342,11 +323,85 @@ fn draw<DB: DrawingBackend>(
     let title_style = ("sans-serif", 26).into_font().color(&BLACK);
     root.draw(&Text::new(scene.title.clone(), (20, 18), title_style))
         .map_err(e)?;
+    draw_floor(root, &cam, &floor)?;
+    draw_base_axes(root, &cam, length)?;
+    draw_arms(root, &cam, scene, frames, opts)?;
+    draw_legend(root, &cam, scene, frames, opts, &floor)
+}
 
+/// The floor grid: across the vertical axis `v` (with `h1 = v+1`, `h2 = v+2` mod 3), at the
+/// bottom of the box, in whole steps.
+#[derive(Clone, Copy)]
+struct Floor {
+    v: usize,
+    h1: usize,
+    h2: usize,
+    step: f64,
+    a0: f64,
+    a1: f64,
+    b0: f64,
+    b1: f64,
+    floor: f64,
+}
+
+impl Floor {
+    fn new(v: usize, lo: Vec3, hi: Vec3) -> Floor {
+        let (h1, h2) = ((v + 1) % 3, (v + 2) % 3);
+        let step = nice_step((hi[h1] - lo[h1]).max(hi[h2] - lo[h2]) / 6.0);
+        let down = |x: f64| (x / step).floor() * step;
+        let up = |x: f64| (x / step).ceil() * step;
+        Floor {
+            v,
+            h1,
+            h2,
+            step,
+            a0: down(lo[h1]),
+            a1: up(hi[h1]),
+            b0: down(lo[h2]),
+            b1: up(hi[h2]),
+            floor: lo[v],
+        }
+    }
+
+    /// The point at `a` along `h1`, `b` along `h2`, `c` along `v`.
+    fn world(&self, a: f64, b: f64, c: f64) -> Vec3 {
+        let mut p = Vec3::ZERO;
+        p[self.h1] = a;
+        p[self.h2] = b;
+        p[self.v] = c;
+        p
+    }
+}
+
+const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
+const AXIS_COLORS: [RGBColor; 3] = [
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(31, 119, 180),
+];
+
+/// The floor grid of `f`, labelled in metres, with the axis names.
+fn draw_floor<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    cam: &Camera,
+    f: &Floor,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let Floor {
+        step,
+        a0,
+        a1,
+        b0,
+        b1,
+        floor,
+        h1,
+        h2,
+        ..
+    } = *f;
+    let world = |a, b, c| f.world(a, b, c);
     // grid lines, labelled in metres along the far edges (every other line when there are
     // many; not at the shared corner), and the axis names beyond the labels
     let grid = RGBColor(205, 205, 205);
-    let label = ("sans-serif", 14).into_font().color(&RGBColor(90, 90, 90));
     let number = |v: f64| {
         let s = format!("{v:.3}");
         let s = s.trim_end_matches('0').trim_end_matches('.');
@@ -411,22 +466,19 @@ fn draw<DB: DrawingBackend>(
         ))
         .map_err(e)?;
     }
-    let _ = label;
-    let axis_names = ["x", "y", "z"];
-    let floor_label = format!(
-        "floor {} = {}; grid {}",
-        axis_names[v],
-        metres(floor),
-        metres(step)
-    );
 
+    Ok(())
+}
+
+/// The axes of the reference frame at its origin, `length` long.
+fn draw_base_axes<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    cam: &Camera,
+    length: f64,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     // base axes of the reference frame
     let axis_len = nice_step(0.25 * length);
-    let axis_colors = [
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-        RGBColor(31, 119, 180),
-    ];
     let o = cam.pixel(Vec3::ZERO);
     for a in 0..3 {
         let mut tip = Vec3::ZERO;
@@ -434,17 +486,31 @@ fn draw<DB: DrawingBackend>(
         let p = cam.pixel(tip);
         root.draw(&PathElement::new(
             vec![ipt((o.0, o.1)), ipt((p.0, p.1))],
-            axis_colors[a].stroke_width(3),
+            AXIS_COLORS[a].stroke_width(3),
         ))
         .map_err(e)?;
         root.draw(&Text::new(
-            axis_names[a].to_string(),
+            AXIS_NAMES[a].to_string(),
             ipt((p.0 + 4.0, p.1 - 8.0)),
-            ("sans-serif", 18).into_font().color(&axis_colors[a]),
+            ("sans-serif", 18).into_font().color(&AXIS_COLORS[a]),
         ))
         .map_err(e)?;
     }
 
+    Ok(())
+}
+
+/// The arms and markers of `frames`, with the ground truth dashed on top and the instants
+/// labelled at the tips.
+fn draw_arms<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    cam: &Camera,
+    scene: &Scene,
+    frames: &[usize],
+    opts: &SnapshotOptions,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let length = scene.length_scale();
     // the arms, far to near (an arm rarely hides itself, so each is drawn whole), then
     // the markers on top: they sit on the centreline, inside the tube
     let mut arms: Vec<(f64, ArmDrawing)> = Vec::new();
@@ -523,7 +589,7 @@ fn draw<DB: DrawingBackend>(
             for (c, q) in fr.iter().enumerate() {
                 root.draw(&PathElement::new(
                     vec![ipt(m.at), ipt(*q)],
-                    axis_colors[c].stroke_width(2),
+                    AXIS_COLORS[c].stroke_width(2),
                 ))
                 .map_err(e)?;
             }
@@ -555,6 +621,26 @@ fn draw<DB: DrawingBackend>(
         .map_err(e)?;
     }
 
+    Ok(())
+}
+
+/// The legend, the scale bar and a note of the projection, the floor and the frames.
+fn draw_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    cam: &Camera,
+    scene: &Scene,
+    frames: &[usize],
+    opts: &SnapshotOptions,
+    f: &Floor,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let length = scene.length_scale();
+    let floor_label = format!(
+        "floor {} = {}; grid {}",
+        AXIS_NAMES[f.v],
+        metres(f.floor),
+        metres(f.step)
+    );
     // legend, scale bar, floor note
     let mut y = 52;
     for (li, layer) in scene.layers().iter().enumerate() {
