@@ -58,7 +58,9 @@ fn browser_or_skip(test: &str) -> Option<PathBuf> {
             panic!("{test}: FASTROD_REQUIRE_BROWSER is set but {why}")
         }
         Err(why) => {
-            eprintln!("skipped {test}: {why}");
+            // straight to the terminal: the harness hides what a passing test prints
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), "skipped {test}: {why}");
             None
         }
     }
