@@ -198,5 +198,11 @@ fn view_refuses_bad_input_clearly() {
         ".png or .svg",
     );
     fails(&["view", &p(d, "nothing.npz")], "nothing.npz");
+    // an output that would replace an input
+    fails(
+        &["view", &p(d, "est.npz"), "--out", &p(d, "est.npz")],
+        "est.npz",
+    );
+    assert!(fastrod_io::Reconstruction::read_npz(&d.join("est.npz")).is_ok());
     assert!(!d.join("x.png").exists());
 }

@@ -110,14 +110,6 @@ pub enum ViewError {
     /// An option is out of range.
     #[error("{0}")]
     Option(String),
-    /// The output could not be written.
-    #[error("cannot write `{path}`: {source}")]
-    Write {
-        /// The file.
-        path: String,
-        /// The error of the file system.
-        source: std::io::Error,
-    },
     /// A snapshot could not be drawn.
     #[error("cannot draw `{path}`: {message}")]
     Draw {

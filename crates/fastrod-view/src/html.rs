@@ -354,7 +354,8 @@ pub fn html_page(scene: &Scene) -> Result<(String, HtmlSummary), ViewError> {
 /// that a reader never sees half a page).
 ///
 /// # Errors
-/// [`ViewError::NoLayers`] for an empty scene, [`ViewError::Write`].
+/// [`ViewError::NoLayers`] for an empty scene, [`ViewError::Io`] when the file cannot be
+/// written.
 pub fn write_html(scene: &Scene, path: &Path) -> Result<HtmlSummary, ViewError> {
     let (page, mut summary) = html_page(scene)?;
     crate::write_atomically(path, page.as_bytes())?;

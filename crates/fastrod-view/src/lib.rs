@@ -36,7 +36,6 @@ mod scene;
 mod snapshot;
 pub mod style;
 
-use std::io::Write;
 use std::path::Path;
 
 pub use error::ViewError;
@@ -66,26 +65,8 @@ pub fn write_reconstruction_view(
     write_html(&scene, path)
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder, renamed over
-/// `path` when complete.
+/// Writes `bytes` to `path` atomically (`fastrod_io::atomic`): the file appears whole or not
+/// at all.
 pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ViewError> {
-    let err = |source| ViewError::Write {
-        path: path.display().to_string(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let name = path
-        .file_name()
-        .map_or_else(|| "view".into(), |n| n.to_string_lossy().into_owned());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
-        .and_then(|()| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(err)
+    fastrod_io::atomic::write_bytes(path, bytes).map_err(ViewError::from)
 }

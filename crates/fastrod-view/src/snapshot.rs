@@ -249,38 +249,39 @@ pub fn write_snapshot(
         path: path.display().to_string(),
         message: e,
     };
-    // draw beside the target and rename, so that a reader never sees half a figure
-    let tmp = path.with_file_name(format!(
-        ".{}.{}.tmp.{}",
-        path.file_name()
-            .map_or_else(|| "snapshot".into(), |n| n.to_string_lossy().into_owned()),
-        std::process::id(),
-        if format == SnapshotFormat::Png {
-            "png"
-        } else {
-            "svg"
-        }
-    ));
-    let result = match format {
+    // drawn in memory, then written atomically (fastrod_io::atomic)
+    let (w, h) = opts.size;
+    match format {
         SnapshotFormat::Png => {
-            let root = BitMapBackend::new(&tmp, opts.size).into_drawing_area();
-            draw(scene, &frames, opts, &root)
-                .and_then(|()| root.present().map_err(|e| e.to_string()))
+            let mut rgb = vec![0u8; w as usize * h as usize * 3];
+            {
+                let root = BitMapBackend::with_buffer(&mut rgb, opts.size).into_drawing_area();
+                draw(scene, &frames, opts, &root)
+                    .and_then(|()| root.present().map_err(|e| e.to_string()))
+                    .map_err(err)?;
+            }
+            fastrod_io::atomic::write_atomic(path, |f| {
+                let mut encoder = png::Encoder::new(f, w, h);
+                encoder.set_color(png::ColorType::Rgb);
+                encoder.set_depth(png::BitDepth::Eight);
+                let mut writer = encoder.write_header().map_err(std::io::Error::other)?;
+                writer
+                    .write_image_data(&rgb)
+                    .map_err(std::io::Error::other)?;
+                writer.finish().map_err(std::io::Error::other)
+            })?;
         }
         SnapshotFormat::Svg => {
-            let root = SVGBackend::new(&tmp, opts.size).into_drawing_area();
-            draw(scene, &frames, opts, &root)
-                .and_then(|()| root.present().map_err(|e| e.to_string()))
+            let mut text = String::new();
+            {
+                let root = SVGBackend::with_string(&mut text, opts.size).into_drawing_area();
+                draw(scene, &frames, opts, &root)
+                    .and_then(|()| root.present().map_err(|e| e.to_string()))
+                    .map_err(err)?;
+            }
+            fastrod_io::atomic::write_bytes(path, text.as_bytes())?;
         }
-    };
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(e));
     }
-    std::fs::rename(&tmp, path).map_err(|source| ViewError::Write {
-        path: path.display().to_string(),
-        source,
-    })?;
     Ok(path.to_path_buf())
 }
 

@@ -81,6 +81,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // options first: a bad one stops before any work
     let (azimuth, elevation) = parse_camera(&args.camera)?;
     let size = parse_size(&args.size)?;
+    // an output must not replace one of the files shown
+    let inputs: Vec<&std::path::Path> = args.files.iter().map(PathBuf::as_path).collect();
+    for out in args.out.iter().chain(&args.png).chain(&args.svg) {
+        fastrod_io::atomic::check_distinct(out, &inputs)?;
+    }
     let arm = super::optional_arm(args.arm.as_deref())?;
     let mut inputs = Vec::with_capacity(args.files.len());
     for path in &args.files {
