@@ -52,13 +52,16 @@ mod simd;
 mod stepper;
 
 pub use actuators::{
-    Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, InternalStress, UniformInternalCouple,
-    br2_chambers,
+    Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, InternalStress, Muscle, MuscleGeometry,
+    MuscleGroup, MuscleKind, OCTOPUS_MUSCLE_GROUPS, UniformInternalCouple, br2_chambers,
+    force_length_weight, octopus_muscle_groups,
 };
 pub use boundary::OneEndFixed;
 pub use damping::{Damping, PerElement};
 pub use error::{SetupError, SimError};
-pub use forcing::{EndpointForces, ExternalLoads, Forcing, Gravity, UniformTorques};
+pub use forcing::{
+    EndpointForces, ExternalLoads, Forcing, Gravity, SEA_WATER_DENSITY, UniformTorques, WaterDrag,
+};
 pub use model::Model;
 pub use protocol::{PROTOCOLS, Protocol, RunSpec};
 pub use rod::{Rod, RodFields};
@@ -68,5 +71,7 @@ pub use run::{
     simulate_protocol, simulate_run,
 };
 pub use schedule::{Schedule, Signal};
-pub use setup::{ActuatorSpec, EndpointForceSpec, SETUP_PRESETS, SimulationSetup, SimulationSpec};
+pub use setup::{
+    ActuatorSpec, DragSpec, EndpointForceSpec, SETUP_PRESETS, SimulationSetup, SimulationSpec,
+};
 pub use stepper::Stepper;

@@ -1,7 +1,7 @@
 //! What acts on the rod besides its own elasticity: boundary condition, external forcings,
 //! dampers and actuators.
 
-use crate::actuators::Actuator;
+use crate::actuators::{Actuator, MuscleGroup};
 use crate::boundary::OneEndFixed;
 use crate::damping::Damping;
 use crate::forcing::Forcing;
@@ -29,6 +29,24 @@ impl Model {
         self.actuators
             .iter()
             .map(|a| a.name().to_string())
+            .collect()
+    }
+
+    /// The muscle group named `name`, if the model has one.
+    #[must_use]
+    pub fn muscle_group_mut(&mut self, name: &str) -> Option<&mut MuscleGroup> {
+        self.actuators
+            .iter_mut()
+            .filter_map(|a| a.as_muscle_group_mut())
+            .find(|g| g.name == name)
+    }
+
+    /// The model's muscle groups, in input order.
+    #[must_use]
+    pub fn muscle_groups(&self) -> Vec<&MuscleGroup> {
+        self.actuators
+            .iter()
+            .filter_map(|a| a.as_muscle_group())
             .collect()
     }
 }

@@ -7,12 +7,13 @@ use fastrod_core::{Arm, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::actuators::{
-    Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, UniformInternalCouple, br2_chambers,
+    Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, OCTOPUS_MUSCLE_GROUPS, UniformInternalCouple,
+    br2_chambers, octopus_muscle_groups,
 };
 use crate::boundary::OneEndFixed;
 use crate::damping::{Damping, PerElement};
 use crate::error::SetupError;
-use crate::forcing::{EndpointForces, Gravity, UniformTorques};
+use crate::forcing::{EndpointForces, Gravity, UniformTorques, WaterDrag};
 use crate::model::Model;
 use crate::rod::Rod;
 
@@ -48,8 +49,13 @@ const STANDARD_GRAVITY: Vec3 = Vec3([0.0, 0.0, -9.80665]);
 /// (`translational_damping_constant` kg/s, `rotational_damping_constant` kg m²/s),
 /// `legacy_nu` (`nu`, `nu_for_torques`: one value or one per element; optional
 /// `reference_radius` m). Further loads: `[endpoint_force]` with `start`, `end` (N, lab)
-/// and `ramp_up_time` (s); `uniform_torque = [Tx, Ty, Tz]` (N m, lab); actuator kind
-/// `uniform_internal_couple` with `name` and `couple` (N m, material).
+/// and `ramp_up_time` (s); `uniform_torque = [Tx, Ty, Tz]` (N m, lab);
+/// `drag = { kind = "coomm" }` (COOMM's water drag, [`WaterDrag::coomm`], from the arm's
+/// length and base and tip radii) or `drag = { kind = "quadratic", scale_per = …,
+/// scale_tan = … }` (kg/m⁴); actuator kinds `uniform_internal_couple` with `name` and
+/// `couple` (N m, material) and `octopus_muscles` (COOMM's 11 muscles in 7 groups, inputs
+/// `TM`, `LM0`…`LM3`, `OM_pos`, `OM_neg`, activations in [0, 1]; see
+/// [`octopus_muscle_groups`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationSpec {
@@ -70,6 +76,9 @@ pub struct SimulationSpec {
     /// A lab-frame torque spread evenly over the elements [N m]. (default: none)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub uniform_torque: Option<Vec3>,
+    /// Drag of a surrounding fluid. (default: none)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drag: Option<DragSpec>,
     /// Internal-stress actuators. (default: none)
     #[serde(default, rename = "actuator", skip_serializing_if = "Vec::is_empty")]
     pub actuators: Vec<ActuatorSpec>,
@@ -90,9 +99,27 @@ impl SimulationSpec {
             }),
             endpoint_force: None,
             uniform_torque: None,
+            drag: None,
             actuators: Vec::new(),
         }
     }
+}
+
+/// `drag = { kind = … }`: the drag of a surrounding fluid ([`WaterDrag`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[non_exhaustive]
+pub enum DragSpec {
+    /// COOMM's water drag for the arm's length and its base and tip radii
+    /// ([`WaterDrag::coomm`]).
+    Coomm,
+    /// Quadratic drag with explicit coefficients.
+    Quadratic {
+        /// `c⊥` [kg/m⁴].
+        scale_per: f64,
+        /// `c∥` [kg/m⁴].
+        scale_tan: f64,
+    },
 }
 
 fn default_true() -> bool {
@@ -143,6 +170,9 @@ pub enum ActuatorSpec {
         /// Couple at input 1, material frame [N m].
         couple: Vec3,
     },
+    /// COOMM's 11 octopus muscles in 7 groups ([`octopus_muscle_groups`]): inputs `TM`,
+    /// `LM0`…`LM3`, `OM_pos`, `OM_neg`, activations in [0, 1].
+    OctopusMuscles,
 }
 
 fn default_max_pressure() -> f64 {
@@ -178,9 +208,11 @@ impl SimulationSetup {
     /// * `br2`: the BR2 arm as COBRA simulates it for the published dataset: clamped base,
     ///   gravity (0, 0, −9.80665) m/s², old-protocol damper `damping_constant = 0.05`, the
     ///   three FREE chambers with the ced7301 constants ([`br2_chambers`]).
-    /// * `octopus`: the COOMM arm: clamped base, no gravity, PyElastica-0.2 rod-internal
-    ///   damping `ν = 0.05 (r0/12 mm)²`, `ν_t = 0.05 (r0/12 mm)⁴`; no actuators yet (the
-    ///   muscles are a later issue).
+    /// * `octopus`: the COOMM arm (`models.md` §2.1–2.2): clamped base, no gravity,
+    ///   PyElastica-0.2 rod-internal damping `ν = 0.05 (r0/12 mm)²`,
+    ///   `ν_t = 0.05 (r0/12 mm)⁴`, COOMM's water drag ([`WaterDrag::coomm`]) and the 11
+    ///   muscles in 7 groups ([`octopus_muscle_groups`]; inputs `TM`, `LM0`…`LM3`,
+    ///   `OM_pos`, `OM_neg`, activations in [0, 1]).
     #[must_use]
     pub fn preset(name: &str) -> Option<SimulationSetup> {
         let arm = Arm::preset(name).ok()?;
@@ -200,7 +232,8 @@ impl SimulationSetup {
                 }),
                 endpoint_force: None,
                 uniform_torque: None,
-                actuators: Vec::new(),
+                drag: Some(DragSpec::Coomm),
+                actuators: vec![ActuatorSpec::OctopusMuscles],
             },
             _ => return None,
         };
@@ -244,6 +277,20 @@ impl SimulationSetup {
         if let Some(t) = spec.uniform_torque {
             finite("uniform_torque", t)?;
         }
+        if let Some(DragSpec::Quadratic {
+            scale_per,
+            scale_tan,
+        }) = spec.drag
+        {
+            for (field, v) in [("drag.scale_per", scale_per), ("drag.scale_tan", scale_tan)] {
+                if !v.is_finite() || v < 0.0 {
+                    return Err(SetupError::invalid(
+                        field,
+                        format!("must be a finite coefficient ≥ 0 in kg/m⁴, got {v}"),
+                    ));
+                }
+            }
+        }
         let setup = SimulationSetup { arm, spec };
         let names = setup.actuator_names();
         for (i, a) in setup.spec.actuators.iter().enumerate() {
@@ -280,6 +327,14 @@ impl SimulationSetup {
                     }
                 }
                 ActuatorSpec::Br2Chambers => {}
+                ActuatorSpec::OctopusMuscles => {
+                    if setup.arm.elements() < 3 {
+                        return Err(SetupError::invalid(
+                            field,
+                            "octopus muscles need an arm of at least 3 elements",
+                        ));
+                    }
+                }
             }
         }
         for (i, n) in names.iter().enumerate() {
@@ -347,13 +402,35 @@ impl SimulationSetup {
     /// The actuators' names, in input order.
     #[must_use]
     pub fn actuator_names(&self) -> Vec<String> {
-        self.actuators()
-            .iter()
-            .map(|a| a.name().to_string())
-            .collect()
+        let mut out = Vec::new();
+        for a in &self.spec.actuators {
+            match a {
+                ActuatorSpec::FreeChamber { name, .. }
+                | ActuatorSpec::UniformInternalCouple { name, .. } => out.push(name.clone()),
+                ActuatorSpec::Br2Chambers => {
+                    out.extend(br2_chambers().into_iter().map(|c| c.name));
+                }
+                ActuatorSpec::OctopusMuscles => {
+                    out.extend(OCTOPUS_MUSCLE_GROUPS.iter().map(|s| s.to_string()));
+                }
+            }
+        }
+        out
     }
 
-    fn actuators(&self) -> Vec<Box<dyn Actuator>> {
+    /// The arm's base radius (for COOMM's muscle positions and drag): the first node radius,
+    /// or the first element radius.
+    fn base_and_tip_radius(&self) -> (f64, f64) {
+        match &self.arm.spec().cross_section.node_radius {
+            Some(r) if !r.is_empty() => (r[0], r[r.len() - 1]),
+            _ => {
+                let r = self.arm.element_radius();
+                (r[0], r[r.len() - 1])
+            }
+        }
+    }
+
+    fn actuators(&self, rod: &Rod) -> Vec<Box<dyn Actuator>> {
         let mut out: Vec<Box<dyn Actuator>> = Vec::new();
         for a in &self.spec.actuators {
             match a {
@@ -381,13 +458,19 @@ impl SimulationSetup {
                         couple: *couple,
                     }));
                 }
+                ActuatorSpec::OctopusMuscles => {
+                    let (base, _) = self.base_and_tip_radius();
+                    for g in octopus_muscle_groups(rod, base) {
+                        out.push(Box::new(g));
+                    }
+                }
             }
         }
         out
     }
 
     /// A fresh rod in the arm's rest pose and the model acting on it (gravity first, then
-    /// the end-point forces and uniform torque, as forcings in PyElastica's order of
+    /// the end-point forces, uniform torque and drag, as forcings in PyElastica's order of
     /// addition; then the damper; then the actuators).
     #[must_use]
     pub fn build(&self) -> (Rod, Model) {
@@ -409,8 +492,27 @@ impl SimulationSetup {
         if let Some(t) = self.spec.uniform_torque {
             model.forcings.push(Box::new(UniformTorques { torque: t }));
         }
+        match self.spec.drag {
+            Some(DragSpec::Coomm) => {
+                let (base, tip) = self.base_and_tip_radius();
+                model.forcings.push(Box::new(WaterDrag::coomm(
+                    self.arm.length(),
+                    self.arm.elements(),
+                    base,
+                    tip,
+                )));
+            }
+            Some(DragSpec::Quadratic {
+                scale_per,
+                scale_tan,
+            }) => model.forcings.push(Box::new(WaterDrag {
+                scale_per,
+                scale_tan,
+            })),
+            None => {}
+        }
         model.dampers.extend(self.spec.damping.clone());
-        model.actuators = self.actuators();
+        model.actuators = self.actuators(&rod);
         (rod, model)
     }
 }

@@ -1,6 +1,6 @@
 //! The actuator trait: internal stresses from the rod's state and a scalar input.
 
-use super::{FreeChamber, InternalStress};
+use super::{FreeChamber, InternalStress, MuscleGroup};
 use crate::rod::Rod;
 
 /// An actuator that acts through internal stresses: from the rod's mid-step state and its
@@ -31,6 +31,18 @@ pub trait Actuator: Send + Sync + std::fmt::Debug {
     /// stepper then evaluates all chambers together in one pass instead of calling
     /// [`add_internal_stress`](Actuator::add_internal_stress). (default: `None`)
     fn as_free_chamber(&self) -> Option<&FreeChamber> {
+        None
+    }
+
+    /// This actuator as a [`MuscleGroup`], if it is one (the fast stepper evaluates muscle
+    /// groups with its own kernels). (default: `None`)
+    fn as_muscle_group(&self) -> Option<&MuscleGroup> {
+        None
+    }
+
+    /// [`as_muscle_group`](Actuator::as_muscle_group), mutable (to set its activation
+    /// profile). (default: `None`)
+    fn as_muscle_group_mut(&mut self) -> Option<&mut MuscleGroup> {
         None
     }
 }

@@ -1,6 +1,10 @@
 //! External loads: the [`Forcing`] trait and PyElastica's gravity, end-point forces and
 //! uniform torques (`elastica/external_forces.py`; `models.md` §3.9).
 
+mod drag;
+
+pub use drag::{SEA_WATER_DENSITY, WaterDrag};
+
 use fastrod_core::Vec3;
 
 use crate::rod::Rod;
@@ -43,6 +47,12 @@ pub trait Forcing: Send + Sync + std::fmt::Debug {
     /// stepper then adds `m_j g` within its kick instead of calling
     /// [`apply`](Forcing::apply). (default: `None`)
     fn as_gravity(&self) -> Option<&Gravity> {
+        None
+    }
+
+    /// This forcing as [`WaterDrag`], if it is (the fast stepper evaluates the drag with its
+    /// own kernels). (default: `None`)
+    fn as_water_drag(&self) -> Option<&WaterDrag> {
         None
     }
 }
