@@ -35,6 +35,7 @@
 
 pub mod actuators;
 mod boundary;
+pub mod controller;
 mod damping;
 mod error;
 mod fast;
@@ -57,6 +58,10 @@ pub use actuators::{
     force_length_weight, octopus_muscle_groups,
 };
 pub use boundary::OneEndFixed;
+pub use controller::{
+    ControllerOptions, ControllerResult, CoommQuirks, EnergyShapingController, StaticRod,
+    TargetPose,
+};
 pub use damping::{Damping, PerElement};
 pub use error::{SetupError, SimError};
 pub use forcing::{
