@@ -44,6 +44,7 @@ pub mod internal_forces;
 mod model;
 pub mod operators;
 mod protocol;
+mod reach;
 mod rod;
 pub mod rotations;
 mod run;
@@ -69,6 +70,10 @@ pub use forcing::{
 };
 pub use model::Model;
 pub use protocol::{PROTOCOLS, Protocol, RunSpec};
+pub use reach::{
+    REACH_PROTOCOLS, REACH27_INDICES, ReachOptions, ReachOutcome, ReachResult, ReachSpec,
+    grid_target, out_of_reach, simulate_reach, simulate_reaches, target_pose,
+};
 pub use rod::{Rod, RodFields};
 pub use rotations::Fidelity;
 pub use run::{

@@ -220,7 +220,7 @@ pub enum ProgressEvent {
 /// A progress callback (called from worker threads).
 pub type Progress<'a> = &'a (dyn Fn(ProgressEvent) + Sync);
 
-fn unstable_check(rod: &crate::rod::Rod, options: &RunOptions) -> Option<String> {
+pub(crate) fn unstable_check(rod: &crate::rod::Rod, options: &RunOptions) -> Option<String> {
     if !rod.pose_is_finite() {
         return Some("the pose holds NaN or infinity".into());
     }

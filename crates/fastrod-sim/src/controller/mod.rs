@@ -12,7 +12,8 @@ pub use static_rod::StaticRod;
 use fastrod_core::{Mat3, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::actuators::{MuscleGeometry, MuscleGroup};
+use crate::actuators::MuscleGroup;
+use crate::fast::muscles::{MuscleSet, SoaGeometry};
 use crate::rod::Rod;
 use crate::rotations::Fidelity;
 
@@ -179,23 +180,47 @@ pub struct ControllerResult {
 pub struct EnergyShapingController {
     rod: StaticRod,
     groups: Vec<MuscleGroup>,
+    muscles: MuscleSet,
     target: TargetPose,
     options: ControllerOptions,
     activations: Vec<Vec<f64>>,
-    /// Unit-activation force `f_g,k` and couple density `c_g,k` per group, on the current
-    /// pose.
-    unit_force: Vec<Vec<Vec3>>,
-    unit_couple: Vec<Vec<Vec3>>,
-    /// Costate: material-frame force per element, Voronoi couple.
-    costate_force: Vec<Vec3>,
-    costate_couple: Vec<Vec3>,
+    /// Unit activation (1 on every element).
+    ones: Vec<f64>,
+    /// Unit-activation force `f_g,k` and couple density `c_g,k` per group on the current
+    /// pose, by coordinate.
+    unit_force: Vec<[Vec<f64>; 3]>,
+    unit_couple: Vec<[Vec<f64>; 3]>,
+    /// `S_k`, `B_i` by coordinate.
+    shear: [Vec<f64>; 3],
+    bend: [Vec<f64>; 3],
+    /// The pose's strains by coordinate, `1/e_k`, `1/(D0_i e_v,i)` (the muscle kernel's input).
+    sigma: [Vec<f64>; 3],
+    kappa: [Vec<f64>; 3],
+    inv_dilatation: Vec<f64>,
+    inv_voronoi_scale: Vec<f64>,
+    /// `(S_k/e_k)⁻¹`, `(B_i/e_v,i)⁻¹`, `(B_i/e_v,i³)⁻¹` of the current pose, by coordinate
+    /// (COOMM's `inverse(shear_matrix/dilatation)` etc.).
+    inv_shear: [Vec<f64>; 3],
+    inv_bend1: [Vec<f64>; 3],
+    inv_bend3: [Vec<f64>; 3],
+    /// Scratch: the total muscle force and couple, by coordinate.
+    total_force: [Vec<f64>; 3],
+    total_couple: [Vec<f64>; 3],
+    /// Costate: material-frame force per element, Voronoi couple, by coordinate.
+    costate_force: [Vec<f64>; 3],
+    costate_couple: [Vec<f64>; 3],
     /// Scratch: lab-frame couple derivative per element, lab couple per element,
     /// couple inner products (n + 1).
     scratch_derivative: Vec<Vec3>,
     scratch_couple_lab: Vec<Vec3>,
     scratch_q: Vec<f64>,
+    scratch_prev: Vec<f64>,
     iterations: usize,
     last_change: f64,
+}
+
+fn split(v: &[Vec3]) -> [Vec<f64>; 3] {
+    core::array::from_fn(|a| v.iter().map(|x| x[a]).collect())
 }
 
 impl EnergyShapingController {
@@ -214,19 +239,36 @@ impl EnergyShapingController {
         let n = rod.elements();
         assert!(n >= 3, "the controller needs at least 3 elements");
         let g = groups.len();
+        let zeros = |m: usize| -> [Vec<f64>; 3] { core::array::from_fn(|_| vec![0.0; m]) };
+        let static_rod = StaticRod::of_rod(rod);
+        let refs: Vec<&MuscleGroup> = groups.iter().collect();
         let mut c = EnergyShapingController {
-            rod: StaticRod::of_rod(rod),
+            shear: split(&static_rod.shear),
+            bend: split(&static_rod.bend),
+            rod: static_rod,
+            muscles: MuscleSet::new(&refs, n),
             groups: groups.to_vec(),
             target,
             options,
             activations: vec![vec![0.0; n]; g],
-            unit_force: vec![vec![Vec3::ZERO; n]; g],
-            unit_couple: vec![vec![Vec3::ZERO; n]; g],
-            costate_force: vec![Vec3::ZERO; n],
-            costate_couple: vec![Vec3::ZERO; n - 1],
+            ones: vec![1.0; n],
+            unit_force: (0..g).map(|_| zeros(n)).collect(),
+            unit_couple: (0..g).map(|_| zeros(n)).collect(),
+            sigma: zeros(n),
+            kappa: zeros(n - 1),
+            inv_dilatation: vec![0.0; n],
+            inv_voronoi_scale: vec![0.0; n - 1],
+            inv_shear: zeros(n),
+            inv_bend1: zeros(n - 1),
+            inv_bend3: zeros(n - 1),
+            total_force: zeros(n),
+            total_couple: zeros(n - 1),
+            costate_force: zeros(n),
+            costate_couple: zeros(n - 1),
             scratch_derivative: vec![Vec3::ZERO; n],
             scratch_couple_lab: vec![Vec3::ZERO; n],
             scratch_q: vec![0.0; n + 1],
+            scratch_prev: vec![0.0; n],
             iterations: 0,
             last_change: f64::INFINITY,
         };
@@ -253,57 +295,126 @@ impl EnergyShapingController {
     }
 
     /// The unit-activation loads of every group on the current pose.
+    #[inline(always)]
     fn unit_loads(&mut self) {
-        let geo: MuscleGeometry<'_> = self.rod.muscle_geometry();
-        for (g, group) in self.groups.iter().enumerate() {
-            let (uf, uc) = (&mut self.unit_force[g], &mut self.unit_couple[g]);
-            uf.fill(Vec3::ZERO);
-            uc.fill(Vec3::ZERO);
-            for m in &group.muscles {
-                m.for_each_load(
-                    &geo,
-                    |_| 1.0,
-                    |k, f, c| {
-                        uf[k] += f;
-                        uc[k] += c;
-                    },
-                );
+        let n = self.rod.elements();
+        let rod = &self.rod;
+        for a in 0..3 {
+            for k in 0..n {
+                self.sigma[a][k] = rod.sigma[k][a];
             }
+            for i in 0..n - 1 {
+                self.kappa[a][i] = rod.kappa[i][a];
+            }
+        }
+        for k in 0..n {
+            self.inv_dilatation[k] = 1.0 / rod.dilatation[k];
+        }
+        for i in 0..n - 1 {
+            self.inv_voronoi_scale[i] =
+                1.0 / (rod.rest_voronoi_lengths[i] * rod.voronoi_dilatation[i]);
+        }
+        for a in 0..3 {
+            let (is, sh) = (&mut self.inv_shear[a][..n], &self.shear[a][..n]);
+            for k in 0..n {
+                is[k] = 1.0 / (sh[k] / rod.dilatation[k]);
+            }
+            let (b1, b3, bd) = (
+                &mut self.inv_bend1[a][..n - 1],
+                &mut self.inv_bend3[a][..n - 1],
+                &self.bend[a][..n - 1],
+            );
+            for i in 0..n - 1 {
+                let ev = rod.voronoi_dilatation[i];
+                b1[i] = 1.0 / (bd[i] / ev);
+                b3[i] = 1.0 / (bd[i] / (ev * ev * ev));
+            }
+        }
+        let geo = SoaGeometry {
+            sigma: self.sigma.each_ref().map(|v| v.as_slice()),
+            kappa: self.kappa.each_ref().map(|v| v.as_slice()),
+            radius: &rod.radius,
+            inv_dilatation: &self.inv_dilatation,
+            inv_voronoi_scale: &self.inv_voronoi_scale,
+        };
+        let ones = &self.ones;
+        for g in 0..self.groups.len() {
+            let (uf, uc) = (&mut self.unit_force[g], &mut self.unit_couple[g]);
+            for a in 0..3 {
+                uf[a].fill(0.0);
+                uc[a].fill(0.0);
+            }
+            self.muscles.add_loads_body(
+                Some(g),
+                &geo,
+                |_| ones,
+                uf.each_mut().map(|v| v.as_mut_slice()),
+                uc.each_mut().map(|v| v.as_mut_slice()),
+            );
         }
     }
 
     /// One iteration (see the type's documentation); returns whether it converged.
     pub fn iterate(&mut self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if crate::fast::has_avx2() {
+            #[target_feature(enable = "avx2,fma")]
+            unsafe fn avx2(c: &mut EnergyShapingController) -> bool {
+                c.iterate_body()
+            }
+            // SAFETY: the CPU has AVX2 and FMA.
+            return unsafe { avx2(self) };
+        }
+        self.iterate_body()
+    }
+
+    #[inline(always)]
+    fn iterate_body(&mut self) -> bool {
         let n = self.rod.elements();
         let opts = self.options;
         let q = opts.quirks;
-        // 1–2. equilibrium strains of the current activations (e, e_v of the current pose)
+        // 1–2. equilibrium strains of the current activations (e, e_v of the current pose,
+        // whose (S/e)⁻¹ and (B/e_v³)⁻¹ were made with its unit loads)
+        let nv = n - 1;
+        for a in 0..3 {
+            let (tf, tc) = (
+                &mut self.total_force[a][..n],
+                &mut self.total_couple[a][..nv],
+            );
+            tf.fill(0.0);
+            tc.fill(0.0);
+            for (act, (uf, uc)) in self
+                .activations
+                .iter()
+                .zip(self.unit_force.iter().zip(&self.unit_couple))
+            {
+                let (act, uf, uc) = (&act[..n], &uf[a][..n], &uc[a][..n]);
+                for k in 0..n {
+                    tf[k] += uf[k] * act[k];
+                }
+                let (c0, c1) = (&uc[..nv], &uc[1..n]);
+                let (a0, a1) = (&act[..nv], &act[1..n]);
+                for i in 0..nv {
+                    tc[i] += (c0[i] * a0[i] + c1[i] * a1[i]) * 0.5;
+                }
+            }
+            let (is, ib) = (&self.inv_shear[a][..n], &self.inv_bend3[a][..nv]);
+            for k in 0..n {
+                tf[k] = -(is[k] * tf[k]);
+            }
+            for i in 0..nv {
+                tc[i] = -(ib[i] * tc[i]);
+            }
+        }
         {
             let rod = &mut self.rod;
-            for k in 0..n {
-                let mut f = Vec3::ZERO;
-                for (a, uf) in self.activations.iter().zip(&self.unit_force) {
-                    f += uf[k] * a[k];
-                }
-                let (s, e) = (rod.shear[k], rod.dilatation[k]);
-                rod.sigma[k] = Vec3::new(
-                    -(f[0] / (s[0] / e)),
-                    -(f[1] / (s[1] / e)),
-                    -(f[2] / (s[2] / e)),
-                );
+            let [fx, fy, fz] = self.total_force.each_ref().map(|v| &v[..n]);
+            for (k, s) in rod.sigma[..n].iter_mut().enumerate() {
+                *s = Vec3::new(fx[k], fy[k], fz[k]);
             }
-            for i in 0..n - 1 {
-                let mut c = Vec3::ZERO;
-                for (a, uc) in self.activations.iter().zip(&self.unit_couple) {
-                    c += (uc[i] * a[i] + uc[i + 1] * a[i + 1]) * 0.5;
-                }
-                let (b, ev) = (rod.bend[i], rod.voronoi_dilatation[i]);
-                let ev3 = ev * ev * ev;
-                rod.kappa[i] = Vec3::new(
-                    -(c[0] / (b[0] / ev3)),
-                    -(c[1] / (b[1] / ev3)),
-                    -(c[2] / (b[2] / ev3)),
-                );
+            let [cx, cy, cz] = self.total_couple.each_ref().map(|v| &v[..nv]);
+            for (i, kp) in rod.kappa[..nv].iter_mut().enumerate() {
+                *kp = Vec3::new(cx[i], cy[i], cz[i]);
             }
         }
         // 3. forward
@@ -320,15 +431,18 @@ impl EnergyShapingController {
         // 5. costate
         let n_lab = -g_x;
         for k in 0..n {
-            self.costate_force[k] = rod.material_from_lab[k] * n_lab;
+            let f = rod.material_from_lab[k] * n_lab;
+            for a in 0..3 {
+                self.costate_force[a][k] = f[a];
+            }
             let s = rod.sigma[k];
             let nu_lab =
                 rod.material_from_lab[k].transpose_mul_vec(Vec3::new(s[0], s[1], s[2] + 1.0));
             self.scratch_derivative[k] = -nu_lab.cross(n_lab);
         }
+        let extra = if q.costate_double_e3 { 2.0 } else { 1.0 };
         let step_dilatation = |k: usize| {
             let s = rod.sigma[k];
-            let extra = if q.costate_double_e3 { 2.0 } else { 1.0 };
             (s[0] * s[0] + s[1] * s[1] + (s[2] + extra) * (s[2] + extra)).sqrt()
         };
         let m = &mut self.scratch_couple_lab;
@@ -342,44 +456,59 @@ impl EnergyShapingController {
             e_next = e_j;
         }
         for i in 0..n - 1 {
-            self.costate_couple[i] =
+            let c =
                 (rod.material_from_lab[i] * m[i] + rod.material_from_lab[i + 1] * m[i + 1]) * 0.5;
+            for a in 0..3 {
+                self.costate_couple[a][i] = c[a];
+            }
         }
         // 6. target activations from the unit loads on the new pose
         self.unit_loads();
         let rod = &self.rod;
         let eta = opts.stepsize;
-        let mut change = 0.0;
         let power_one = q.target_voronoi_dilatation_power_one;
+        let mut change = 0.0;
+        let [cfx, cfy, cfz] = self.costate_force.each_ref().map(|v| &v[..n]);
+        let [ccx, ccy, ccz] = self.costate_couple.each_ref().map(|v| &v[..nv]);
+        let [isx, isy, isz] = self.inv_shear.each_ref().map(|v| &v[..n]);
+        let ib = if power_one {
+            &self.inv_bend1
+        } else {
+            &self.inv_bend3
+        };
+        let [ibx, iby, ibz] = ib.each_ref().map(|v| &v[..nv]);
+        let _ = rod;
         for g in 0..self.groups.len() {
-            let (uf, uc) = (&self.unit_force[g], &self.unit_couple[g]);
-            let qv = &mut self.scratch_q;
-            qv[0] = 0.0;
-            for i in 0..n - 1 {
-                let cg = (uc[i] + uc[i + 1]) * 0.5;
-                let (b, ev) = (rod.bend[i], rod.voronoi_dilatation[i]);
-                let evp = if power_one { ev } else { ev * ev * ev };
-                let kt = Vec3::new(
-                    cg[0] / (b[0] / evp),
-                    cg[1] / (b[1] / evp),
-                    cg[2] / (b[2] / evp),
-                );
-                qv[i + 1] = self.costate_couple[i].dot(kt);
+            let [ufx, ufy, ufz] = self.unit_force[g].each_ref().map(|v| &v[..n]);
+            let [ucx, ucy, ucz] = self.unit_couple[g].each_ref().map(|v| &v[..n]);
+            let qv = &mut self.scratch_q[..n + 1];
+            {
+                let qi = &mut qv[1..n];
+                for i in 0..nv {
+                    let gx = (ucx[i] + ucx[i + 1]) * 0.5;
+                    let gy = (ucy[i] + ucy[i + 1]) * 0.5;
+                    let gz = (ucz[i] + ucz[i + 1]) * 0.5;
+                    qi[i] =
+                        ccx[i] * (ibx[i] * gx) + ccy[i] * (iby[i] * gy) + ccz[i] * (ibz[i] * gz);
+                }
             }
             qv[0] = 2.0 * qv[1] - qv[2];
             qv[n] = 2.0 * qv[n - 1] - qv[n - 2];
-            let a = &mut self.activations[g];
+            let act = &mut self.activations[g][..n];
+            let prev = &mut self.scratch_prev[..n];
+            prev.copy_from_slice(act);
+            let (q0, q1) = (&qv[..n], &qv[1..n + 1]);
+            for k in 0..n {
+                let p = cfx[k] * (isx[k] * ufx[k])
+                    + cfy[k] * (isy[k] * ufy[k])
+                    + cfz[k] * (isz[k] * ufz[k]);
+                let target = -p - 0.5 * (q0[k] + q1[k]);
+                act[k] = (prev[k] - eta * (prev[k] - target)).clamp(0.0, 1.0);
+            }
             let mut sum = 0.0;
             for k in 0..n {
-                let (s, e) = (rod.shear[k], rod.dilatation[k]);
-                let f = uf[k];
-                let st = Vec3::new(f[0] / (s[0] / e), f[1] / (s[1] / e), f[2] / (s[2] / e));
-                let p = self.costate_force[k].dot(st);
-                let target = -p - 0.5 * (qv[k] + qv[k + 1]);
-                let prev = a[k];
-                let next = (prev - eta * (prev - target)).clamp(0.0, 1.0);
-                a[k] = next;
-                sum += (next - prev) * (next - prev);
+                let d = act[k] - prev[k];
+                sum += d * d;
             }
             change += sum / n as f64;
         }

@@ -44,6 +44,7 @@
 //! fallbacks, and for profilers such as valgrind, which do not run AVX-512).
 
 pub(crate) mod kernels;
+pub(crate) mod muscles;
 pub(crate) mod soa;
 mod stages;
 
@@ -54,6 +55,7 @@ use fastrod_core::Vec3;
 use crate::actuators::InternalStress;
 use crate::damping::Damper;
 use crate::forcing::ExternalLoads;
+use crate::forcing::WaterDrag;
 use crate::model::Model;
 use crate::rod::Rod;
 use crate::simd::{Lanes, Portable};
@@ -97,6 +99,33 @@ fn isa() -> Isa {
             Isa::Portable
         }
     })
+}
+
+/// Whether the vectorised kernels may use AVX2 + FMA (the muscle kernel's dispatch).
+pub(crate) fn has_avx2() -> bool {
+    isa() != Isa::Portable
+}
+
+/// Water drag and legacy ν damping as the fluid stage applies them.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct FastFluid {
+    /// The drag of the step, if the model has one.
+    drag: Option<WaterDrag>,
+    /// `(ν_k, ν_t,k)` of the legacy dampers, summed (padded), if any.
+    nu: Option<(Buf, Buf)>,
+}
+
+/// The muscle groups of a model as the fast step evaluates them.
+#[derive(Clone, Debug)]
+struct FastMuscles {
+    set: muscles::MuscleSet,
+    /// `(input index, group)` of every muscle group, in model order.
+    inputs: Vec<usize>,
+    /// `a_k = clamp(u p_k, 0, 1)` per group, and the input it was made for.
+    activation: Vec<Vec<f64>>,
+    made_for: Vec<f64>,
+    inv_dilatation: Vec<f64>,
+    inv_voronoi_scale: Vec<f64>,
 }
 
 /// One FREE chamber at its pressure of the step.
@@ -196,6 +225,8 @@ pub(crate) struct FastStepper {
     scratch: Scratch,
     damping: FastDamping,
     chambers: Vec<Chamber>,
+    fluid: FastFluid,
+    muscles: Option<FastMuscles>,
     /// Whether the last step had external loads (else they were zero).
     had_external: bool,
 }
@@ -204,10 +235,24 @@ impl FastStepper {
     pub(crate) fn new(rod: &Rod, dampers: &[Damper]) -> FastStepper {
         let n = rod.elements();
         let scratch = Scratch::new(n);
+        let mut nu: Option<(Buf, Buf)> = None;
+        for d in dampers {
+            if let Damper::LegacyNu { nu: a, nu_t: b } = d {
+                let (na, nb) = nu.get_or_insert_with(|| {
+                    (Buf::new(scratch.padded, 0.0), Buf::new(scratch.padded, 0.0))
+                });
+                for k in 0..n {
+                    na[k] += a[k];
+                    nb[k] += b[k];
+                }
+            }
+        }
         FastStepper {
             damping: FastDamping::new(dampers, n, scratch.padded),
             scratch,
             chambers: Vec::new(),
+            fluid: FastFluid { drag: None, nu },
+            muscles: None,
             had_external: false,
         }
     }
@@ -346,6 +391,8 @@ fn internal_forces_body<V: Lanes<N>, const N: usize>(rod: &mut Rod, s: &mut Scra
         damping: None,
         actuated: false,
         mid_state: false,
+        fluid: None,
+        muscles: false,
     };
     with_groups::<N, _>(
         nodes,
@@ -380,6 +427,7 @@ fn step_body<V: Lanes<N>, const N: usize>(
     // what acts besides the rod's elasticity
     fs.chambers.clear();
     let mut generic_actuators = false;
+    let mut muscle_inputs = false;
     for (a, &u) in model.actuators.iter().zip(inputs) {
         match a.as_free_chamber() {
             Some(c) => {
@@ -392,21 +440,51 @@ fn step_body<V: Lanes<N>, const N: usize>(
                     });
                 }
             }
+            None if a.as_muscle_group().is_some() => muscle_inputs |= u != 0.0,
             None => generic_actuators = true,
         }
     }
     let mut gravity = None::<Vec3>;
     let mut generic_forcings = false;
+    fs.fluid.drag = None;
     for f in &model.forcings {
-        match f.as_gravity() {
-            Some(g) => gravity = Some(gravity.unwrap_or(Vec3::ZERO) + g.acceleration),
-            None => generic_forcings = true,
+        if let Some(g) = f.as_gravity() {
+            gravity = Some(gravity.unwrap_or(Vec3::ZERO) + g.acceleration);
+        } else if let Some(d) = f.as_water_drag() {
+            // the drag is linear in its coefficients: several add up to one
+            fs.fluid.drag = Some(match fs.fluid.drag {
+                None => *d,
+                Some(e) => WaterDrag {
+                    scale_per: e.scale_per + d.scale_per,
+                    scale_tan: e.scale_tan + d.scale_tan,
+                },
+            });
+        } else {
+            generic_forcings = true;
         }
     }
-    let legacy = dampers.iter().any(|d| matches!(d, Damper::LegacyNu { .. }));
-    let generic_loads = generic_forcings || legacy;
+    let fluid = fs.fluid.drag.is_some() || fs.fluid.nu.is_some();
+    let generic_loads = generic_forcings;
     let mid_state = generic_forcings || generic_actuators;
-    let actuated = !fs.chambers.is_empty() || generic_actuators;
+    let actuated = !fs.chambers.is_empty() || generic_actuators || muscle_inputs;
+    let n = rod.elements();
+    if muscle_inputs && fs.muscles.is_none() {
+        let groups = model.muscle_groups();
+        fs.muscles = Some(FastMuscles {
+            set: muscles::MuscleSet::new(&groups, n),
+            inputs: model
+                .actuators
+                .iter()
+                .enumerate()
+                .filter(|(_, a)| a.as_muscle_group().is_some())
+                .map(|(i, _)| i)
+                .collect(),
+            activation: vec![vec![0.0; n]; groups.len()],
+            made_for: vec![f64::NAN; groups.len()],
+            inv_dilatation: vec![0.0; n],
+            inv_voronoi_scale: vec![0.0; n - 1],
+        });
+    }
 
     let nodes = rod.elements() + 1;
     let bc = model.boundary.as_ref();
@@ -419,9 +497,71 @@ fn step_body<V: Lanes<N>, const N: usize>(
         damping: Some(&fs.damping),
         actuated,
         mid_state,
+        fluid: fluid.then_some(&fs.fluid),
+        muscles: muscle_inputs,
     };
     let s = &mut fs.scratch;
-    if !generic_loads && !generic_actuators {
+    if muscle_inputs {
+        // the muscles read complete strains: drifts and strains, the muscle kernel, kick
+        with_groups::<N, _>(
+            nodes,
+            #[inline(always)]
+            |gs| Stages::<V, N>::new(gs, rod, s, half, dt, act(None, None)).strains_by_passes(gs),
+        );
+        let m = fs.muscles.as_mut().expect("made above");
+        for (g, &i) in m.inputs.iter().enumerate() {
+            let u = inputs[i];
+            if m.made_for[g] != u {
+                let group = model.actuators[i]
+                    .as_muscle_group()
+                    .expect("a muscle group");
+                for (a, p) in m.activation[g].iter_mut().zip(&group.activation) {
+                    *a = (u * p).clamp(0.0, 1.0);
+                }
+                m.made_for[g] = u;
+            }
+        }
+        let d0 = rod.rest_voronoi_lengths();
+        for k in 0..n {
+            m.inv_dilatation[k] = 1.0 / s.e[k];
+        }
+        for i in 0..n - 1 {
+            m.inv_voronoi_scale[i] = 1.0 / (d0[i] * rod.fields.voronoi_dilatation[i]);
+        }
+        for a in 0..3 {
+            s.muscle_force[a][..n].fill(0.0);
+            s.muscle_couple[a][..n].fill(0.0);
+        }
+        let soa::Scratch {
+            sigma,
+            kappa1,
+            radius,
+            muscle_force,
+            muscle_couple,
+            ..
+        } = &mut *s;
+        let geo = muscles::SoaGeometry {
+            sigma: sigma.each_ref().map(|v| &v[..n]),
+            kappa: kappa1.each_ref().map(|v| &v[1..n]),
+            radius: &radius[..n],
+            inv_dilatation: &m.inv_dilatation,
+            inv_voronoi_scale: &m.inv_voronoi_scale,
+        };
+        let activation = &m.activation;
+        m.set.add_loads(
+            &geo,
+            |g| &activation[g],
+            muscle_force.each_mut().map(|v| &mut v[..]),
+            muscle_couple.each_mut().map(|v| &mut v[..]),
+        );
+    }
+    if muscle_inputs && !generic_loads && !generic_actuators {
+        with_groups::<N, _>(
+            nodes,
+            #[inline(always)]
+            |gs| Stages::<V, N>::new(gs, rod, s, half, dt, act(None, None)).kick_by_passes(gs),
+        );
+    } else if !generic_loads && !generic_actuators {
         // everything in one loop over the groups (see `stages`)
         with_groups::<N, _>(
             nodes,
@@ -430,26 +570,27 @@ fn step_body<V: Lanes<N>, const N: usize>(
         );
     } else {
         // the traits see the rod's fields (and, if `mid_state`, its mid-step pose) complete
-        with_groups::<N, _>(
-            nodes,
-            #[inline(always)]
-            |gs| Stages::<V, N>::new(gs, rod, s, half, dt, act(None, None)).strains_by_passes(gs),
-        );
+        if !muscle_inputs {
+            with_groups::<N, _>(
+                nodes,
+                #[inline(always)]
+                |gs| {
+                    Stages::<V, N>::new(gs, rod, s, half, dt, act(None, None)).strains_by_passes(gs)
+                },
+            );
+        }
         if generic_loads {
             loads.clear();
             for forcing in &model.forcings {
-                if forcing.as_gravity().is_none() {
+                if forcing.as_gravity().is_none() && forcing.as_water_drag().is_none() {
                     forcing.apply(rod, t_mid, loads);
                 }
-            }
-            for d in dampers {
-                d.apply_loads(rod, loads);
             }
         }
         if generic_actuators {
             stress.clear();
             for (a, &u) in model.actuators.iter().zip(inputs) {
-                if a.as_free_chamber().is_none() {
+                if a.as_free_chamber().is_none() && a.as_muscle_group().is_none() {
                     a.add_internal_stress(rod, u, stress);
                 }
             }
@@ -464,7 +605,8 @@ fn step_body<V: Lanes<N>, const N: usize>(
             |gs| Stages::<V, N>::new(gs, rod, s, half, dt, act(l, st)).kick_by_passes(gs),
         );
     }
-    fs.had_external = generic_loads || actuated || gravity.is_some();
+    fs.had_external = generic_loads || actuated || fluid || gravity.is_some();
+    let _ = dampers; // legacy ν dampers act in the fluid stage
     if let Some(bc) = bc {
         // constrain_rates before the dampers and the drift, which then leave v_0 = ω_0 = 0
         // and x_0, Q_0 unchanged: the same as constraining at the end

@@ -621,6 +621,17 @@ pub(crate) struct Scratch {
     pub(crate) ext_force: Field<3>,
     /// External torques of the step (when there are any).
     pub(crate) ext_torque: Field<3>,
+    /// Current radius `r_k`.
+    pub(crate) radius: Buf,
+    /// Muscles: force `f_k` per element (material).
+    pub(crate) muscle_force: Field<3>,
+    /// Muscles: couple density `c_k = r_m × f` per element (material).
+    pub(crate) muscle_couple: Field<3>,
+    /// Drag and legacy ν damping: the element force (lab) that goes half to each node,
+    /// shifted.
+    pub(crate) fluid_force1: Field<3>,
+    /// Legacy ν damping: element torque (material).
+    pub(crate) fluid_torque: Field<3>,
 }
 
 impl Scratch {
@@ -649,6 +660,11 @@ impl Scratch {
             alpha: field(p, 0.0),
             ext_force: field(p, 0.0),
             ext_torque: field(p, 0.0),
+            radius: Buf::new(p, 1.0),
+            muscle_force: field(p, 0.0),
+            muscle_couple: field(p, 0.0),
+            fluid_force1: field(p, 0.0),
+            fluid_torque: field(p, 0.0),
         }
     }
 }

@@ -20,7 +20,7 @@ use super::kernels::{cross, dot, mat_t_vec, mat_vec, pow_near_one, rotate, row, 
 use super::soa::{
     Aos, AosMut, Arr, G, Groups, Scratch, SoaConstants, View, keep, ld, lda, lda1, sta, sta1,
 };
-use super::{Chamber, FastDamping, Translational, add3, dot_unfused, scale3, sub3};
+use super::{Chamber, FastDamping, FastFluid, Translational, add3, dot_unfused, scale3, sub3};
 use crate::actuators::InternalStress;
 use crate::boundary::OneEndFixed;
 use crate::forcing::ExternalLoads;
@@ -45,6 +45,10 @@ pub(super) struct Acting<'a> {
     pub(super) actuated: bool,
     /// Whether the mid-step `x`, `Q` are written to the rod (for the traits).
     pub(super) mid_state: bool,
+    /// Water drag and legacy ν damping, if any.
+    pub(super) fluid: Option<&'a FastFluid>,
+    /// Whether the scratch holds muscle loads (`muscle_force`, `muscle_couple`).
+    pub(super) muscles: bool,
 }
 
 /// Every array the stages of one step touch, as views of one group loop `'id` (the node
@@ -98,6 +102,12 @@ pub(super) struct Stages<'a, 'id, V: Lanes<N>, const N: usize> {
     alpha: [Arr<'a, 'id, N>; 3],
     fext: [Arr<'a, 'id, N>; 3],
     text: [Arr<'a, 'id, N>; 3],
+    rad: Arr<'a, 'id, N>,
+    mf: [Arr<'a, 'id, N>; 3],
+    mc: [Arr<'a, 'id, N>; 3],
+    ff1: [Arr<'a, 'id, N>; 3],
+    ft: [Arr<'a, 'id, N>; 3],
+    nu: Option<(View<'a, 'id, N>, View<'a, 'id, N>)>,
     // constants
     l0: View<'a, 'id, N>,
     il0: View<'a, 'id, N>,
@@ -184,6 +194,11 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
             alpha,
             ext_force,
             ext_torque,
+            radius: rad_s,
+            muscle_force,
+            muscle_couple,
+            fluid_force1,
+            fluid_torque,
             ..
         } = s;
         let damping = act.damping;
@@ -238,6 +253,15 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
             alpha: gs.arrs(alpha),
             fext: gs.arrs(ext_force),
             text: gs.arrs(ext_torque),
+            rad: gs.arr(rad_s),
+            mf: gs.arrs(muscle_force),
+            mc: gs.arrs(muscle_couple),
+            ff1: gs.arrs(fluid_force1),
+            ft: gs.arrs(fluid_torque),
+            nu: act
+                .fluid
+                .and_then(|f| f.nu.as_ref())
+                .map(|(a, b)| (gs.view(a, 0), gs.view(b, 0))),
             l0: gs.view(&c.l0, 0),
             il0: gs.view(&c.inv_l0, 0),
             vpi: gs.view(&c.volume_over_pi, 0),
@@ -374,6 +398,7 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
 
         self.l.st(g, l);
         self.e.st(g, e);
+        self.rad.st(g, r);
         if self.act.actuated {
             sta(&mut self.sigma, g, sigma);
         }
@@ -496,12 +521,62 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
         if let Some(o) = &self.other_force {
             f = add3(f, V::load_vec3(o.at(g)));
         }
+        if self.act.muscles {
+            f = add3(f, lda(&self.mf, g));
+            cpl = add3(cpl, lda(&self.mc, g));
+        }
         let qk = lda::<V, 9, N>(&self.q, g);
         sta1(&mut self.act_lab1, g, mat_t_vec(&qk, f));
         sta(&mut self.act_te, g, scale3(cross(nu, f), self.l0.ld(g)));
         sta(&mut self.act_c, g, cpl);
         if self.last(1, g) {
             for a in &mut self.act_lab1 {
+                a.fill_from(self.n + 1, 0.0);
+            }
+        }
+    }
+
+    /// Water drag ([`WaterDrag`](crate::WaterDrag)) and PyElastica 0.2's legacy ν damping
+    /// ([`Damping::LegacyNu`](crate::Damping)) per element, from the velocities at the
+    /// start of the step and the mid-step pose (`models.md` §2.1, §3.8):
+    /// ```text
+    /// v̄ = ½(v_k + v_{k+1}),  v_m = Q v̄,  P = 2 r l
+    /// E_k = Qᵀ(−c⊥P|v_m1|v_m1, −c⊥P|v_m2|v_m2, −c∥πP|v_m3|v_m3) − ν_k v̄ l    (lab; Aʰ to the nodes)
+    /// τ_k = −ν_t,k ω_k l                                                      (material)
+    /// ```
+    #[inline(always)]
+    pub(super) fn fluid(&mut self, g: G<'id, N>) {
+        let Some(fl) = self.act.fluid else {
+            return;
+        };
+        let (zero, half) = (V::splat(0.0), V::splat(0.5));
+        let vbar = scale3(add3(lda(&self.v, g), lda1::<V, 3, N>(&self.v, g)), half);
+        let l = self.l.ld::<V>(g);
+        let mut force = [zero; 3];
+        if let Some(d) = fl.drag {
+            let qk = lda::<V, 9, N>(&self.q, g);
+            let vm = mat_vec(&qk, vbar);
+            let pa = V::splat(2.0) * self.rad.ld::<V>(g) * l;
+            let per = V::splat(d.scale_per) * pa;
+            let tan = V::splat(d.scale_tan) * (pa * V::splat(core::f64::consts::PI));
+            let fm = [
+                -(per * (vm[0].abs() * vm[0])),
+                -(per * (vm[1].abs() * vm[1])),
+                -(tan * (vm[2].abs() * vm[2])),
+            ];
+            force = mat_t_vec(&qk, fm);
+        }
+        let mut torque = [zero; 3];
+        if let Some((nu, nut)) = &self.nu {
+            let c = nu.ld::<V>(g) * l;
+            force = sub3(force, scale3(vbar, c));
+            let w = lda::<V, 3, N>(&self.w, g);
+            torque = scale3(w, -(nut.ld::<V>(g) * l));
+        }
+        sta1(&mut self.ff1, g, force);
+        sta(&mut self.ft, g, torque);
+        if self.last(1, g) {
+            for a in &mut self.ff1 {
                 a.fill_from(self.n + 1, 0.0);
             }
         }
@@ -576,7 +651,8 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
     pub(super) fn kick(&mut self, g: G<'id, N>) {
         let (dt, half, zero) = (V::splat(self.dt), V::splat(self.h), V::splat(0.0));
         let actuated = self.act.actuated;
-        let external = self.act.loads.is_some() || actuated || self.act.gravity.is_some();
+        let fluid = self.act.fluid.is_some();
+        let external = self.act.loads.is_some() || actuated || fluid || self.act.gravity.is_some();
         // nodes
         let fint = Self::difference(&self.lab1, g);
         V::store_vec3(fint, self.forces_f.at(g));
@@ -586,6 +662,9 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
         }
         if actuated {
             fext = add3(fext, Self::difference(&self.act_lab1, g));
+        }
+        if fluid {
+            fext = add3(fext, Self::trapezoid(&self.ff1, g));
         }
         if let Some(grav) = self.act.gravity {
             let m = self.mass.ld::<V>(g);
@@ -633,6 +712,9 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
                 lda(&self.act_te, g),
             );
             text = add3(text, act);
+        }
+        if fluid {
+            text = add3(text, lda(&self.ft, g));
         }
         if external {
             sta(&mut self.text, g, text);
@@ -704,6 +786,7 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
                 if actuated {
                     self.chambers(g);
                 }
+                self.fluid(g);
             }
             for g in at(3, gn) {
                 if actuated && self.has(2, g) {
@@ -744,6 +827,11 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
             }
             for g in gs.iter().take(gv) {
                 self.couples(g);
+            }
+        }
+        if self.act.fluid.is_some() {
+            for g in gs.iter().take(ge) {
+                self.fluid(g);
             }
         }
         for g in gs.iter() {

@@ -1,0 +1,306 @@
+//! The muscles' loads (`models.md` §2.2, [`Muscle`](crate::Muscle)) over whole arrays in
+//! structure-of-arrays form: the kernel of the fast stepper and of the controller.
+//!
+//! The same equations as [`Muscle::for_each_load`](crate::Muscle::for_each_load), written
+//! as three plain loops per muscle (positions, the Voronoi term `q_i`, the element loads)
+//! over separate coordinate arrays, so that the compiler vectorises them (four elements
+//! per instruction with AVX2; the loops are compiled for AVX2 + FMA when the CPU has them,
+//! detected once). Divisions become multiplications by reciprocals formed once per step;
+//! the results differ from the scalar path at round-off only (tested below).
+//! Why by hand: 11 muscles × 100 elements per step dominate the octopus step (a scalar
+//! version ran at 10 k steps/s).
+
+use fastrod_core::Vec3;
+
+use crate::actuators::{MuscleGroup, MuscleKind, force_length_weight};
+
+/// One muscle's constants, split by coordinate.
+#[derive(Clone, Debug)]
+pub(crate) struct MuscleSoa {
+    /// `ρ_m,k` per coordinate.
+    ratio: [Vec<f64>; 3],
+    /// Whether `ρ` is zero everywhere (the transverse muscle: no couple, `ν_m = ν`).
+    centred: bool,
+    kind: MuscleKind,
+    /// `σ_max A_m,k`.
+    stress_area: Vec<f64>,
+    /// `1/l_rest,k`.
+    inv_rest_length: Vec<f64>,
+    /// Index of the muscle's group.
+    pub(crate) group: usize,
+}
+
+/// The muscles of some groups, and the scratch of their evaluation.
+#[derive(Clone, Debug)]
+pub(crate) struct MuscleSet {
+    pub(crate) muscles: Vec<MuscleSoa>,
+    n: usize,
+    /// Scratch: `r_m,k` per coordinate (n), `q_i` shifted by one (n + 1, zeros at the ends).
+    r: [Vec<f64>; 3],
+    q: [Vec<f64>; 3],
+}
+
+/// The state the kernel reads, by coordinate.
+pub(crate) struct SoaGeometry<'a> {
+    /// `σ_k` (n each).
+    pub(crate) sigma: [&'a [f64]; 3],
+    /// `κ_i` (n − 1 each).
+    pub(crate) kappa: [&'a [f64]; 3],
+    /// Current radius `r_k` (n).
+    pub(crate) radius: &'a [f64],
+    /// `1/e_k` (n).
+    pub(crate) inv_dilatation: &'a [f64],
+    /// `1/(D0_i e_v,i)` (n − 1).
+    pub(crate) inv_voronoi_scale: &'a [f64],
+}
+
+impl MuscleSet {
+    /// The muscles of `groups`, in order.
+    pub(crate) fn new(groups: &[&MuscleGroup], n: usize) -> MuscleSet {
+        let mut muscles = Vec::new();
+        for (gi, g) in groups.iter().enumerate() {
+            for m in &g.muscles {
+                let ratio = core::array::from_fn(|a| m.ratio.iter().map(|r| r[a]).collect());
+                muscles.push(MuscleSoa {
+                    centred: m.ratio.iter().all(|r| *r == Vec3::ZERO),
+                    ratio,
+                    kind: m.kind,
+                    stress_area: m.rest_area.iter().map(|a| m.max_stress * a).collect(),
+                    inv_rest_length: m.rest_length.iter().map(|l| 1.0 / l).collect(),
+                    group: gi,
+                });
+            }
+        }
+        MuscleSet {
+            muscles,
+            n,
+            r: core::array::from_fn(|_| vec![0.0; n]),
+            q: core::array::from_fn(|_| vec![0.0; n + 1]),
+        }
+    }
+
+    /// Adds every muscle's force `f_k` and couple density `c_k = r_m,k × f_k` at
+    /// activations `activation(group)` (per element) to `force` and `couple` (n each).
+    pub(crate) fn add_loads<'b>(
+        &mut self,
+        geo: &SoaGeometry<'_>,
+        activation: impl Fn(usize) -> &'b [f64],
+        force: [&mut [f64]; 3],
+        couple: [&mut [f64]; 3],
+    ) {
+        self.add_loads_of(None, geo, activation, force, couple);
+    }
+
+    /// [`add_loads`](MuscleSet::add_loads) of the muscles of group `group` only, or of all
+    /// groups.
+    pub(crate) fn add_loads_of<'b>(
+        &mut self,
+        group: Option<usize>,
+        geo: &SoaGeometry<'_>,
+        activation: impl Fn(usize) -> &'b [f64],
+        force: [&mut [f64]; 3],
+        couple: [&mut [f64]; 3],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if super::has_avx2() {
+            #[target_feature(enable = "avx2,fma")]
+            unsafe fn avx2<'b>(
+                s: &mut MuscleSet,
+                group: Option<usize>,
+                geo: &SoaGeometry<'_>,
+                activation: impl Fn(usize) -> &'b [f64],
+                force: [&mut [f64]; 3],
+                couple: [&mut [f64]; 3],
+            ) {
+                s.add_loads_body(group, geo, activation, force, couple);
+            }
+            // SAFETY: the CPU has AVX2 and FMA.
+            unsafe { avx2(self, group, geo, activation, force, couple) };
+            return;
+        }
+        self.add_loads_body(group, geo, activation, force, couple);
+    }
+
+    #[inline(always)]
+    pub(crate) fn add_loads_body<'b>(
+        &mut self,
+        group: Option<usize>,
+        geo: &SoaGeometry<'_>,
+        activation: impl Fn(usize) -> &'b [f64],
+        force: [&mut [f64]; 3],
+        couple: [&mut [f64]; 3],
+    ) {
+        let n = self.n;
+        let [sx, sy, sz] = geo.sigma.map(|s| &s[..n]);
+        let [kx, ky, kz] = geo.kappa.map(|s| &s[..n - 1]);
+        let rad = &geo.radius[..n];
+        let ie = &geo.inv_dilatation[..n];
+        let ivs = &geo.inv_voronoi_scale[..n - 1];
+        let [fx, fy, fz] = force.map(|v| &mut v[..n]);
+        let [cx, cy, cz] = couple.map(|v| &mut v[..n]);
+        let [rx, ry, rz] = self.r.each_mut().map(|v| &mut v[..n]);
+        let [qx, qy, qz] = self.q.each_mut().map(|v| &mut v[..n + 1]);
+        let c = crate::actuators::FORCE_LENGTH_COEFFICIENTS;
+        for m in &self.muscles {
+            if group.is_some_and(|g| g != m.group) {
+                continue;
+            }
+            let a = &activation(m.group)[..n];
+            if a.iter().all(|&x| x == 0.0) {
+                continue; // an idle muscle adds exact zeros
+            }
+            let sa = &m.stress_area[..n];
+            let irl = &m.inv_rest_length[..n];
+            if m.centred {
+                // q = 0, ν_m = ν, no couple
+                let transverse = m.kind == MuscleKind::Transverse;
+                for k in 0..n {
+                    let (nx, ny, nz) = (sx[k], sy[k], sz[k] + 1.0);
+                    let norm = (nx * nx + ny * ny + nz * nz).sqrt();
+                    let inv = 1.0 / norm;
+                    let length = if transverse { inv.sqrt() } else { norm };
+                    let lt = length * irl[k];
+                    let w = c[0] + lt * (c[1] + lt * (c[2] + lt * c[3]));
+                    let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
+                    let scale = a[k] * sa[k] * w * ie[k] * inv;
+                    fx[k] += scale * nx;
+                    fy[k] += scale * ny;
+                    fz[k] += scale * nz;
+                }
+                continue;
+            }
+            let [px, py, pz] = m.ratio.each_ref().map(|v| &v[..n]);
+            for k in 0..n {
+                rx[k] = px[k] * rad[k];
+                ry[k] = py[k] * rad[k];
+                rz[k] = pz[k] * rad[k];
+            }
+            for i in 0..n - 1 {
+                let (mx, my, mz) = (
+                    (rx[i] + rx[i + 1]) * 0.5,
+                    (ry[i] + ry[i + 1]) * 0.5,
+                    (rz[i] + rz[i + 1]) * 0.5,
+                );
+                let s = ivs[i];
+                qx[i + 1] = (ky[i] * mz - kz[i] * my) + (rx[i + 1] - rx[i]) * s;
+                qy[i + 1] = (kz[i] * mx - kx[i] * mz) + (ry[i + 1] - ry[i]) * s;
+                qz[i + 1] = (kx[i] * my - ky[i] * mx) + (rz[i + 1] - rz[i]) * s;
+            }
+            qx[0] = 0.0;
+            qy[0] = 0.0;
+            qz[0] = 0.0;
+            qx[n] = 0.0;
+            qy[n] = 0.0;
+            qz[n] = 0.0;
+            // the element loads; the length's form is chosen outside the loop (one square
+            // root per element for a longitudinal muscle)
+            macro_rules! element_loads {
+                ($length:expr) => {
+                    for k in 0..n {
+                        let nx = sx[k] + (qx[k] + qx[k + 1]) * 0.5;
+                        let ny = sy[k] + (qy[k] + qy[k + 1]) * 0.5;
+                        let nz = (sz[k] + 1.0) + (qz[k] + qz[k + 1]) * 0.5;
+                        let norm = (nx * nx + ny * ny + nz * nz).sqrt();
+                        let inv = 1.0 / norm;
+                        let length: f64 = $length(norm, inv);
+                        let lt = length * irl[k];
+                        let w = c[0] + lt * (c[1] + lt * (c[2] + lt * c[3]));
+                        let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
+                        let scale = a[k] * sa[k] * w * ie[k] * inv;
+                        let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
+                        fx[k] += f0;
+                        fy[k] += f1;
+                        fz[k] += f2;
+                        cx[k] += ry[k] * f2 - rz[k] * f1;
+                        cy[k] += rz[k] * f0 - rx[k] * f2;
+                        cz[k] += rx[k] * f1 - ry[k] * f0;
+                    }
+                };
+            }
+            match m.kind {
+                MuscleKind::Longitudinal => element_loads!(|norm: f64, _inv: f64| norm),
+                MuscleKind::Transverse => element_loads!(|_norm: f64, inv: f64| inv.sqrt()),
+            }
+        }
+        let _ = force_length_weight; // the same curve as the scalar path
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::actuators::MuscleGeometry;
+    use crate::{SimulationSetup, Stepper};
+
+    /// The kernel against the scalar muscles on a bent, moving octopus arm.
+    #[test]
+    fn kernel_matches_the_scalar_muscles() {
+        let setup = SimulationSetup::preset("octopus").unwrap();
+        let (mut rod, model) = setup.build();
+        let inputs: Vec<f64> = (0..7).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let mut st = Stepper::new(&rod, &model, 1e-5);
+        let mut t = 0.0;
+        for _ in 0..3000 {
+            t = st.step(&mut rod, &model, &inputs, t);
+        }
+        let groups = model.muscle_groups();
+        let n = rod.elements();
+        let mut set = MuscleSet::new(&groups, n);
+        let f = &rod.fields;
+        let split = |v: &[Vec3]| -> [Vec<f64>; 3] {
+            core::array::from_fn(|a| v.iter().map(|x| x[a]).collect())
+        };
+        let (sigma, kappa) = (split(&f.sigma), split(&f.kappa));
+        let ie: Vec<f64> = f.dilatation.iter().map(|e| 1.0 / e).collect();
+        let ivs: Vec<f64> = (0..n - 1)
+            .map(|i| 1.0 / (rod.rest_voronoi_lengths()[i] * f.voronoi_dilatation[i]))
+            .collect();
+        let geo = SoaGeometry {
+            sigma: sigma.each_ref().map(|v| v.as_slice()),
+            kappa: kappa.each_ref().map(|v| v.as_slice()),
+            radius: &f.radius,
+            inv_dilatation: &ie,
+            inv_voronoi_scale: &ivs,
+        };
+        let acts: Vec<Vec<f64>> = groups
+            .iter()
+            .enumerate()
+            .map(|(g, gr)| gr.activation.iter().map(|p| p * inputs[g]).collect())
+            .collect();
+        let mut force: [Vec<f64>; 3] = core::array::from_fn(|_| vec![0.0; n]);
+        let mut couple: [Vec<f64>; 3] = core::array::from_fn(|_| vec![0.0; n]);
+        set.add_loads(
+            &geo,
+            |g| &acts[g],
+            force.each_mut().map(|v| v.as_mut_slice()),
+            couple.each_mut().map(|v| v.as_mut_slice()),
+        );
+        let mut want_f = vec![Vec3::ZERO; n];
+        let mut want_c = vec![Vec3::ZERO; n];
+        let mg = MuscleGeometry::of_rod(&rod);
+        for (g, gr) in groups.iter().enumerate() {
+            for m in &gr.muscles {
+                m.for_each_load(
+                    &mg,
+                    |k| acts[g][k],
+                    |k, fk, ck| {
+                        want_f[k] += fk;
+                        want_c[k] += ck;
+                    },
+                );
+            }
+        }
+        let fs = want_f.iter().map(|v| v.max_abs()).fold(0.0, f64::max);
+        let cs = want_c.iter().map(|v| v.max_abs()).fold(0.0, f64::max);
+        assert!(fs > 1e-3 && cs > 1e-6, "loads {fs:e} {cs:e}");
+        for k in 0..n {
+            for a in 0..3 {
+                assert!((force[a][k] - want_f[k][a]).abs() < 1e-13 * fs, "f {k} {a}");
+                assert!(
+                    (couple[a][k] - want_c[k][a]).abs() < 1e-13 * cs,
+                    "c {k} {a}"
+                );
+            }
+        }
+    }
+}
