@@ -104,6 +104,20 @@ impl StrainDataset {
     /// # Errors
     /// [`IoError::Io`] when the file cannot be written.
     pub fn write_npz_with(&self, path: &Path, compress: bool) -> Result<(), IoError> {
+        self.write_npz_extra(path, compress, |_| Ok(()))
+    }
+
+    /// Writes the dataset and then the arrays `extra` adds (e.g. per-run metadata of a
+    /// simulated protocol), deflate-compressed when `compress`.
+    ///
+    /// # Errors
+    /// [`IoError::Io`] when the file cannot be written, or what `extra` returns.
+    pub fn write_npz_extra(
+        &self,
+        path: &Path,
+        compress: bool,
+        extra: impl FnOnce(&mut NpzOut) -> Result<(), IoError>,
+    ) -> Result<(), IoError> {
         let arm = &self.arm;
         let n = arm.elements();
         let t = self.frames.len();
@@ -131,6 +145,7 @@ impl StrainDataset {
         }
         out.f64("nu", &[t, 3, n], buf)?;
         write_rod(&mut out, arm)?;
+        extra(&mut out)?;
         out.finish()
     }
 

@@ -233,16 +233,17 @@ pub fn target_pose(
     })
 }
 
-/// Whether the arm of `setup` can reach `target` at all: its distance from the base is at
-/// most the arm's length (the muscles only shorten the arm). `Some(message)` if not.
+/// Whether the arm of `setup` cannot reach `target` at all: farther from the base than
+/// `1.2 L + r` (the arm stretches by a few per cent at most, and a node has to come within
+/// the target radius `r`). `Some(message)` if so.
 #[must_use]
-pub fn out_of_reach(setup: &SimulationSetup, target: Vec3) -> Option<String> {
+pub fn out_of_reach(setup: &SimulationSetup, target: Vec3, target_radius: f64) -> Option<String> {
     let base = setup.arm.base().position;
     let d = (target - base).norm();
     let l = setup.arm.length();
-    (d > l).then(|| {
+    (d > 1.2 * l + target_radius).then(|| {
         format!(
-            "target ({:.4}, {:.4}, {:.4}) m is {:.4} m from the base, beyond the arm's length {l} m: it cannot be reached; the run goes to the time limit",
+            "target ({:.4}, {:.4}, {:.4}) m is {:.4} m from the base, beyond the arm's reach (length {l} m): it cannot be reached; the run goes to the time limit",
             target[0], target[1], target[2], d
         )
     })
@@ -438,7 +439,7 @@ pub fn simulate_reaches(
     }
     let warnings = reaches
         .iter()
-        .filter_map(|r| out_of_reach(setup, r.target))
+        .filter_map(|r| out_of_reach(setup, r.target, options.target_radius))
         .collect();
     let start = Instant::now();
     let results: Vec<Result<ReachResult, SimError>> = reaches

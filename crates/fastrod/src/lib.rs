@@ -7,6 +7,7 @@
 pub mod demo;
 pub mod figures;
 pub mod progress;
+pub mod reach;
 
 use fastrod_io::{StrainDataset, StrainFrame};
 
