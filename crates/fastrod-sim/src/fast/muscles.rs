@@ -21,6 +21,9 @@ pub(crate) struct MuscleSoa {
     ratio: [Vec<f64>; 3],
     /// Whether `ρ` is zero everywhere (the transverse muscle: no couple, `ν_m = ν`).
     centred: bool,
+    /// Whether `ρ` lies in the cross-section plane (`ρ_3 = 0`, every COOMM muscle): the
+    /// terms with `ρ_3` are exact zeros and are skipped (the same results bit for bit).
+    planar: bool,
     kind: MuscleKind,
     /// `σ_max A_m,k`.
     stress_area: Vec<f64>,
@@ -63,6 +66,7 @@ impl MuscleSet {
                 let ratio = core::array::from_fn(|a| m.ratio.iter().map(|r| r[a]).collect());
                 muscles.push(MuscleSoa {
                     centred: m.ratio.iter().all(|r| *r == Vec3::ZERO),
+                    planar: m.ratio.iter().all(|r| r[2] == 0.0),
                     ratio,
                     kind: m.kind,
                     stress_area: m.rest_area.iter().map(|a| m.max_stress * a).collect(),
@@ -170,6 +174,53 @@ impl MuscleSet {
                 continue;
             }
             let [px, py, pz] = m.ratio.each_ref().map(|v| &v[..n]);
+            if m.planar {
+                // r_3 = 0: κ × r̄ = (−κ3 r̄2, κ3 r̄1, κ1 r̄2 − κ2 r̄1), r × f = (r2 f3, −r1 f3, r1 f2 − r2 f1)
+                for i in 0..n - 1 {
+                    let (r0x, r0y) = (px[i] * rad[i], py[i] * rad[i]);
+                    let (r1x, r1y) = (px[i + 1] * rad[i + 1], py[i + 1] * rad[i + 1]);
+                    let (mx, my) = ((r0x + r1x) * 0.5, (r0y + r1y) * 0.5);
+                    let s = ivs[i];
+                    qx[i + 1] = -(kz[i] * my) + (r1x - r0x) * s;
+                    qy[i + 1] = kz[i] * mx + (r1y - r0y) * s;
+                    qz[i + 1] = kx[i] * my - ky[i] * mx;
+                }
+                qx[0] = 0.0;
+                qy[0] = 0.0;
+                qz[0] = 0.0;
+                qx[n] = 0.0;
+                qy[n] = 0.0;
+                qz[n] = 0.0;
+                macro_rules! planar_loads {
+                    ($length:expr) => {
+                        for k in 0..n {
+                            let nx = sx[k] + (qx[k] + qx[k + 1]) * 0.5;
+                            let ny = sy[k] + (qy[k] + qy[k + 1]) * 0.5;
+                            let nz = (sz[k] + 1.0) + (qz[k] + qz[k + 1]) * 0.5;
+                            let norm = (nx * nx + ny * ny + nz * nz).sqrt();
+                            let inv = 1.0 / norm;
+                            let length: f64 = $length(norm, inv);
+                            let lt = length * irl[k];
+                            let w = c[0] + lt * (c[1] + lt * (c[2] + lt * c[3]));
+                            let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
+                            let scale = a[k] * sa[k] * w * ie[k] * inv;
+                            let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
+                            fx[k] += f0;
+                            fy[k] += f1;
+                            fz[k] += f2;
+                            let (rkx, rky) = (px[k] * rad[k], py[k] * rad[k]);
+                            cx[k] += rky * f2;
+                            cy[k] += -(rkx * f2);
+                            cz[k] += rkx * f1 - rky * f0;
+                        }
+                    };
+                }
+                match m.kind {
+                    MuscleKind::Longitudinal => planar_loads!(|norm: f64, _inv: f64| norm),
+                    MuscleKind::Transverse => planar_loads!(|_norm: f64, inv: f64| inv.sqrt()),
+                }
+                continue;
+            }
             for k in 0..n {
                 rx[k] = px[k] * rad[k];
                 ry[k] = py[k] * rad[k];
