@@ -1,4 +1,5 @@
-//! Figures people look at: line charts and box plots, each written as PNG and SVG.
+//! Figures people look at: line charts, box plots and 3-D scenes, each written as PNG and
+//! SVG.
 //!
 //! Built on `plotters` (pure Rust); text is drawn with DejaVu Sans, shipped in
 //! `assets/` under its free licence (`assets/DejaVuSans-LICENSE.txt`), so figures look the
@@ -112,6 +113,48 @@ pub struct BoxPlot {
     pub groups: Vec<(String, Vec<f64>)>,
 }
 
+/// A polyline of a [`Scene3d`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Line3d {
+    /// Legend entry (empty: none).
+    pub name: String,
+    /// `(x, y, z)` points in order; non-finite points are skipped.
+    pub points: Vec<[f64; 3]>,
+    /// Palette index (8 colours, cycled).
+    pub color: usize,
+}
+
+/// Points of a [`Scene3d`], in one palette colour or coloured by a value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Points3d {
+    /// Legend entry (empty: none).
+    pub name: String,
+    /// `(x, y, z)` positions.
+    pub points: Vec<[f64; 3]>,
+    /// One value per point, drawn on the scene's colour scale (dark blue at the smallest
+    /// value of the scene, yellow at the largest); `None`: the palette colour.
+    pub values: Option<Vec<f64>>,
+    /// Palette index when there are no values.
+    pub color: usize,
+    /// Marker radius in pixels.
+    pub size: u32,
+    /// Hollow markers (for a second set beside filled ones).
+    pub hollow: bool,
+}
+
+/// A 3-D scene: polylines and points in a box, seen obliquely.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Scene3d {
+    /// Title above the scene (say what the colour scale shows).
+    pub title: String,
+    /// Labels of the x, y, z axes (shown under the title; z is drawn upwards).
+    pub labels: [String; 3],
+    /// Polylines.
+    pub lines: Vec<Line3d>,
+    /// Point sets.
+    pub points: Vec<Points3d>,
+}
+
 /// A panel of a [`Figure`].
 #[derive(Clone, Debug, PartialEq)]
 pub enum Panel {
@@ -119,6 +162,8 @@ pub enum Panel {
     Lines(LineChart),
     /// A box plot.
     Boxes(BoxPlot),
+    /// A 3-D scene.
+    Scene(Scene3d),
 }
 
 /// Several panels on a grid, written as `<stem>.png` and `<stem>.svg`.
@@ -191,6 +236,7 @@ impl Figure {
             match panel {
                 Panel::Lines(c) => draw_lines(c, area).map_err(err)?,
                 Panel::Boxes(b) => draw_boxes(b, area).map_err(err)?,
+                Panel::Scene(c) => draw_scene(c, area).map_err(err)?,
             }
         }
         Ok(())
@@ -462,9 +508,224 @@ fn draw_boxes<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The colour of `t` in [0, 1] on a viridis-like scale (dark blue → green → yellow).
+fn scale_color(t: f64) -> RGBColor {
+    const STOPS: [(f64, [f64; 3]); 5] = [
+        (0.0, [68.0, 1.0, 84.0]),
+        (0.25, [59.0, 82.0, 139.0]),
+        (0.5, [33.0, 145.0, 140.0]),
+        (0.75, [94.0, 201.0, 98.0]),
+        (1.0, [253.0, 231.0, 37.0]),
+    ];
+    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let i = STOPS.iter().rposition(|(s, _)| *s <= t).unwrap_or(0).min(3);
+    let (s0, c0) = STOPS[i];
+    let (s1, c1) = STOPS[i + 1];
+    let f = (t - s0) / (s1 - s0);
+    let c = |a: usize| (c0[a] + f * (c1[a] - c0[a])).round() as u8;
+    RGBColor(c(0), c(1), c(2))
+}
+
+fn draw_scene<DB: DrawingBackend>(
+    c: &Scene3d,
+    area: &DrawingArea<DB, Shift>,
+) -> Result<(), String> {
+    let all = c
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter())
+        .chain(c.points.iter().flat_map(|p| p.points.iter()))
+        .filter(|p| p.iter().all(|x| x.is_finite()));
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in all {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    if !lo[0].is_finite() {
+        return Err(format!("panel `{}` has no finite data", c.title));
+    }
+    // one scale on every axis, so that shapes are not distorted
+    let span = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max).max(1e-9) * 1.1;
+    let r = |a: usize| {
+        let m = 0.5 * (lo[a] + hi[a]);
+        (m - 0.5 * span)..(m + 0.5 * span)
+    };
+    let (vlo, vhi) = c
+        .points
+        .iter()
+        .filter_map(|p| p.values.as_ref())
+        .flatten()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(*v), b.max(*v))
+        });
+    let to_unit = |v: f64| {
+        if vhi > vlo {
+            (v - vlo) / (vhi - vlo)
+        } else {
+            0.5
+        }
+    };
+    // plotters draws its second coordinate upwards: z goes there
+    let mut chart = ChartBuilder::on(area)
+        .caption(&c.title, ("sans-serif", 20))
+        .margin(10)
+        .build_cartesian_3d(r(0), r(2), r(1))
+        .map_err(|e| e.to_string())?;
+    chart.with_projection(|mut p| {
+        p.pitch = 0.45;
+        p.yaw = 0.75;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .label_style(("sans-serif", 13))
+        .x_formatter(&tick)
+        .y_formatter(&tick)
+        .z_formatter(&tick)
+        .draw()
+        .map_err(|e| e.to_string())?;
+    let finite = |p: &&[f64; 3]| p.iter().all(|x| x.is_finite());
+    for l in &c.lines {
+        let color = PALETTE[l.color % PALETTE.len()];
+        let pts: Vec<(f64, f64, f64)> = l
+            .points
+            .iter()
+            .filter(finite)
+            .map(|p| (p[0], p[2], p[1]))
+            .collect();
+        let s = chart
+            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .map_err(|e| e.to_string())?;
+        if !l.name.is_empty() {
+            s.label(&l.name).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        }
+    }
+    for p in &c.points {
+        let base = PALETTE[p.color % PALETTE.len()];
+        let size = p.size.max(1);
+        let hollow = p.hollow;
+        let style = move |col: RGBColor| {
+            if hollow {
+                col.stroke_width(2)
+            } else {
+                col.filled()
+            }
+        };
+        let pts: Vec<((f64, f64, f64), RGBColor)> = p
+            .points
+            .iter()
+            .enumerate()
+            .filter(|(_, q)| q.iter().all(|x| x.is_finite()))
+            .map(|(i, q)| {
+                let col = match &p.values {
+                    Some(v) => scale_color(to_unit(v.get(i).copied().unwrap_or(f64::NAN))),
+                    None => base,
+                };
+                ((q[0], q[2], q[1]), col)
+            })
+            .collect();
+        let s = chart
+            .draw_series(
+                pts.iter()
+                    .map(|(q, col)| Circle::new(*q, size, style(*col))),
+            )
+            .map_err(|e| e.to_string())?;
+        if !p.name.is_empty() {
+            let col = if p.values.is_some() {
+                scale_color(0.5)
+            } else {
+                base
+            };
+            s.label(&p.name)
+                .legend(move |(x, y)| Circle::new((x + 10, y), size.min(5), style(col)));
+        }
+    }
+    let named = c.lines.iter().any(|l| !l.name.is_empty())
+        || c.points.iter().any(|p| !p.name.is_empty());
+    if named {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::LowerLeft)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
+    let (w, _) = area.dim_in_pixel();
+    let axes = format!(
+        "x: {}   y: {}   z (up): {}",
+        c.labels[0], c.labels[1], c.labels[2]
+    );
+    area.draw(&Text::new(
+        axes,
+        (12, 34),
+        ("sans-serif", 13).into_font(),
+    ))
+    .map_err(|e| e.to_string())?;
+    if vhi >= vlo {
+        // the colour scale: a bar in the upper right corner with its end values
+        let (x0, y0, bw, bh) = (w as i32 - 270, 40, 200, 10);
+        for i in 0..bw {
+            let col = scale_color(f64::from(i) / f64::from(bw - 1));
+            area.draw(&Rectangle::new(
+                [(x0 + i, y0), (x0 + i + 1, y0 + bh)],
+                col.filled(),
+            ))
+            .map_err(|e| e.to_string())?;
+        }
+        let font = ("sans-serif", 13).into_font();
+        area.draw(&Text::new(tick(&vlo), (x0 - 60, y0 - 2), font.clone()))
+            .map_err(|e| e.to_string())?;
+        area.draw(&Text::new(tick(&vhi), (x0 + bw + 6, y0 - 2), font))
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn scene_is_drawn() {
+        let dir = tempfile::tempdir().unwrap();
+        let helix: Vec<[f64; 3]> = (0..50)
+            .map(|i| {
+                let t = i as f64 * 0.2;
+                [t.cos(), t.sin(), 0.1 * t]
+            })
+            .collect();
+        let scene = Scene3d {
+            title: "helix".into(),
+            labels: ["x".into(), "y".into(), "z".into()],
+            lines: vec![Line3d {
+                name: "centreline".into(),
+                points: helix.clone(),
+                color: 0,
+            }],
+            points: vec![Points3d {
+                name: "coloured".into(),
+                points: helix.iter().step_by(5).copied().collect(),
+                values: Some((0..10).map(f64::from).collect()),
+                color: 1,
+                size: 5,
+                hollow: false,
+            }],
+        };
+        let stem = std::env::var_os("FASTROD_KEEP_PLOT")
+            .map_or_else(|| dir.path().join("scene"), PathBuf::from);
+        let [png, svg] = Figure::single(Panel::Scene(scene)).save(&stem).unwrap();
+        assert!(std::fs::metadata(&png).unwrap().len() > 5_000);
+        assert!(std::fs::read_to_string(&svg).unwrap().contains("centreline"));
+    }
 
     #[test]
     fn figures_are_written_as_png_and_svg() {

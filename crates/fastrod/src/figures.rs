@@ -59,6 +59,20 @@ pub fn strain_profiles(
     truth: &[GroundTruth],
     frames: &[usize],
 ) -> Result<[PathBuf; 2], PlotError> {
+    let panels = strain_panels(rec, truth, frames);
+    let columns = panels.len().min(3);
+    Figure {
+        panels,
+        columns,
+        panel_size: (640, 480),
+    }
+    .save(stem)
+}
+
+/// The panels of [`strain_profiles`]: one per free strain component, estimated (markers)
+/// vs true (lines) at the given frames.
+#[must_use]
+pub fn strain_panels(rec: &Reconstruction, truth: &[GroundTruth], frames: &[usize]) -> Vec<Panel> {
     let arm = &rec.arm;
     let mut panels = Vec::new();
     for c in arm.free_strains().components() {
@@ -79,13 +93,7 @@ pub fn strain_profiles(
             series,
         }));
     }
-    let columns = panels.len().min(3);
-    Figure {
-        panels,
-        columns,
-        panel_size: (640, 480),
-    }
-    .save(stem)
+    panels
 }
 
 /// Tip coordinates over time, estimated vs true (one panel per coordinate).
