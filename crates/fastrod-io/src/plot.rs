@@ -517,7 +517,11 @@ fn scale_color(t: f64) -> RGBColor {
         (0.75, [94.0, 201.0, 98.0]),
         (1.0, [253.0, 231.0, 37.0]),
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let i = STOPS.iter().rposition(|(s, _)| *s <= t).unwrap_or(0).min(3);
     let (s0, c0) = STOPS[i];
     let (s1, c1) = STOPS[i + 1];
@@ -647,8 +651,8 @@ fn draw_scene<DB: DrawingBackend>(
                 .legend(move |(x, y)| Circle::new((x + 10, y), size.min(5), style(col)));
         }
     }
-    let named = c.lines.iter().any(|l| !l.name.is_empty())
-        || c.points.iter().any(|p| !p.name.is_empty());
+    let named =
+        c.lines.iter().any(|l| !l.name.is_empty()) || c.points.iter().any(|p| !p.name.is_empty());
     if named {
         chart
             .configure_series_labels()
@@ -664,12 +668,8 @@ fn draw_scene<DB: DrawingBackend>(
         "x: {}   y: {}   z (up): {}",
         c.labels[0], c.labels[1], c.labels[2]
     );
-    area.draw(&Text::new(
-        axes,
-        (12, 34),
-        ("sans-serif", 13).into_font(),
-    ))
-    .map_err(|e| e.to_string())?;
+    area.draw(&Text::new(axes, (12, 34), ("sans-serif", 13).into_font()))
+        .map_err(|e| e.to_string())?;
     if vhi >= vlo {
         // the colour scale: a bar in the upper right corner with its end values
         let (x0, y0, bw, bh) = (w as i32 - 270, 40, 200, 10);
@@ -724,7 +724,11 @@ mod tests {
             .map_or_else(|| dir.path().join("scene"), PathBuf::from);
         let [png, svg] = Figure::single(Panel::Scene(scene)).save(&stem).unwrap();
         assert!(std::fs::metadata(&png).unwrap().len() > 5_000);
-        assert!(std::fs::read_to_string(&svg).unwrap().contains("centreline"));
+        assert!(
+            std::fs::read_to_string(&svg)
+                .unwrap()
+                .contains("centreline")
+        );
     }
 
     #[test]

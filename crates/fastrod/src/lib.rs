@@ -5,6 +5,7 @@
 #![deny(missing_docs)]
 
 pub mod demo;
+pub mod demo_octopus;
 pub mod figures;
 pub mod progress;
 pub mod reach;

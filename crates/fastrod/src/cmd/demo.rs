@@ -1,4 +1,4 @@
-//! `fastrod demo`: the built-in BR2 arm end to end.
+//! `fastrod demo`: the built-in BR2 arm end to end (`--arm octopus`: the octopus testbed).
 
 use std::path::PathBuf;
 
@@ -8,12 +8,26 @@ use fastrod_core::MarkerNoise;
 use fastrod_learn::LrSchedule;
 
 /// Simulate, reduce, sample, train and reconstruct a held-out trajectory on the BR2 arm;
-/// files, report and figures go into one folder.
+/// files, report and figures go into one folder. `--arm octopus`: the publication's
+/// Testbed I (27 reaches of COOMM's muscular arm, in- and out-of-sample reconstruction,
+/// Fig. 4).
 #[derive(clap::Args)]
 pub struct Args {
-    /// Output folder.
-    #[arg(long, default_value = "fastrod-demo")]
-    out: PathBuf,
+    /// The testbed: `br2` (the BR2 pneumatic arm) or `octopus` (COOMM's muscular arm).
+    #[arg(long, default_value = "br2")]
+    arm: String,
+    /// Output folder. [default: fastrod-demo, fastrod-demo-octopus for --arm octopus]
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Octopus: use only this many of the 27 reaching targets (a quick check).
+    #[arg(long)]
+    targets: Option<usize>,
+    /// Octopus: out-of-sample reaches (grid targets outside W, then random points of W).
+    #[arg(long, default_value_t = 5)]
+    heldout: usize,
+    /// Octopus: time limit of every reach [s] (COOMM's 15.0001 s).
+    #[arg(long, default_value_t = 15.0001)]
+    duration: f64,
     /// Simulate every second run of the BR2 protocol (23 runs) instead of all 46.
     #[arg(long)]
     short_protocol: bool,
@@ -68,8 +82,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         noise.is_valid(),
         "--noise-position and --noise-angle must be finite and non-negative"
     );
+    match args.arm.as_str() {
+        "br2" => {}
+        "octopus" => return run_octopus(args, noise),
+        other => anyhow::bail!("--arm must be `br2` or `octopus`, got `{other}`"),
+    }
     let opts = DemoOptions {
-        out: args.out,
+        out: args
+            .out
+            .unwrap_or_else(|| fastrod::demo::default_folder().to_path_buf()),
         short_protocol: args.short_protocol,
         runs: args.runs,
         elements: args.elements,
@@ -85,6 +106,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         progress: !args.quiet,
     };
     let report = run_demo(&opts).context("the demo stopped")?;
+    if args.quiet {
+        print!("{}", report.text);
+    }
+    println!("report and figures in {}", opts.out.display());
+    Ok(())
+}
+
+/// `fastrod demo --arm octopus`.
+fn run_octopus(args: Args, noise: MarkerNoise) -> anyhow::Result<()> {
+    let opts = fastrod::demo_octopus::OctopusDemoOptions {
+        out: args
+            .out
+            .unwrap_or_else(|| fastrod::demo_octopus::default_folder().to_path_buf()),
+        targets: args.targets,
+        heldout: args.heldout,
+        duration: args.duration,
+        samples: args.samples,
+        epochs: args.epochs,
+        seeds: args.seeds,
+        learning_rate: args.lr,
+        lr_schedule: args.lr_schedule,
+        noise,
+        seed: args.seed,
+        bench: !args.no_bench,
+        progress: !args.quiet,
+    };
+    let report = fastrod::demo_octopus::run(&opts).context("the octopus demo stopped")?;
     if args.quiet {
         print!("{}", report.text);
     }
