@@ -5,6 +5,9 @@
 //! that bring the arm's tip to a target position and frame, by a forward–backward sweep on a
 //! static rod.
 
+// index loops over several arrays of one length: the form the vectoriser takes
+#![allow(clippy::needless_range_loop)]
+
 mod static_rod;
 
 pub use static_rod::StaticRod;

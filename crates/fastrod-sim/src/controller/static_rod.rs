@@ -1,6 +1,9 @@
 //! COOMM's static rod (`coomm/_rod_tool.py`, `StaticRod`): a pose made from strains by
 //! integrating them from the base, and the geometry the muscles read.
 
+// index loops over several arrays of one length: the form the vectoriser takes
+#![allow(clippy::needless_range_loop)]
+
 use fastrod_core::{Mat3, Vec3};
 
 use crate::actuators::MuscleGeometry;

@@ -522,11 +522,16 @@ fn step_body<V: Lanes<N>, const N: usize>(
             }
         }
         let d0 = rod.rest_voronoi_lengths();
-        for k in 0..n {
-            m.inv_dilatation[k] = 1.0 / s.e[k];
+        for (ie, e) in m.inv_dilatation.iter_mut().zip(&s.e[..n]) {
+            *ie = 1.0 / e;
         }
-        for i in 0..n - 1 {
-            m.inv_voronoi_scale[i] = 1.0 / (d0[i] * rod.fields.voronoi_dilatation[i]);
+        for ((iv, d), ev) in m
+            .inv_voronoi_scale
+            .iter_mut()
+            .zip(d0)
+            .zip(&rod.fields.voronoi_dilatation)
+        {
+            *iv = 1.0 / (d * ev);
         }
         for a in 0..3 {
             s.muscle_force[a][..n].fill(0.0);

@@ -10,6 +10,9 @@
 //! Why by hand: 11 muscles × 100 elements per step dominate the octopus step (a scalar
 //! version ran at 10 k steps/s).
 
+// index loops over several arrays of one length: the form the vectoriser takes
+#![allow(clippy::needless_range_loop)]
+
 use fastrod_core::Vec3;
 
 use crate::actuators::{MuscleGroup, MuscleKind, force_length_weight};
