@@ -11,6 +11,12 @@
 //! [`Stepper`] advances the rod by PyElastica 1.0's position-Verlet step, operation by
 //! operation (`models.md` §3), so that its results agree with PyElastica's to round-off.
 //!
+//! The octopus arm of COOMM adds [`MuscleGroup`]s (11 muscles in 7 groups, internal
+//! stresses like the chambers', [`octopus_muscle_groups`]) and [`WaterDrag`]; its
+//! [`EnergyShapingController`] computes the static activations for a target, and
+//! [`simulate_reach`] / [`simulate_reaches`] run COOMM's reaching protocol (`reach27`,
+//! `reach64`, or any [`ReachSpec`]).
+//!
 //! On top of that: a [`Schedule`] gives the actuator inputs as functions of time, a
 //! [`Protocol`] is a list of runs (the built-in `br2` protocol reproduces the published BR2
 //! dataset's 46 runs), and [`simulate_protocol`] executes the runs in parallel and records
