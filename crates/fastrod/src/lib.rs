@@ -51,8 +51,10 @@
 
 mod compose;
 pub mod demo;
+pub mod demo_octopus;
 pub mod figures;
 pub mod progress;
+pub mod reach;
 
 use fastrod_io::{StrainDataset, StrainFrame};
 use thiserror::Error;
