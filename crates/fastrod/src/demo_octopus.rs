@@ -20,14 +20,13 @@ use fastrod_io::{GroundTruth, MarkerRecording, Reconstruction, StrainDataset};
 use fastrod_learn::{BasisOptions, LrSchedule, SampleOptions, StrainBasis, TrainOptions};
 use fastrod_sim::{ReachOptions, ReachOutcome, ReachSpec, SimulationSetup, simulate_reaches};
 use fastrod_solve::{
-    BenchOptions, Inputs, ReconstructOptions, bench_reconstruct, format_seconds,
-    reconstruct_with_model,
+    BenchOptions, ReconstructOptions, SolverKind, bench_reconstruct, format_seconds,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::demo::DemoError;
-use crate::figures;
+use crate::{figures, model_inputs, reconstruct_with_model};
 
 /// Options of [`run`]; the defaults are `fastrod demo --arm octopus`.
 #[derive(Clone, Debug, PartialEq)]
@@ -370,7 +369,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
     );
 
     // 5. reconstruct every reach from noisy markers with the default solver
-    let recon_opts = ReconstructOptions::default();
+    let recon_opts = ReconstructOptions::new(SolverKind::NnLm);
     let mut targets = Vec::new();
     let mut worst: Option<(
         f64,
@@ -407,6 +406,16 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         });
         rec.write_npz(&path)?;
         files.push(path);
+        if !in_sample {
+            // the 3-D view of the held-out (out-of-sample) reaches, as the BR2 demo writes
+            let view = fastrod_view::write_reconstruction_view(
+                &out.join("view.html"),
+                "Octopus demo: out-of-sample reaches, default-solver reconstruction",
+                ("heldout_recording.npz", &recording),
+                ("heldout_reconstruction.npz", &rec),
+            )?;
+            files.push(view.path);
+        }
         let truth = recording
             .truth
             .clone()
@@ -446,7 +455,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         &mut text,
         format!(
             "reconstruct {frames_done} frames with the default solver ({}) in {recon_wall:.2} s ({} per frame, frames in parallel)",
-            recon_opts.solver.name(),
+            SolverKind::NnLm.name(),
             format_seconds(recon_wall / frames_done.max(1) as f64)
         ),
     );
@@ -529,10 +538,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         ),
     );
     let path = out.join("targets.csv");
-    std::fs::write(&path, csv).map_err(|source| DemoError::Report {
-        path: path.display().to_string(),
-        source,
-    })?;
+    fastrod_io::atomic::write_bytes(&path, csv.as_bytes())?;
     files.push(path);
 
     // 6. figures: Fig. 4 and the worst target's strains, tip and error
@@ -581,7 +587,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
     // the solvers on the worst target's recording
     if opts.bench {
         let b = bench_reconstruct(
-            &Inputs::with_model(&model),
+            &model_inputs(model.clone()),
             &wrecording,
             &BenchOptions {
                 fb_cold_frames: 2,
@@ -607,10 +613,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
     for f in &files {
         let _ = writeln!(body, "  {}", f.display());
     }
-    std::fs::write(&path, &body).map_err(|source| DemoError::Report {
-        path: path.display().to_string(),
-        source,
-    })?;
+    fastrod_io::atomic::write_bytes(&path, body.as_bytes())?;
     files.push(path);
     Ok(OctopusDemoReport {
         text,
