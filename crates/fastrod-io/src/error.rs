@@ -73,6 +73,21 @@ pub enum IoError {
         /// What is wrong with it.
         source: FrameError,
     },
+    /// A valid marker's director matrix is too far from a rotation to be projected onto one.
+    #[error(
+        "`{path}`, frame {frame}, marker {marker}: the director matrix is not a rotation (orthonormality error {error:.1e} > {}, the tolerance for projecting it onto the nearest rotation); check the export's rotation convention and precision, or mark the marker invalid",
+        crate::tolerance::DIRECTOR_PROJECTION_TOLERANCE
+    )]
+    NotRotation {
+        /// The file.
+        path: String,
+        /// The frame.
+        frame: usize,
+        /// The marker.
+        marker: usize,
+        /// Its orthonormality error (`max |RᵀR − I|`, `|det R − 1|`).
+        error: f64,
+    },
     /// The embedded arm description is invalid.
     #[error("`{path}`: the embedded arm description is invalid: {source}")]
     Arm {

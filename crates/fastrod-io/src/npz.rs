@@ -155,6 +155,16 @@ impl NpzIn {
         }
     }
 
+    /// Whether array `name` is stored as 32-bit floats (`'<f4'`), which [`f64`](Self::f64)
+    /// widens.
+    #[must_use]
+    pub fn is_f32(&self, name: &str) -> bool {
+        self.members
+            .get(name)
+            .and_then(|b| npy_descr(b).ok())
+            .is_some_and(|d| d == "<f4" || d == "|f4")
+    }
+
     /// A 0-d string array (`'<U…'` or `'|S…'`), as NumPy writes `np.savez(f, arm=json)`.
     ///
     /// # Errors
@@ -254,6 +264,38 @@ impl NpzIn {
         }
         Ok(())
     }
+}
+
+/// The `descr` (element type) of a `.npy` member.
+fn npy_descr(b: &[u8]) -> Result<String, String> {
+    let (header, _) = npy_header(b)?;
+    header
+        .split("'descr':")
+        .nth(1)
+        .and_then(|r| r.split('\'').nth(1))
+        .map(str::to_string)
+        .ok_or_else(|| "no 'descr' in the .npy header".into())
+}
+
+/// The header text of a `.npy` member and the offset of its data.
+fn npy_header(b: &[u8]) -> Result<(&str, usize), String> {
+    if b.len() < 10 || &b[..6] != b"\x93NUMPY" {
+        return Err("not a .npy member".into());
+    }
+    let major = b[6];
+    let (len, start) = match major {
+        1 => (u16::from_le_bytes([b[8], b[9]]) as usize, 10),
+        2 | 3 => {
+            if b.len() < 12 {
+                return Err("truncated .npy header".into());
+            }
+            (u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize, 12)
+        }
+        v => return Err(format!("unsupported .npy version {v}")),
+    };
+    let header = std::str::from_utf8(b.get(start..start + len).ok_or("truncated .npy header")?)
+        .map_err(|_| "the .npy header is not text")?;
+    Ok((header, start + len))
 }
 
 fn parse_string_npy(b: &[u8]) -> Result<String, String> {

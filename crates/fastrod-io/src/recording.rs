@@ -16,6 +16,9 @@ use crate::layout::{
     posture_at, push_directors, push_positions, push_row_form, push_vectors, rotation_at, strain_at,
 };
 use crate::npz::{NpzIn, NpzOut};
+use crate::tolerance::{
+    DirectorCondition, InputReport, Precision, check_marker_layout, condition_director,
+};
 
 /// The true posture and strains of a simulated frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,6 +42,9 @@ pub struct MarkerRecording {
     pub frames: Vec<MarkerFrame>,
     /// Ground truth per frame, for recordings made from simulation.
     pub truth: Option<Vec<GroundTruth>>,
+    /// What the reader did to make the file usable (precision, projected directors,
+    /// NaN taken as occluded); default for recordings made in memory.
+    pub input: InputReport,
 }
 
 impl MarkerRecording {
@@ -80,6 +86,7 @@ impl MarkerRecording {
                     })
                     .collect(),
             ),
+            input: InputReport::default(),
         }
     }
 
@@ -96,7 +103,8 @@ impl MarkerRecording {
     }
 
     /// Checks that the recording's marker layout is `arm`'s: the same number of markers at
-    /// the same arc lengths (to 1e-9 m), and the same rod when the file names its arm.
+    /// the same arc lengths (to the tolerance of the file's precision,
+    /// [`check_marker_layout`]), and the same rod when the file names its arm.
     ///
     /// # Errors
     /// [`IoError::ArmMismatch`] saying which.
@@ -106,20 +114,8 @@ impl MarkerRecording {
             arm: arm.name().to_string(),
             difference,
         };
-        let ours = arm.marker_arc_lengths();
-        if self.marker_s.len() != ours.len() {
-            return Err(mismatch(format!(
-                "the recording has {} markers, the arm {}",
-                self.marker_s.len(),
-                ours.len()
-            )));
-        }
-        if let Some(m) = (0..ours.len()).find(|&m| (self.marker_s[m] - ours[m]).abs() > 1e-9) {
-            return Err(mismatch(format!(
-                "marker {m} sits at s = {} m in the recording but at {} m on the arm",
-                self.marker_s[m], ours[m]
-            )));
-        }
+        check_marker_layout(arm, &self.marker_s, self.input.precision)
+            .map_err(|d| mismatch(format!("the recording: {d}")))?;
         if let Some(a) = &self.arm
             && let Some(d) = arm.difference(a)
         {
@@ -177,6 +173,12 @@ impl MarkerRecording {
     /// Reads and checks a recording: shapes, finite values and orthonormal directors of
     /// every valid marker (an occluded marker may hold anything, NaN included).
     ///
+    /// Tolerant where real data needs it ([`crate::tolerance`]): `f32` arrays are widened
+    /// and their arc lengths compared to `f32` precision; a valid marker's director matrix
+    /// within [`DIRECTOR_PROJECTION_TOLERANCE`](crate::tolerance::DIRECTOR_PROJECTION_TOLERANCE)
+    /// of a rotation is replaced by the nearest rotation; without a `valid` array, a marker
+    /// holding NaN is occluded. [`MarkerRecording::input`] counts what was done.
+    ///
     /// # Errors
     /// [`IoError`] naming the array, the frame and the marker.
     pub fn read_npz(path: &Path) -> Result<MarkerRecording, IoError> {
@@ -213,9 +215,20 @@ impl MarkerRecording {
         } else {
             None
         };
+        let mut input = InputReport {
+            precision: if ["marker_s", "marker_position", "marker_director"]
+                .iter()
+                .any(|a| npz.is_f32(a))
+            {
+                Precision::F32
+            } else {
+                Precision::F64
+            },
+            ..InputReport::default()
+        };
         let mut frames = Vec::with_capacity(t);
         for i in 0..t {
-            let f = MarkerFrame {
+            let mut f = MarkerFrame {
                 position: (0..m)
                     .map(|j| fastrod_core::Vec3::new(x[[i, j, 0]], x[[i, j, 1]], x[[i, j, 2]]))
                     .collect(),
@@ -224,6 +237,14 @@ impl MarkerRecording {
                     .map(|j| valid.as_ref().is_none_or(|v| v[[i, j]]))
                     .collect(),
             };
+            condition_frame(&mut f, valid.is_none(), &mut input).map_err(|(marker, error)| {
+                IoError::NotRotation {
+                    path: p.clone(),
+                    frame: i,
+                    marker,
+                    error,
+                }
+            })?;
             f.check().map_err(|source| IoError::Frame {
                 path: p.clone(),
                 frame: i,
@@ -307,6 +328,48 @@ impl MarkerRecording {
             marker_s,
             frames,
             truth,
+            input,
         })
     }
+}
+
+/// The reader's tolerance for one frame ([`crate::tolerance`]): with `nan_is_occluded`
+/// (no `valid` array), a marker holding NaN becomes occluded; a valid marker's directors
+/// are projected onto the nearest rotation within tolerance. Counts into `report`.
+///
+/// # Errors
+/// `(marker, orthonormality error)` of a director matrix beyond the tolerance.
+pub fn condition_frame(
+    frame: &mut MarkerFrame,
+    nan_is_occluded: bool,
+    report: &mut InputReport,
+) -> Result<(), (usize, f64)> {
+    for j in 0..frame.len() {
+        if !frame.valid[j] {
+            continue;
+        }
+        let has_nan = frame.position[j].0.iter().any(|v| v.is_nan())
+            || frame.lab_from_material[j]
+                .0
+                .iter()
+                .flatten()
+                .any(|v| v.is_nan());
+        if has_nan && nan_is_occluded {
+            frame.valid[j] = false;
+            report.nan_occluded += 1;
+            continue;
+        }
+        if !frame.lab_from_material[j].is_finite() {
+            continue; // refused by MarkerFrame::check, naming the field
+        }
+        match condition_director(&mut frame.lab_from_material[j]) {
+            DirectorCondition::Exact => {}
+            DirectorCondition::Projected(e) => {
+                report.projected_directors += 1;
+                report.largest_projection = report.largest_projection.max(e);
+            }
+            DirectorCondition::Refused(e) => return Err((j, e)),
+        }
+    }
+    Ok(())
 }

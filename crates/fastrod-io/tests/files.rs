@@ -100,6 +100,7 @@ fn recording(arm: &Arm, frames: usize) -> MarkerRecording {
         marker_s: arm.marker_arc_lengths().to_vec(),
         frames: Vec::new(),
         truth: Some(Vec::new()),
+        input: Default::default(),
     };
     for t in 0..frames {
         let s = bent(arm, t as f64 * 2.0);

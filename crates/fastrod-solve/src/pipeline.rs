@@ -192,20 +192,9 @@ pub fn check_recording(arm: &Arm, recording: &MarkerRecording) -> Result<(), Sol
         arm: arm.name().to_string(),
         difference,
     };
-    let ours = arm.marker_arc_lengths();
-    if recording.marker_s.len() != ours.len() {
-        return Err(mismatch(format!(
-            "it has {} markers, the arm {}",
-            recording.marker_s.len(),
-            ours.len()
-        )));
-    }
-    if let Some(m) = (0..ours.len()).find(|&m| (recording.marker_s[m] - ours[m]).abs() > 1e-9) {
-        return Err(mismatch(format!(
-            "marker {m} sits at s = {} m in the recording but at {} m on the arm",
-            recording.marker_s[m], ours[m]
-        )));
-    }
+    // the one tolerance of fastrod-io (arc lengths to the precision the file was in)
+    fastrod_io::tolerance::check_marker_layout(arm, &recording.marker_s, recording.input.precision)
+        .map_err(mismatch)?;
     if let Some(a) = &recording.arm
         && let Some(d) = arm.difference(a)
     {
