@@ -28,6 +28,10 @@ pub struct ReconstructedFrame {
     pub latency_s: f64,
     /// Solver iterations (0 for the network alone).
     pub iterations: u32,
+    /// Whether the solver stopped by a convergence test rather than its iteration cap
+    /// (always for `nn`, and for `nn+lm`, whose refinement takes its few steps by design;
+    /// `false` for flagged frames).
+    pub converged: bool,
     /// Whether the frame could not be reconstructed as asked (e.g. occluded markers for the
     /// network alone, or no valid marker): its posture is then the rest posture and its
     /// `J`, `error` are NaN.
@@ -49,8 +53,8 @@ pub struct Reconstruction {
 
 impl Reconstruction {
     /// Writes `time`, `position`, `director`, `kappa`, `nu`, `coefficients`, `J`, `error`,
-    /// `latency_s`, and the extras `iterations`, `flagged`, `normalized_loss`, `solver`,
-    /// plus the rod (`rest_lengths`, …, `arm`).
+    /// `latency_s`, and the extras `iterations`, `converged`, `flagged`,
+    /// `normalized_loss`, `solver`, plus the rod (`rest_lengths`, …, `arm`).
     ///
     /// # Errors
     /// [`IoError::Io`].
@@ -93,6 +97,11 @@ impl Reconstruction {
                 .iter()
                 .map(|f| i64::from(f.iterations))
                 .collect(),
+        )?;
+        out.bool(
+            "converged",
+            &[t],
+            self.frames.iter().map(|f| f.converged).collect(),
         )?;
         out.bool(
             "flagged",
@@ -141,6 +150,11 @@ impl Reconstruction {
         } else {
             None
         };
+        let conv = if npz.has("converged") {
+            Some(npz.bool("converged", "")?)
+        } else {
+            None
+        };
         let fl = if npz.has("flagged") {
             Some(npz.bool("flagged", "")?)
         } else {
@@ -169,6 +183,7 @@ impl Reconstruction {
                 latency_s: l[i],
                 iterations: it.as_ref().map_or(0, |a| u32::try_from(a[i]).unwrap_or(0)),
                 flagged: fl.as_ref().is_some_and(|a| a[i]),
+                converged: conv.as_ref().is_none_or(|a| a[i]),
             })
             .collect();
         Ok(Reconstruction {

@@ -156,6 +156,7 @@ fn reconstruction_round_trips() {
         normalized_loss: 2.5 / (1e4 * 3.0),
         latency_s: 2e-6,
         iterations: 2,
+        converged: true,
         flagged: false,
     };
     let rec = Reconstruction {

@@ -397,6 +397,7 @@ pub(crate) fn blank_frame(n: usize, p: usize) -> ReconstructedFrame {
         normalized_loss: f64::NAN,
         latency_s: 0.0,
         iterations: 0,
+        converged: false,
         flagged: false,
     }
 }
@@ -552,13 +553,14 @@ impl<'a> FrameSolver<'a> {
             out.error = f64::NAN;
             out.normalized_loss = f64::NAN;
             out.iterations = 0;
+            out.converged = false;
             out.flagged = true;
             covariance.fill(f64::NAN);
             out.latency_s = start.elapsed().as_secs_f64();
             return Ok(());
         }
         let warm = self.warm && self.has_previous;
-        let (terms, iterations) = match &mut self.engine {
+        let (terms, iterations, converged) = match &mut self.engine {
             Engine::Network(r) => {
                 let report = r.reconstruct(frame, &mut out.coefficients)?;
                 let ws = r.workspace();
@@ -567,7 +569,8 @@ impl<'a> FrameSolver<'a> {
                 if let Some(c) = r.covariance() {
                     covariance.copy_from_slice(c);
                 }
-                (report.terms, report.iterations())
+                // the refinement takes its few steps by design: not a cap to report
+                (report.terms, report.iterations(), true)
             }
             Engine::Basis { lm, previous } => {
                 // warm: the previous answer, unless the cold start fits this frame better
@@ -585,7 +588,7 @@ impl<'a> FrameSolver<'a> {
                 if let Some(c) = lm.covariance() {
                     covariance.copy_from_slice(c);
                 }
-                (report.terms, report.iterations)
+                (report.terms, report.iterations, report.stop.converged())
             }
             Engine::Full { lm, previous } => {
                 copy_strain(&mut out.strain, self.arm.rest_strain());
@@ -598,7 +601,7 @@ impl<'a> FrameSolver<'a> {
                 if let Some(v) = lm.variance() {
                     covariance.copy_from_slice(v);
                 }
-                (report.terms, report.iterations)
+                (report.terms, report.iterations, report.stop.converged())
             }
             Engine::Fb { fb, previous } => {
                 if warm {
@@ -609,7 +612,7 @@ impl<'a> FrameSolver<'a> {
                 let report = fb.solve(frame, &mut out.strain)?;
                 copy_strain(previous, &out.strain);
                 copy_posture(&mut out.posture, &fb.workspace().posture);
-                (report.terms, report.iterations)
+                (report.terms, report.iterations, report.converged)
             }
         };
         self.has_previous = true;
@@ -617,6 +620,7 @@ impl<'a> FrameSolver<'a> {
         out.error = terms.error();
         out.normalized_loss = terms.normalized_loss();
         out.iterations = iterations;
+        out.converged = converged;
         out.flagged = false;
         out.latency_s = start.elapsed().as_secs_f64();
         Ok(())

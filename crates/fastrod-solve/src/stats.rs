@@ -98,8 +98,11 @@ pub struct Summary {
     pub solver: String,
     /// Frames in the recording.
     pub frames: usize,
-    /// Frames flagged (not reconstructed).
+    /// Frames flagged (not reconstructed); every statistic below leaves them out.
     pub flagged: usize,
+    /// Reconstructed frames whose solver stopped at its iteration cap before a
+    /// convergence test was met.
+    pub unconverged: usize,
     /// Time per frame \[s\].
     pub latency: Distribution,
     /// Normalised loss `J/(η·N_m)` per frame (valid markers).
@@ -136,6 +139,7 @@ impl Summary {
             solver: reconstruction.solver.clone(),
             frames: frames.len(),
             flagged: frames.iter().filter(|f| f.flagged).count(),
+            unconverged: done().filter(|f| !f.converged).count(),
             latency: Distribution::of(frames.iter().map(|f| f.latency_s)),
             normalized_loss: Distribution::of(
                 frames
@@ -153,14 +157,29 @@ impl Summary {
         }
     }
 
-    /// A few human-readable lines (times in µs, errors in mm and % of `L`).
+    /// A few human-readable lines (times in µs, errors in mm and % of `L`). Statistics
+    /// cover the reconstructed frames only, and say how many were left out.
     #[must_use]
     pub fn report(&self) -> String {
+        let done = self.frames - self.flagged;
+        if done == 0 {
+            return format!(
+                "{}: none of the {} frames could be reconstructed (all flagged: no valid marker, or occluded markers for the network alone); nothing to summarise",
+                self.solver, self.frames
+            );
+        }
+        let flagged = if self.flagged == 0 {
+            String::new()
+        } else {
+            format!(
+                ", {} flagged and left out of these statistics",
+                self.flagged
+            )
+        };
         let mut s = format!(
-            "{}: {} frames ({} flagged); time per frame median {} (p99 {}); normalised loss J/(η·N_m) median {:.4e} [p5 {:.3e}, p95 {:.3e}]; error Φ/N_m median {:.3e}; iterations median {}",
+            "{}: {} frames ({done} reconstructed{flagged}); time per frame median {} (p99 {}); normalised loss J/(η·N_m) median {:.4e} [p5 {:.3e}, p95 {:.3e}]; error Φ/N_m median {:.3e}; iterations median {}",
             self.solver,
             self.frames,
-            self.flagged,
             format_seconds(self.latency.median),
             format_seconds(self.latency.p99),
             self.normalized_loss.median,
@@ -171,6 +190,12 @@ impl Summary {
         );
         if let Some(t) = self.time_per_iteration {
             s += &format!(", {} per iteration", format_seconds(t));
+        }
+        if self.unconverged > 0 {
+            s += &format!(
+                "\nnot converged: {} of {done} frames stopped at the iteration cap (at most {} iterations) before meeting a convergence test",
+                self.unconverged, self.iterations.max
+            );
         }
         if let Some(t) = &self.truth {
             let pct = |v: f64| 100.0 * v / t.length;

@@ -106,3 +106,58 @@ fn a_float32_export_reconstructs_like_the_float64_recording() {
         assert!(d < 1e-6, "{solver}: {d:e} m");
     }
 }
+
+#[test]
+fn summaries_leave_out_flagged_frames_and_say_so() {
+    let arm = Arm::preset("br2").unwrap();
+    let model = br2_model();
+    let inputs = Inputs {
+        arm: &arm,
+        basis: None,
+        guess: Some(&model),
+    };
+    let mut rec = br2_held_out(1, 6, 3);
+    for f in &mut rec.frames {
+        f.valid.iter_mut().for_each(|v| *v = false);
+    }
+    let out = reconstruct(&inputs, &rec, &ReconstructOptions::default()).unwrap();
+    assert_eq!(out.summary.flagged, 6);
+    let text = out.summary.report();
+    assert!(text.contains("none of the 6 frames"), "{text}");
+    assert!(!text.contains("NaN"), "{text}");
+
+    rec.frames[2].valid = vec![true; 3];
+    let text = reconstruct(&inputs, &rec, &ReconstructOptions::default())
+        .unwrap()
+        .summary
+        .report();
+    assert!(
+        text.contains("1 reconstructed, 5 flagged and left out"),
+        "{text}"
+    );
+    assert!(!text.contains("NaN"), "{text}");
+}
+
+#[test]
+fn a_solver_stopped_by_its_cap_says_so() {
+    let arm = Arm::preset("br2").unwrap();
+    let rec = br2_held_out(1, 5, 4);
+    let inputs = Inputs {
+        arm: &arm,
+        basis: None,
+        guess: None,
+    };
+    let mut options = ReconstructOptions {
+        solver: SolverKind::LmFull,
+        ..ReconstructOptions::default()
+    };
+    options.lm.max_iterations = 1;
+    let out = reconstruct(&inputs, &rec, &options).unwrap();
+    assert_eq!(out.summary.unconverged, 5);
+    assert!(out.reconstruction.frames.iter().all(|f| !f.converged));
+    let text = out.summary.report();
+    assert!(text.contains("not converged: 5 of 5 frames"), "{text}");
+    options.lm.max_iterations = 200;
+    let out = reconstruct(&inputs, &rec, &options).unwrap();
+    assert_eq!(out.summary.unconverged, 0, "{}", out.summary.report());
+}

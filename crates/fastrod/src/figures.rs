@@ -219,6 +219,7 @@ mod tests {
                 normalized_loss: 1.0 / 3e4,
                 latency_s: 1e-6,
                 iterations: 0,
+                converged: true,
                 flagged: t == 7,
             });
             time.push(t as f64 / 15.0);

@@ -7,6 +7,7 @@ use anyhow::{Context, bail};
 use fastrod_core::Arm;
 use fastrod_io::MarkerRecording;
 use fastrod_io::npz::NpzOut;
+use fastrod_io::tolerance::Precision;
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
     Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
@@ -232,6 +233,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let recording = MarkerRecording::read_npz(&args.recording)
         .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
+    if !recording.input.is_clean() || recording.input.precision != Precision::F64 {
+        eprintln!(
+            "read `{}`: {}",
+            args.recording.display(),
+            recording.input.describe()
+        );
+    }
     let loaded = load(&args.inputs, &recording)?;
     let (lm, mut refine, fb) = args.settings.options();
     refine.covariance = args.covariance.is_some();
