@@ -28,8 +28,10 @@
 pub mod atomic;
 mod dataset;
 mod error;
+pub mod import;
 pub mod layout;
 mod marker_map;
+mod mocap;
 pub mod npz;
 pub mod plot;
 mod reconstruction;
@@ -40,5 +42,6 @@ pub mod tolerance;
 pub use dataset::{StrainDataset, StrainFrame};
 pub use error::IoError;
 pub use marker_map::{CalibrationInfo, MapMarker, MarkerMap, Registration};
+pub use mocap::{MocapRecording, write_import};
 pub use reconstruction::{ReconstructedFrame, Reconstruction};
 pub use recording::{GroundTruth, MarkerRecording};

@@ -129,9 +129,18 @@ impl MarkerRecording {
     /// # Errors
     /// [`IoError::Io`].
     pub fn write_npz(&self, path: &Path) -> Result<(), IoError> {
+        let mut out = NpzOut::create(path, false)?;
+        self.write_members(&mut out)?;
+        out.finish()
+    }
+
+    /// Adds the recording's arrays to an archive being written.
+    ///
+    /// # Errors
+    /// [`IoError::Io`].
+    pub fn write_members(&self, out: &mut NpzOut) -> Result<(), IoError> {
         let t = self.frames.len();
         let m = self.marker_s.len();
-        let mut out = NpzOut::create(path, false)?;
         out.f64("time", &[t], self.time.clone())?;
         out.f64("marker_s", &[m], self.marker_s.clone())?;
         let mut pos = Vec::with_capacity(t * m * 3);
@@ -167,7 +176,7 @@ impl MarkerRecording {
         if let Some(arm) = &self.arm {
             out.string("arm", &arm.to_json_string())?;
         }
-        out.finish()
+        Ok(())
     }
 
     /// Reads and checks a recording: shapes, finite values and orthonormal directors of
@@ -204,7 +213,14 @@ impl MarkerRecording {
                 ),
             });
         }
-        let x = npz.f64("marker_position", "")?;
+        let x = npz.f64(
+            "marker_position",
+            if npz.has("mocap_position") {
+                "; it holds raw motion-capture poses only, imported with a marker map that was not calibrated yet: calibrate the map on a rest recording (fastrod calibrate), then register the poses with it (fastrod reconstruct --map)"
+            } else {
+                ""
+            },
+        )?;
         npz.expect_shape("marker_position", &x, &[t, m, 3], "(T, M, 3)")?;
         let d = npz.f64("marker_director", "")?;
         npz.expect_shape("marker_director", &d, &[t, m, 3, 3], "(T, M, 3, 3)")?;

@@ -42,6 +42,11 @@ enum Command {
     /// Levenberg–Marquardt in a basis (lm) or on the full strain (lm-full), or the
     /// forward–backward baseline (fb).
     Reconstruct(cmd::reconstruct::Args),
+    /// Import a motion-capture export (Vicon, Motive, C3D, plain CSV) through a marker map
+    /// into a marker recording in the arm's frame.
+    Import(cmd::import::Args),
+    /// Calibrate a marker map from a rest recording of the straight arm.
+    Calibrate(cmd::calibrate::Args),
     /// Benchmarks: `fastrod bench reconstruct` compares the solvers on a recording.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -58,6 +63,8 @@ fn main() -> ExitCode {
         Command::Sample(a) => cmd::sample::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Reconstruct(a) => cmd::reconstruct::run(a),
+        Command::Import(a) => cmd::import::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     match result {

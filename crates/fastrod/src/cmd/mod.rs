@@ -2,7 +2,9 @@
 
 pub mod arm;
 pub mod bench;
+pub mod calibrate;
 pub mod demo;
+pub mod import;
 pub mod markers;
 pub mod reconstruct;
 pub mod reduce;

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use fastrod_core::Arm;
-use fastrod_io::MarkerRecording;
 use fastrod_io::npz::NpzOut;
 use fastrod_io::tolerance::Precision;
+use fastrod_io::{MarkerMap, MarkerRecording, MocapRecording};
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
     Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
@@ -128,6 +128,11 @@ pub struct Args {
     /// Worker threads for frames run in parallel (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// A marker map (TOML, docs/markers.md): register the raw motion-capture poses that
+    /// `fastrod import` kept in the recording with it (e.g. after `fastrod calibrate`),
+    /// instead of using the recording's own marker poses.
+    #[arg(long)]
+    map: Option<PathBuf>,
     /// Also write the posterior uncertainty per frame to this .npz, with `time (T)`: for
     /// `lm` and `nn+lm` the covariance of the coefficients (`covariance (T, P, P)`), for
     /// `lm-full` the variance of each free strain (`strain_variance (T, N)`, the
@@ -231,8 +236,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.covariance.is_some() && matches!(args.solver, SolverKind::Nn | SolverKind::Fb) {
         bail!("{}", covariance_needs(args.solver));
     }
-    let recording = MarkerRecording::read_npz(&args.recording)
-        .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
+    let recording = match &args.map {
+        None => MarkerRecording::read_npz(&args.recording)
+            .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?,
+        Some(map_path) => {
+            let map = MarkerMap::read(map_path).context("cannot read the marker map")?;
+            let mocap = MocapRecording::read_npz(&args.recording).with_context(|| {
+                format!(
+                    "cannot read raw motion-capture poses from `{}` (--map registers files written by `fastrod import`)",
+                    args.recording.display()
+                )
+            })?;
+            let shown = map_path.display().to_string();
+            let arm = super::import::arm_of(None, &map, &shown)?;
+            mocap.register(&map, &shown, arm.as_ref())?
+        }
+    };
     if !recording.input.is_clean() || recording.input.precision != Precision::F64 {
         eprintln!(
             "read `{}`: {}",
