@@ -29,6 +29,7 @@ pub mod atomic;
 mod dataset;
 mod error;
 pub mod import;
+pub mod kind;
 pub mod layout;
 mod marker_map;
 mod mocap;

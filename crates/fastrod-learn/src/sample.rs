@@ -272,7 +272,10 @@ pub fn sample(basis: &StrainBasis, opts: &SampleOptions) -> Result<TrainingSet, 
     if !opts.noise.is_valid() {
         return Err(LearnError::Option {
             option: "--noise-position/--noise-angle",
-            problem: format!("{:?} must be finite and non-negative", opts.noise),
+            problem: format!(
+                "must be finite and non-negative (got σ_p = {} L, σ_a = {} rad)",
+                opts.noise.position, opts.noise.angle
+            ),
         });
     }
     let arm = basis.arm();

@@ -61,6 +61,7 @@ pub use lm::{Basis, BasisLm, FullLm, LmOptions, LmReport, StopReason};
 pub use model::{reconstruct_with_basis, reconstruct_with_model};
 pub use pipeline::{
     Inputs, ReconstructOptions, ReconstructionOutput, SolverKind, check_recording, reconstruct,
+    reconstruct_with_progress,
 };
 pub use refine::{GuessSession, InitialGuess, RefineReport, Refiner};
 pub use stats::{Distribution, Summary, TruthErrors, format_seconds, quantile_sorted};

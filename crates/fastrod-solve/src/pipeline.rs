@@ -245,6 +245,21 @@ pub fn reconstruct(
     recording: &MarkerRecording,
     options: &ReconstructOptions,
 ) -> Result<ReconstructionOutput, SolveError> {
+    reconstruct_with_progress(inputs, recording, options, &|_| {})
+}
+
+/// [`reconstruct`], calling `progress(k)` as each `k` more frames are done (from the
+/// worker threads when frames run in parallel), e.g. for a progress bar of the slow FB
+/// baseline.
+///
+/// # Errors
+/// As [`reconstruct`].
+pub fn reconstruct_with_progress(
+    inputs: &Inputs<'_>,
+    recording: &MarkerRecording,
+    options: &ReconstructOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ReconstructionOutput, SolveError> {
     options.validate()?;
     let arm = inputs.arm;
     check_recording(arm, recording)?;
@@ -276,6 +291,7 @@ pub fn reconstruct(
             .enumerate()
         {
             first.solve(frame, out, cov).map_err(|e| at_frame(e, i))?;
+            progress(1);
         }
     } else if sequential {
         let k = options.chunk;
@@ -292,6 +308,7 @@ pub fn reconstruct(
                     solver
                         .solve(frame, out, cov)
                         .map_err(|e| at_frame(e, c * k + i))?;
+                    progress(1);
                 }
                 Ok::<(), SolveError>(())
             })?;
@@ -305,7 +322,9 @@ pub fn reconstruct(
             .try_for_each_init(
                 || FrameSolver::new(&setup).expect("the setup was checked above"),
                 |solver, (i, ((out, cov), frame))| {
-                    solver.solve(frame, out, cov).map_err(|e| at_frame(e, i))
+                    solver.solve(frame, out, cov).map_err(|e| at_frame(e, i))?;
+                    progress(1);
+                    Ok::<(), SolveError>(())
                 },
             )?;
     }

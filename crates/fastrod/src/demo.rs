@@ -133,6 +133,29 @@ impl Default for DemoOptions {
     }
 }
 
+/// What the terms of `report.txt` mean (appended to it).
+pub const GLOSSARY: &str = "
+terms:
+  L            the arm's rest length (BR2: 0.288 m); errors are also given in % of L
+  J            the reconstruction objective J = U + η/2·Φ (docs/conventions.md §4)
+  U            the elastic energy of the strains' departure from the rest strains, ½∫(ε−ε°)ᵀK(ε−ε°)ds
+  Φ            the marker mismatch Σ_m |x(s_m)−x_m|²/L² + ‖R(s_m)−R_m‖²_F/8 over the seen markers
+  η            the weight of the mismatch (1e4 by default)
+  N_m          the number of markers seen in a frame
+  J/(η·N_m)    the normalised loss: comparable across arms and marker counts
+  e = Φ/N_m    the marker error per frame
+  noise floor  the mean normalised loss of the validation samples at their true coefficients
+               (against their noisy markers): what a perfect network would score; ratio = loss / floor
+  centreline error  mean distance of the reconstructed nodes from the true ones, per frame
+  tip          distance of the reconstructed tip from the true tip
+  κ RMS        root-mean-square error of the curvatures κ₁ κ₂ κ₃ over the grid [1/m]
+  nn           the network alone; nn+lm the network refined by 1–3 Levenberg–Marquardt steps;
+  lm           Levenberg–Marquardt in the basis; lm-full on the full strain field;
+  fb           the forward–backward gradient baseline of the prior work (Kim et al., ICRA 2022)
+  per frame    wall time of one frame on one core (median over the frames)
+  iterations   solver steps per frame (0 for nn)
+";
+
 /// What the demo measured (also written to `report.txt`).
 #[derive(Clone, Debug)]
 pub struct DemoReport {
@@ -471,6 +494,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
 
     let path = out.join("report.txt");
     let mut body = text.clone();
+    body.push_str(GLOSSARY);
     let _ = writeln!(body, "\nfiles:");
     for f in &files {
         let _ = writeln!(body, "  {}", f.display());

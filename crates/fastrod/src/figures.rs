@@ -68,11 +68,13 @@ pub fn strain_profiles(
             let truth_pts = strain_profile(arm, c, |i| truth[t].strain.get(c, i));
             let est_pts = strain_profile(arm, c, |i| rec.frames[t].strain.get(c, i));
             series.push(Series::line(format!("true, {label}"), truth_pts).with_color(j));
-            series.push(Series::markers(format!("estimated, {label}"), est_pts).with_color(j));
+            series.push(
+                Series::markers(format!("{}, {label}", solver_of(rec)), est_pts).with_color(j),
+            );
         }
         let unit = if c.is_curvature() { "1/m" } else { "-" };
         panels.push(Panel::Lines(LineChart {
-            title: format!("{c} along the arm"),
+            title: format!("{c} along the arm ({})", solver_of(rec)),
             x_label: "arc length s [m]".into(),
             y_label: format!("{c} [{unit}]"),
             log_y: false,
@@ -86,6 +88,15 @@ pub fn strain_profiles(
         panel_size: (640, 480),
     }
     .save(stem)
+}
+
+/// The solver that made `rec`, for titles and legends (`reconstruction` when unknown).
+fn solver_of(rec: &Reconstruction) -> &str {
+    if rec.solver.is_empty() {
+        "reconstruction"
+    } else {
+        &rec.solver
+    }
 }
 
 /// Tip coordinates over time, estimated vs true (one panel per coordinate).
@@ -116,13 +127,13 @@ pub fn tip_trajectory(
                 }))
                 .collect();
             Panel::Lines(LineChart {
-                title: format!("tip {name}"),
+                title: format!("tip {name} ({})", solver_of(rec)),
                 x_label: "time [s]".into(),
                 y_label: format!("{name} [mm]"),
                 log_y: false,
                 series: vec![
                     Series::line("true", truth_pts),
-                    Series::markers("estimated", est_pts),
+                    Series::markers(format!("estimated ({})", solver_of(rec)), est_pts),
                 ],
             })
         })
@@ -153,7 +164,7 @@ pub fn error_over_time(
             .collect::<Vec<_>>()
     };
     let centre = LineChart {
-        title: "centreline error".into(),
+        title: format!("centreline error ({})", solver_of(rec)),
         x_label: "time [s]".into(),
         y_label: "error [mm]".into(),
         log_y: false,
@@ -163,7 +174,7 @@ pub fn error_over_time(
         ],
     };
     let marker = LineChart {
-        title: "marker error e = Φ/N_m".into(),
+        title: format!("marker error e = Φ/N_m ({})", solver_of(rec)),
         x_label: "time [s]".into(),
         y_label: "e".into(),
         log_y: true,

@@ -6,13 +6,13 @@
 use std::io::Write;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Subcommand};
 
 mod cmd;
 
 /// Real-time reconstruction of soft continuum arms (Cosserat rods) from a few noisy marker
 /// poses.
-#[derive(Parser)]
+#[derive(clap::Parser)]
 #[command(name = "fastrod", version, about, long_about = None, propagate_version = true)]
 struct Cli {
     #[command(subcommand)]
@@ -52,8 +52,70 @@ enum Command {
     Bench(cmd::bench::BenchCommand),
 }
 
+/// Every option that takes a value accepts a negative number as that value
+/// (`--noise-position -0.1` is a value to check, not an unknown flag `-0`).
+fn negative_numbers(cmd: clap::Command) -> clap::Command {
+    cmd.mut_args(|a| {
+        if a.get_action().takes_values() {
+            a.allow_negative_numbers(true)
+        } else {
+            a
+        }
+    })
+    .mut_subcommands(negative_numbers)
+}
+
+/// Whether `s` is a negative number in any notation (`-1`, `-0.5`, `-1e-5`, `-.5E3`).
+fn is_negative_number(s: &str) -> bool {
+    s.starts_with('-') && s.len() > 1 && s[1..].parse::<f64>().is_ok_and(f64::is_finite)
+}
+
+/// The command line with `--option -1e-5` written `--option=-1e-5`: clap takes `-1` and
+/// `-0.5` as values of options (see [`negative_numbers`]) but not exponent notation.
+fn joined_negative_values(
+    args: impl Iterator<Item = std::ffi::OsString>,
+) -> Vec<std::ffi::OsString> {
+    let mut out: Vec<std::ffi::OsString> = Vec::new();
+    for a in args {
+        if let (Some(s), Some(prev)) = (a.to_str(), out.last().and_then(|p| p.to_str()))
+            && is_negative_number(s)
+            && prev.starts_with("--")
+            && prev.len() > 2
+            && !prev.contains('=')
+        {
+            let joined = format!("{prev}={s}");
+            *out.last_mut().expect("checked") = joined.into();
+            continue;
+        }
+        out.push(a);
+    }
+    out
+}
+
+/// The error and its causes, each said once: `cannot read x: cannot access x: No such
+/// file` rather than repeating a cause that a message already quotes.
+fn message(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = negative_numbers(Cli::command())
+        .get_matches_from(joined_negative_values(std::env::args_os()));
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
     let result = match cli.command {
         Command::Arm(c) => cmd::arm::run(c),
         Command::Markers(a) => cmd::markers::run(a),
@@ -77,7 +139,7 @@ fn main() -> ExitCode {
             }) {
                 return ExitCode::SUCCESS;
             }
-            let _ = writeln!(std::io::stderr(), "error: {err:#}");
+            let _ = writeln!(std::io::stderr(), "error: {}", message(&err));
             ExitCode::from(2)
         }
     }

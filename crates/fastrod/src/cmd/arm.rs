@@ -12,13 +12,19 @@ pub enum ArmCommand {
     /// List the built-in arms.
     List,
     /// Print an arm description (stdout: a file `fastrod` reads back) and its derived
-    /// quantities (stderr).
+    /// quantities (stderr). The description is the rod and its markers only: read back by
+    /// `fastrod simulate`, it gets a plain setup without actuators. With `--setup`, print
+    /// the simulation setup instead (clamp, gravity, damping, actuators; its `arm` names
+    /// the arm), which `fastrod simulate` reads back with its actuators.
     Show {
         /// A preset name (`br2`, `octopus`) or an arm file (.toml, .json).
         arm: String,
         /// Output format of the description.
         #[arg(long, value_enum, default_value_t = Format::Toml)]
         format: Format,
+        /// Print the simulation setup (TOML) instead of the arm description.
+        #[arg(long)]
+        setup: bool,
     },
 }
 
@@ -52,7 +58,42 @@ pub fn run(command: ArmCommand) -> anyhow::Result<()> {
                 )?;
             }
         }
-        ArmCommand::Show { arm, format } => {
+        ArmCommand::Show {
+            arm: name,
+            setup: true,
+            format,
+        } => {
+            let setup = fastrod_sim::SimulationSetup::resolve(&name)
+                .with_context(|| format!("cannot load the setup of `{name}`"))?;
+            let mut spec = setup.spec.clone();
+            spec.arm = name.clone();
+            match format {
+                Format::Toml => write!(
+                    out,
+                    "# simulation setup of `{name}` (fastrod simulate reads it back)\n{}",
+                    toml::to_string(&spec).context("cannot write the setup as TOML")?
+                )?,
+                Format::Json => writeln!(out, "{}", serde_json::to_string_pretty(&spec)?)?,
+            }
+            out.flush()?;
+            let names = setup.actuator_names();
+            eprintln!(
+                "# actuators: {}",
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            );
+        }
+        ArmCommand::Show {
+            arm,
+            format,
+            setup: false,
+        } => {
+            let actuators = fastrod_sim::SimulationSetup::resolve(&arm)
+                .map(|s| s.actuator_names())
+                .unwrap_or_default();
             let arm = Arm::resolve(&arm).with_context(|| format!("cannot load arm `{arm}`"))?;
             match format {
                 Format::Toml => write!(out, "{}", arm.to_toml_string())?,
@@ -60,6 +101,13 @@ pub fn run(command: ArmCommand) -> anyhow::Result<()> {
             }
             out.flush()?;
             eprint!("{}", derived_summary(&arm));
+            if !actuators.is_empty() {
+                eprintln!(
+                    "# note: this is the arm description only; read back, it has no actuators ({} are in its setup): `fastrod arm show {} --setup` prints the simulation setup with them",
+                    actuators.join(", "),
+                    arm.name()
+                );
+            }
         }
     }
     Ok(())

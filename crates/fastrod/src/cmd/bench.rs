@@ -51,6 +51,7 @@ pub struct ReconstructArgs {
 /// Runs `fastrod bench`.
 pub fn run(command: BenchCommand) -> anyhow::Result<()> {
     let BenchCommand::Reconstruct(args) = command;
+    super::expect_kind(&args.recording, fastrod_io::kind::FileKind::MarkerRecording)?;
     let recording = MarkerRecording::read_npz(&args.recording)
         .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
     let loaded = load(&args.inputs, &recording)?;

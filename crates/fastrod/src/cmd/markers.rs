@@ -38,6 +38,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !noise.is_valid() {
         bail!("--noise-position and --noise-angle must be finite and non-negative");
     }
+    super::distinct(&args.out, &[&args.dataset])?;
     let dataset = super::read_dataset(&args.dataset, args.arm.as_deref())?;
     let recording = MarkerRecording::from_dataset(&dataset, &noise, args.seed);
     recording

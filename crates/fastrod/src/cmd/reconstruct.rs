@@ -10,7 +10,8 @@ use fastrod_io::tolerance::Precision;
 use fastrod_io::{MarkerMap, MarkerRecording, MocapRecording};
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, SolverKind, reconstruct,
+    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, SolverKind,
+    reconstruct_with_progress,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -170,6 +171,13 @@ impl Loaded {
 /// Loads the model, basis and arm named by `args` (the arm from the recording when
 /// nothing else names one).
 pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loaded> {
+    use fastrod_io::kind::FileKind;
+    if let Some(p) = &args.model {
+        super::expect_kind(p, FileKind::Model)?;
+    }
+    if let Some(p) = &args.basis {
+        super::expect_kind(p, FileKind::Basis)?;
+    }
     let model = args
         .model
         .as_deref()
@@ -236,6 +244,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.covariance.is_some() && matches!(args.solver, SolverKind::Nn | SolverKind::Fb) {
         bail!("{}", covariance_needs(args.solver));
     }
+    let mut inputs: Vec<&std::path::Path> = vec![&args.recording];
+    inputs.extend(args.inputs.model.as_deref());
+    inputs.extend(args.inputs.basis.as_deref());
+    inputs.extend(args.map.as_deref());
+    super::distinct(&args.out, &inputs)?;
+    if let Some(c) = &args.covariance {
+        super::distinct(c, &inputs)?;
+        if super::same_file(c, &args.out) {
+            bail!("--covariance and --out name the same file; give them different names");
+        }
+    }
+    super::expect_kind(&args.recording, fastrod_io::kind::FileKind::MarkerRecording)?;
     let recording = match &args.map {
         None => MarkerRecording::read_npz(&args.recording)
             .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?,
@@ -274,8 +294,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         chunk: args.chunk,
         parallel: true,
     };
-    let out = reconstruct(&loaded.inputs(), &recording, &options)
+    let frames = recording.len() as u64;
+    fastrod::progress::stage(
+        true,
+        format!(
+            "reconstruct: {frames} frames of `{}` with {} …",
+            args.recording.display(),
+            args.solver
+        ),
+    );
+    // a bar for the slow solvers (the FB baseline takes a fraction of a second per frame)
+    let slow = matches!(args.solver, SolverKind::Fb | SolverKind::LmFull);
+    let bar = fastrod::progress::frames_bar(slow, frames, args.solver.name());
+    let progress = |k: u64| bar.inc(k);
+    let out = reconstruct_with_progress(&loaded.inputs(), &recording, &options, &progress)
         .with_context(|| format!("cannot reconstruct `{}`", args.recording.display()))?;
+    bar.finish_and_clear();
     out.reconstruction
         .write_npz(&args.out)
         .with_context(|| format!("cannot write `{}`", args.out.display()))?;

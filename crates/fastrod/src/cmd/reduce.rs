@@ -31,6 +31,7 @@ pub struct Args {
 
 /// Runs `fastrod reduce`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::distinct(&args.out, &[&args.dataset])?;
     let dataset = super::read_dataset(&args.dataset, args.arm.as_deref())?;
     let components = match (&args.components, args.variance) {
         (_, Some(v)) => ComponentCount::ExplainedVariance(v),

@@ -38,6 +38,8 @@ pub struct Args {
 
 /// Runs `fastrod sample`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::distinct(&args.out, &[&args.basis])?;
+    super::expect_kind(&args.basis, fastrod_io::kind::FileKind::Basis)?;
     let basis = StrainBasis::read_npz(&args.basis)
         .with_context(|| format!("cannot read the basis `{}`", args.basis.display()))?;
     let opts = SampleOptions {
@@ -54,6 +56,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
         progress: !args.quiet,
     };
+    fastrod::progress::stage(
+        !args.quiet,
+        format!(
+            "sample: {} samples from `{}` …",
+            args.count,
+            args.basis.display()
+        ),
+    );
     let start = Instant::now();
     let set = sample(&basis, &opts).context("cannot sample the training set")?;
     let took = start.elapsed();

@@ -50,6 +50,23 @@ pub struct Args {
 
 /// Runs the command.
 pub fn run(args: Args) -> Result<()> {
+    let arm_path = std::path::Path::new(&args.arm);
+    if arm_path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("csv"))
+    {
+        bail!(
+            "`{}` is a CSV file, which simulate reads as a schedule, not as an arm: pass the arm first and the schedule with --schedule (fastrod simulate br2 --schedule {})",
+            args.arm,
+            args.arm
+        );
+    }
+    let mut inputs: Vec<&std::path::Path> = Vec::new();
+    if arm_path.is_file() {
+        inputs.push(arm_path);
+    }
+    inputs.extend(args.schedule.as_deref());
+    super::distinct(&args.out, &inputs)?;
     let setup = SimulationSetup::resolve(&args.arm)?;
     let protocol = match (&args.schedule, &args.protocol) {
         (Some(path), _) => Protocol::from_path(path, args.duration)?,
@@ -95,11 +112,20 @@ pub fn run(args: Args) -> Result<()> {
         .iter()
         .map(|r| options.steps(r.duration))
         .sum();
-    let bar = if args.quiet {
+    let bar = if args.quiet || !fastrod::progress::on_terminal() {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(total)
     };
+    fastrod::progress::stage(
+        !args.quiet,
+        format!(
+            "simulate: {} runs of `{}`, {total} steps of {} s …",
+            protocol.runs.len(),
+            setup.arm.name(),
+            options.dt
+        ),
+    );
     bar.set_style(
         ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {percent}% {msg} ({per_sec}, eta {eta})",
@@ -126,6 +152,13 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("warning: {w}");
     }
 
+    if outcome.runs.is_empty() {
+        // nothing to keep: no file at all rather than an empty dataset
+        let e = outcome
+            .first_error()
+            .map_or_else(|| "no run finished".to_string(), |e| e.to_string());
+        bail!("all {runs} runs failed, so no dataset was written: {e}");
+    }
     let dataset = fastrod::dataset_of_protocol(&setup.arm, &outcome);
     dataset
         .write_npz(&args.out)

@@ -52,6 +52,8 @@ pub struct Args {
 
 /// Runs `fastrod train`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::distinct(&args.out, &[&args.training])?;
+    super::expect_kind(&args.training, fastrod_io::kind::FileKind::TrainingSet)?;
     let set = TrainingSet::read_npz(&args.training)
         .with_context(|| format!("cannot read the training set `{}`", args.training.display()))?;
     let opts = TrainOptions {
@@ -66,6 +68,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seeds: args.seeds,
         progress: !args.quiet,
     };
+    fastrod::progress::stage(
+        !args.quiet,
+        format!(
+            "train: {} seed(s) × {} epochs on `{}` …",
+            opts.seeds,
+            opts.epochs,
+            args.training.display()
+        ),
+    );
     let start = Instant::now();
     let outcome = train(&set, &opts).context("training failed")?;
     let took = start.elapsed();
