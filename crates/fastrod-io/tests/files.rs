@@ -171,6 +171,31 @@ fn reconstruction_round_trips() {
     assert!(back == rec);
 }
 
+/// Whether `python3` can import NumPy, for the optional cross-checks. Without it they are
+/// skipped with a message (no Python traceback), unless `FASTROD_REQUIRE_NUMPY` is set
+/// (as `.ci/run` does), which makes a missing NumPy a failure.
+fn numpy_available(test: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import numpy"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("FASTROD_REQUIRE_NUMPY").is_none(),
+            "{test}: FASTROD_REQUIRE_NUMPY is set but `python3 -c 'import numpy'` fails"
+        );
+        // straight to stderr, past the test harness's capture, so the skip is seen
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED {test}: python3 with NumPy is not available (`python3 -m pip install numpy` runs it)"
+        );
+    }
+    ok
+}
+
 fn write_npz_with_python(path: &std::path::Path, code: &str) -> bool {
     let status = std::process::Command::new("python3")
         .arg("-c")
@@ -280,8 +305,7 @@ fn numpy_reads_what_fastrod_writes() {
     let path = dir.path().join("d.npz");
     ds.write_npz(&path).unwrap();
     let check = "import os, json\nd = np.load(os.environ['OUT'])\nassert d['position'].shape == (1, 3, 101)\nassert d['director'].shape == (1, 3, 3, 100)\nassert d['run'][0] == 3\nassert json.loads(str(d['arm']))['name'] == 'br2'\nassert abs(d['position'][0, 2, -1]) > 0.1\n";
-    if !write_npz_with_python(&path, "pass") {
-        eprintln!("skipped: python3 with numpy is not available");
+    if !numpy_available("numpy_reads_what_fastrod_writes") {
         return;
     }
     assert!(

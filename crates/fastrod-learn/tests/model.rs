@@ -138,17 +138,37 @@ fn frames_with_nan_or_another_marker_count_are_refused_before_the_network() {
     assert!(msg.contains("8 markers") && msg.contains("has 3"), "{msg}");
 }
 
+/// Whether `python3` can import NumPy, for the optional cross-checks. Without it they are
+/// skipped with a message (no Python traceback), unless `FASTROD_REQUIRE_NUMPY` is set
+/// (as `.ci/run` does), which makes a missing NumPy a failure.
+fn numpy_available(test: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import numpy"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("FASTROD_REQUIRE_NUMPY").is_none(),
+            "{test}: FASTROD_REQUIRE_NUMPY is set but `python3 -c 'import numpy'` fails"
+        );
+        // straight to stderr, past the test harness's capture, so the skip is seen
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED {test}: python3 with NumPy is not available (`python3 -m pip install numpy` runs it)"
+        );
+    }
+    ok
+}
+
 /// An independent reader and forward pass: NumPy parses the safetensors layout by hand
 /// (8-byte header length, JSON header, raw little-endian tensors), checks the metadata,
 /// and runs `Sequential(Linear, SiLU, Linear, SiLU, Linear)` on the scaled features.
 #[test]
 fn numpy_reads_the_model_file_and_reproduces_the_forward_pass() {
-    let has_numpy = std::process::Command::new("python3")
-        .args(["-c", "import numpy"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !has_numpy {
-        eprintln!("skipped: python3 with numpy is not available");
+    if !numpy_available("numpy_reads_the_model_file_and_reproduces_the_forward_pass") {
         return;
     }
     let arm = Arm::preset("octopus").unwrap();

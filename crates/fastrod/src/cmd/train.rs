@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
+use fastrod::demo::DemoOptions;
 use fastrod_learn::{LrSchedule, TrainOptions, TrainingSet, train};
 
 /// Train the network on the objective J itself (no labels) and write the model.
@@ -14,18 +15,19 @@ pub struct Args {
     /// Output model file (safetensors).
     #[arg(long, default_value = "model.fastrod")]
     out: PathBuf,
-    /// Epochs.
-    #[arg(long, default_value_t = 100)]
+    /// Epochs (the defaults of every setting are the demo's, `fastrod demo`).
+    #[arg(long, default_value_t = DemoOptions::default().epochs)]
     epochs: usize,
     /// Samples per Adam step.
     #[arg(long, default_value_t = 128)]
     batch_size: usize,
-    /// Adam learning rate.
-    #[arg(long, default_value_t = 1e-3)]
+    /// Adam learning rate (the reference publication's protocol: 1e-3 with `--lr-schedule
+    /// constant`).
+    #[arg(long, default_value_t = DemoOptions::default().learning_rate)]
     lr: f64,
     /// Learning-rate schedule over the epochs: `constant`, or `cosine` (from --lr down to 1 %
     /// of it).
-    #[arg(long, default_value_t = LrSchedule::Constant)]
+    #[arg(long, default_value_t = DemoOptions::default().lr_schedule)]
     lr_schedule: LrSchedule,
     /// Fraction of the samples held out for validation.
     #[arg(long, default_value_t = 0.2)]
@@ -40,7 +42,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Networks to train in parallel; the best by validation J is kept.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = DemoOptions::default().seeds)]
     seeds: usize,
     /// Loss-curve figure stem (writes .png and .svg); default: next to the model.
     #[arg(long)]
