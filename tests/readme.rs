@@ -1,120 +1,118 @@
-//! README.md runs as written: every block fenced ```` ```sh ```` is run verbatim, in order,
-//! with bash in one fresh temporary folder, with the `fastrod` binary built for these tests
-//! first on the PATH (`CARGO_BIN_EXE_fastrod`: cargo builds it before the tests, so nothing
-//! here runs cargo). Blocks fenced ```` ```sh no-run ```` (cargo commands, long jobs) and any
-//! other fence are not run.
-//!
-//! This is the slowest test of the suite (its step-by-step block simulates the full BR2
-//! protocol and trains the network on 1e5 samples, as a user would: about two minutes on 2
-//! cores), because that block is what the README promises.
+//! The README's Rust example against the command line: the one-frame `Reconstructor`
+//! looped over the README's recording gives what `fastrod reconstruct` writes for it, to
+//! 1e-12, with every solver; and the small model and recording the README uses
+//! (`tests/data/br2_small.fastrod`, `tests/data/br2_small_recording.npz`), which the
+//! ignored test `regenerate_readme_data` writes.
+
+mod common;
+use common::*;
 
 use std::path::Path;
-use std::process::Command;
-use std::time::Instant;
 
-/// The bodies of the README's ```` ```sh ```` blocks, in order, with their first line
-/// number.
-fn shell_blocks(readme: &str) -> Vec<(usize, String)> {
-    let mut blocks = Vec::new();
-    let mut current: Option<(usize, String)> = None;
-    for (i, line) in readme.lines().enumerate() {
-        match &mut current {
-            None => {
-                if line.trim_end() == "```sh" {
-                    current = Some((i + 2, String::new()));
-                }
-            }
-            Some((_, body)) => {
-                if line.trim_end() == "```" {
-                    blocks.push(current.take().expect("in a block"));
-                } else {
-                    body.push_str(line);
-                    body.push('\n');
-                }
+use fastrod::prelude::*;
+use fastrod::{Reconstruction, StrainBasis};
+use fastrod_core::MarkerNoise;
+use fastrod_learn::synthetic::br2_like;
+use fastrod_learn::{BasisOptions, SampleOptions, TrainOptions, sample, train};
+
+const MODEL: &str = "tests/data/br2_small.fastrod";
+const RECORDING: &str = "tests/data/br2_small_recording.npz";
+
+/// `|a − b| ≤ tol·max(1, |a|, |b|)`, NaN equal to NaN.
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a.is_nan() && b.is_nan()) || (a - b).abs() <= tol * a.abs().max(b.abs()).max(1.0)
+}
+
+#[test]
+fn the_reconstructor_gives_what_fastrod_reconstruct_writes_with_every_solver() {
+    let dir = tempfile::tempdir().unwrap();
+    let recording = MarkerRecording::read_npz(Path::new(RECORDING)).unwrap();
+    let model = Model::load(Path::new(MODEL)).unwrap();
+    for solver in SolverKind::ALL {
+        let out = dir.path().join(format!("{solver}.npz"));
+        let o = fastrod(&[
+            "reconstruct",
+            RECORDING,
+            "--model",
+            MODEL,
+            "--solver",
+            solver.name(),
+            "--fb-iterations",
+            "300",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{solver}: {}", stderr(&o));
+        let cli = Reconstruction::read_npz(&out).unwrap();
+        // the README's loop, in the library
+        let mut options = ReconstructorOptions::new(solver);
+        options.fb.max_iterations = 300;
+        let mut reconstructor = Reconstructor::from_model(model.clone(), options).unwrap();
+        assert_eq!(cli.frames.len(), recording.len());
+        let mut flagged = 0;
+        for (t, (frame, written)) in recording.frames.iter().zip(&cli.frames).enumerate() {
+            let r = reconstructor.reconstruct(frame).unwrap();
+            let what = format!("{solver} frame {t}");
+            assert_eq!(r.flagged(), written.flagged, "{what}");
+            flagged += usize::from(r.flagged());
+            assert_eq!(r.iterations, written.iterations, "{what}");
+            assert!(close(r.objective(), written.objective, 1e-12), "{what}");
+            assert!(close(r.error(), written.error, 1e-12), "{what}");
+            assert!(
+                r.posture.max_position_diff(&written.posture) <= 1e-12,
+                "{what}"
+            );
+            assert!(r.strain.max_abs_diff(&written.strain) <= 1e-12, "{what}");
+            assert_eq!(r.coefficients.len(), written.coefficients.len(), "{what}");
+            for (a, b) in r.coefficients.iter().zip(&written.coefficients) {
+                assert!(close(*a, *b, 1e-12), "{what}: {a} vs {b}");
             }
         }
+        // the recording has one frame without markers, and one with an occluded marker
+        // that only the network alone cannot serve
+        assert_eq!(flagged, if solver == SolverKind::Nn { 2 } else { 1 });
     }
-    assert!(current.is_none(), "README.md has an unclosed ```sh block");
-    blocks
 }
 
+/// Writes the README's model and recording (run with `cargo test --release --test readme
+/// -- --ignored` after a change of the model or recording format): a BR2 network trained
+/// for a few epochs on `fastrod-learn`'s synthetic BR2-like family, and 20 held-out noisy
+/// frames of the same family with marker 1 occluded in frame 4 and every marker in
+/// frame 9.
 #[test]
-fn fences_are_told_apart() {
-    let text = "a\n```sh\necho 1\n```\n```sh no-run\ncargo test\n```\n```text\nx\n```\n```sh\necho 2\n```\n";
-    let b = shell_blocks(text);
-    assert_eq!(b, [(3, "echo 1\n".into()), (12, "echo 2\n".into())]);
-}
-
-#[test]
-fn the_readme_runs_as_written() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
-    let blocks = shell_blocks(&readme);
-    assert!(
-        blocks.len() >= 2,
-        "README.md has fewer ```sh blocks than expected"
-    );
-    let bin = Path::new(env!("CARGO_BIN_EXE_fastrod"));
-    let bin_dir = bin.parent().unwrap();
-    let path = format!(
-        "{}:{}",
-        bin_dir.display(),
-        std::env::var("PATH").unwrap_or_default()
-    );
-    let dir = tempfile::tempdir().unwrap();
-    let all = Instant::now();
-    for (line, body) in &blocks {
-        let start = Instant::now();
-        let out = Command::new("bash")
-            .args(["-euo", "pipefail", "-c", body])
-            .current_dir(dir.path())
-            .env("PATH", &path)
-            .output()
-            .expect("bash runs");
-        let took = start.elapsed().as_secs_f64();
-        eprintln!("README.md block at line {line}: {took:.1} s");
-        assert!(
-            out.status.success(),
-            "README.md block at line {line} failed ({}):\n--- block ---\n{body}--- stdout ---\n{}\n--- stderr ---\n{}",
-            out.status,
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    eprintln!(
-        "README.md: {} blocks ran in {:.1} s",
-        blocks.len(),
-        all.elapsed().as_secs_f64()
-    );
-    // the step-by-step block wrote distinct files (no command overwrote another's output)
-    for f in [
-        "dataset.npz",
-        "heldout.npz",
-        "basis.npz",
-        "training.npz",
-        "model.fastrod",
-        "recording.npz",
-        "nn-lm.npz",
-        "nn.npz",
-        "lm.npz",
-        "lm-full.npz",
-        "fb.npz",
-        "bench.csv",
-        "rest.npz",
-        "rest-posture.npz",
-    ] {
-        assert!(
-            dir.path().join(f).is_file(),
-            "README.md's commands did not write {f}"
-        );
-    }
-    let solvers: Vec<String> = ["nn-lm", "nn", "lm", "lm-full", "fb"]
-        .iter()
-        .map(|f| {
-            fastrod_io::Reconstruction::read_npz(&dir.path().join(format!("{f}.npz")))
-                .unwrap()
-                .solver
-        })
-        .collect();
-    assert_eq!(solvers, ["nn+lm", "nn", "lm", "lm-full", "fb"]);
+#[ignore = "rewrites tests/data/br2_small.*; run after a change of the file formats"]
+fn regenerate_readme_data() {
+    let arm = Arm::preset("br2").unwrap();
+    let noise = MarkerNoise {
+        position: 0.005,
+        angle: 0.01,
+    };
+    let basis =
+        StrainBasis::fit_dataset(&br2_like(&arm, 12, 20, 1), &BasisOptions::for_arm(&arm)).unwrap();
+    let set = sample(
+        &basis,
+        &SampleOptions {
+            count: 4000,
+            seed: 1,
+            noise,
+            ..SampleOptions::default()
+        },
+    )
+    .unwrap();
+    let model = train(
+        &set,
+        &TrainOptions {
+            epochs: 20,
+            learning_rate: 3e-3,
+            ..TrainOptions::default()
+        },
+    )
+    .unwrap()
+    .model;
+    model.save(Path::new(MODEL)).unwrap();
+    let mut recording = MarkerRecording::from_dataset(&br2_like(&arm, 1, 20, 42), &noise, 3);
+    recording.truth = None;
+    recording.frames[4].valid[1] = false;
+    recording.frames[9].valid = vec![false; arm.marker_count()];
+    recording.write_npz(Path::new(RECORDING)).unwrap();
 }

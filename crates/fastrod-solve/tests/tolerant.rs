@@ -69,7 +69,6 @@ fn max_node_distance(a: &Reconstruction, b: &Reconstruction) -> f64 {
 
 #[test]
 fn a_float32_export_reconstructs_like_the_float64_recording() {
-    let arm = Arm::preset("br2").unwrap();
     let model = br2_model();
     let mut rec = br2_held_out(2, 15, 21);
     // occlusions: one marker in a few frames
@@ -88,16 +87,9 @@ fn a_float32_export_reconstructs_like_the_float64_recording() {
     for (a, b) in r64.frames.iter().zip(&r32.frames) {
         assert_eq!(a.valid, b.valid);
     }
-    let inputs = Inputs {
-        arm: &arm,
-        basis: None,
-        guess: Some(&model),
-    };
+    let inputs = Inputs::with_guess(std::sync::Arc::new(model));
     for solver in [SolverKind::NnLm, SolverKind::Lm] {
-        let options = ReconstructOptions {
-            solver,
-            ..ReconstructOptions::default()
-        };
+        let options = ReconstructOptions::new(solver);
         let a = reconstruct(&inputs, &r64, &options).unwrap().reconstruction;
         let b = reconstruct(&inputs, &r32, &options).unwrap().reconstruction;
         assert!(a.frames.iter().all(|f| !f.flagged));
@@ -109,13 +101,8 @@ fn a_float32_export_reconstructs_like_the_float64_recording() {
 
 #[test]
 fn summaries_leave_out_flagged_frames_and_say_so() {
-    let arm = Arm::preset("br2").unwrap();
     let model = br2_model();
-    let inputs = Inputs {
-        arm: &arm,
-        basis: None,
-        guess: Some(&model),
-    };
+    let inputs = Inputs::with_guess(std::sync::Arc::new(model));
     let mut rec = br2_held_out(1, 6, 3);
     for f in &mut rec.frames {
         f.valid.iter_mut().for_each(|v| *v = false);
@@ -142,22 +129,15 @@ fn summaries_leave_out_flagged_frames_and_say_so() {
 fn a_solver_stopped_by_its_cap_says_so() {
     let arm = Arm::preset("br2").unwrap();
     let rec = br2_held_out(1, 5, 4);
-    let inputs = Inputs {
-        arm: &arm,
-        basis: None,
-        guess: None,
-    };
-    let mut options = ReconstructOptions {
-        solver: SolverKind::LmFull,
-        ..ReconstructOptions::default()
-    };
-    options.lm.max_iterations = 1;
+    let inputs = Inputs::with_arm(arm);
+    let mut options = ReconstructOptions::new(SolverKind::LmFull);
+    options.frame.lm.max_iterations = 1;
     let out = reconstruct(&inputs, &rec, &options).unwrap();
     assert_eq!(out.summary.unconverged, 5);
     assert!(out.reconstruction.frames.iter().all(|f| !f.converged));
     let text = out.summary.report();
     assert!(text.contains("not converged: 5 of 5 frames"), "{text}");
-    options.lm.max_iterations = 200;
+    options.frame.lm.max_iterations = 200;
     let out = reconstruct(&inputs, &rec, &options).unwrap();
     assert_eq!(out.summary.unconverged, 0, "{}", out.summary.report());
 }
