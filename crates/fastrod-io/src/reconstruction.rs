@@ -32,6 +32,9 @@ pub struct ReconstructedFrame {
     /// (always for `nn`, and for `nn+lm`, whose refinement takes its few steps by design;
     /// `false` for flagged frames).
     pub converged: bool,
+    /// Per marker, whether the outlier test rejected it in this frame (empty: none
+    /// rejected).
+    pub rejected: Vec<bool>,
     /// Whether the frame could not be reconstructed as asked (e.g. occluded markers for the
     /// network alone, or no valid marker): its posture is then the rest posture and its
     /// `J`, `error` are NaN.
@@ -53,7 +56,7 @@ pub struct Reconstruction {
 
 impl Reconstruction {
     /// Writes `time`, `position`, `director`, `kappa`, `nu`, `coefficients`, `J`, `error`,
-    /// `latency_s`, and the extras `iterations`, `converged`, `flagged`,
+    /// `latency_s`, and the extras `iterations`, `converged`, `flagged`, `rejected (T, M)`,
     /// `normalized_loss`, `solver`, plus the rod (`rest_lengths`, …, `arm`).
     ///
     /// # Errors
@@ -108,6 +111,16 @@ impl Reconstruction {
             &[t],
             self.frames.iter().map(|f| f.flagged).collect(),
         )?;
+        let m = self.arm.marker_count();
+        let mut rejected = Vec::with_capacity(t * m);
+        for f in &self.frames {
+            if f.rejected.len() == m {
+                rejected.extend_from_slice(&f.rejected);
+            } else {
+                rejected.extend(std::iter::repeat_n(false, m));
+            }
+        }
+        out.bool("rejected", &[t, m], rejected)?;
         out.f64(
             "normalized_loss",
             &[t],
@@ -150,6 +163,14 @@ impl Reconstruction {
         } else {
             None
         };
+        let m = arm.marker_count();
+        let rej = if npz.has("rejected") {
+            let r = npz.bool("rejected", "")?;
+            npz.expect_shape("rejected", &r, &[t, m], "(T, M)")?;
+            Some(r)
+        } else {
+            None
+        };
         let conv = if npz.has("converged") {
             Some(npz.bool("converged", "")?)
         } else {
@@ -184,6 +205,9 @@ impl Reconstruction {
                 iterations: it.as_ref().map_or(0, |a| u32::try_from(a[i]).unwrap_or(0)),
                 flagged: fl.as_ref().is_some_and(|a| a[i]),
                 converged: conv.as_ref().is_none_or(|a| a[i]),
+                rejected: rej
+                    .as_ref()
+                    .map_or_else(|| vec![false; m], |r| (0..m).map(|j| r[[i, j]]).collect()),
             })
             .collect();
         Ok(Reconstruction {

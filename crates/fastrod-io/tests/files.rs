@@ -157,6 +157,7 @@ fn reconstruction_round_trips() {
         latency_s: 2e-6,
         iterations: 2,
         converged: true,
+        rejected: vec![false, true, false],
         flagged: false,
     };
     let rec = Reconstruction {

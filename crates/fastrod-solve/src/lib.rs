@@ -79,6 +79,7 @@ pub use pipeline::{
     reconstruct_with_progress,
 };
 pub use reconstructor::{
-    FrameResult, FrameStatus, Inputs, MarkerStatus, Reconstructor, ReconstructorOptions, SolverKind,
+    FrameResult, FrameStatus, Inputs, MarkerStatus, OutlierTest, Reconstructor,
+    ReconstructorOptions, SolverKind,
 };
 pub use stats::{Distribution, Summary, TruthErrors, format_seconds, quantile_sorted};

@@ -310,6 +310,7 @@ pub(crate) fn blank_frame(n: usize, p: usize) -> ReconstructedFrame {
         latency_s: 0.0,
         iterations: 0,
         converged: false,
+        rejected: Vec::new(),
         flagged: false,
     }
 }
@@ -331,6 +332,13 @@ pub(crate) fn write_frame(
     out.latency_s = result.latency.as_secs_f64();
     out.iterations = result.iterations;
     out.converged = result.converged && !result.flagged();
+    out.rejected.clear();
+    out.rejected.extend(
+        result
+            .markers
+            .iter()
+            .map(|s| *s == crate::MarkerStatus::Rejected),
+    );
     out.flagged = result.flagged();
     let source = result.covariance().or(result.strain_variance());
     if let Some(v) = source

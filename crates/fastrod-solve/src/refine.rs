@@ -50,6 +50,9 @@ pub(crate) struct Refiner {
     filled: MarkerFrame,
     previous: Vec<Pose>,
     has_previous: bool,
+    /// The memory saved by [`save_memory`](Self::save_memory).
+    saved: Vec<Pose>,
+    saved_has_previous: bool,
     rest: Vec<Pose>,
 }
 
@@ -93,6 +96,8 @@ impl Refiner {
             filled: MarkerFrame::empty(arm.marker_count()),
             previous: rest.clone(),
             has_previous: false,
+            saved: rest.clone(),
+            saved_has_previous: false,
             rest,
         })
     }
@@ -101,6 +106,19 @@ impl Refiner {
     /// posture): call between independent sequences.
     pub fn forget(&mut self) {
         self.has_previous = false;
+    }
+
+    /// Saves the previous frame's memory (allocation-free), so that a frame solved twice
+    /// (the outlier test's second solve) fills its markers from the frame before it.
+    pub fn save_memory(&mut self) {
+        self.saved.copy_from_slice(&self.previous);
+        self.saved_has_previous = self.has_previous;
+    }
+
+    /// Restores the memory of [`save_memory`](Self::save_memory).
+    pub fn restore_memory(&mut self) {
+        self.previous.copy_from_slice(&self.saved);
+        self.has_previous = self.saved_has_previous;
     }
 
     /// The evaluation at the last answer: its marker poses (`marker_pose`); with the

@@ -103,6 +103,10 @@ pub struct Summary {
     /// Reconstructed frames whose solver stopped at its iteration cap before a
     /// convergence test was met.
     pub unconverged: usize,
+    /// Markers the outlier test rejected, over all frames.
+    pub rejected_markers: usize,
+    /// Frames with at least one rejected marker.
+    pub frames_with_rejections: usize,
     /// Time per frame \[s\].
     pub latency: Distribution,
     /// Normalised loss `J/(η·N_m)` per frame (valid markers).
@@ -140,6 +144,14 @@ impl Summary {
             frames: frames.len(),
             flagged: frames.iter().filter(|f| f.flagged).count(),
             unconverged: done().filter(|f| !f.converged).count(),
+            rejected_markers: frames
+                .iter()
+                .map(|f| f.rejected.iter().filter(|r| **r).count())
+                .sum(),
+            frames_with_rejections: frames
+                .iter()
+                .filter(|f| f.rejected.iter().any(|r| *r))
+                .count(),
             latency: Distribution::of(frames.iter().map(|f| f.latency_s)),
             normalized_loss: Distribution::of(
                 frames
@@ -190,6 +202,12 @@ impl Summary {
         );
         if let Some(t) = self.time_per_iteration {
             s += &format!(", {} per iteration", format_seconds(t));
+        }
+        if self.rejected_markers > 0 {
+            s += &format!(
+                "\noutlier test: {} markers rejected in {} frames (their misfit after the fit lay beyond the threshold; the frames were solved again without them; per frame and marker in `rejected`)",
+                self.rejected_markers, self.frames_with_rejections
+            );
         }
         if self.unconverged > 0 {
             s += &format!(

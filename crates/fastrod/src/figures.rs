@@ -231,6 +231,7 @@ mod tests {
                 latency_s: 1e-6,
                 iterations: 0,
                 converged: true,
+                rejected: Vec::new(),
                 flagged: t == 7,
             });
             time.push(t as f64 / 15.0);

@@ -13,7 +13,7 @@ use crate::fb::ForwardBackward;
 use crate::lm::{Basis, BasisLm, FullLm, copy_posture, copy_strain};
 use crate::refine::Refiner;
 
-pub use options::{Inputs, ReconstructorOptions, SolverKind};
+pub use options::{Inputs, OutlierTest, ReconstructorOptions, SolverKind};
 pub use result::{FrameResult, FrameStatus, MarkerStatus};
 
 /// Everything a reconstructor is built from, resolved and checked once, shared by its
@@ -170,7 +170,37 @@ enum Engine {
     },
 }
 
+/// The warm state of an engine, saved before a frame that the outlier test may solve
+/// twice (buffers allocated once).
+struct WarmState {
+    coefficients: Vec<f64>,
+    strain: Strain,
+    has_previous: bool,
+}
+
 impl Engine {
+    /// Saves the warm state into `into` (allocation-free).
+    fn save(&mut self, into: &mut WarmState) {
+        match self {
+            Engine::Network(r) => r.save_memory(),
+            Engine::Basis { previous, .. } => into.coefficients.copy_from_slice(previous),
+            Engine::Full { previous, .. } | Engine::Fb { previous, .. } => {
+                copy_strain(&mut into.strain, previous);
+            }
+        }
+    }
+
+    /// Restores the warm state of [`save`](Self::save).
+    fn restore(&mut self, from: &WarmState) {
+        match self {
+            Engine::Network(r) => r.restore_memory(),
+            Engine::Basis { previous, .. } => previous.copy_from_slice(&from.coefficients),
+            Engine::Full { previous, .. } | Engine::Fb { previous, .. } => {
+                copy_strain(previous, &from.strain);
+            }
+        }
+    }
+
     /// The evaluation at the last answer.
     fn workspace(&self) -> &Workspace {
         match self {
@@ -241,6 +271,10 @@ pub struct Reconstructor {
     result: FrameResult,
     /// The frame of [`reconstruct_arrays`](Self::reconstruct_arrays).
     frame: MarkerFrame,
+    /// The frame with the outlier test's rejections.
+    work: MarkerFrame,
+    /// The warm state before the frame, for the outlier test's second solve.
+    warm: WarmState,
 }
 
 impl std::fmt::Debug for Reconstructor {
@@ -314,13 +348,20 @@ impl Reconstructor {
     fn with_engine(setup: Arc<Setup>, engine: Engine) -> Reconstructor {
         let result = FrameResult::new(&setup.arm, setup.parameters(), setup.variances());
         let frame = MarkerFrame::empty(setup.arm.marker_count());
+        let warm = WarmState {
+            coefficients: vec![0.0; setup.basis.as_ref().map_or(0, Basis::parameters)],
+            strain: setup.arm.rest_strain().clone(),
+            has_previous: false,
+        };
         Reconstructor {
+            work: frame.clone(),
             setup,
             engine,
             has_previous: false,
             frames: 0,
             result,
             frame,
+            warm,
         }
     }
 
@@ -462,8 +503,74 @@ impl Reconstructor {
         Ok(&self.result)
     }
 
-    /// One frame into `self.result`.
+    /// One frame into `self.result`, with the outlier test when it is on
+    /// ([`OutlierTest`]): the worst marker beyond the threshold is rejected and the frame
+    /// solved again from the same warm state, until none is left or a minority has gone.
     fn solve(&mut self, frame: &MarkerFrame, start: Instant) -> Result<(), SolveError> {
+        let valid = frame.valid_count();
+        let test = match self.setup.options.outliers {
+            // the network alone fits nothing: its misfit is the network's error
+            Some(t)
+                if valid >= 3
+                    && frame.len() == self.work.len()
+                    && self.setup.solver != SolverKind::Nn =>
+            {
+                t
+            }
+            _ => return self.solve_once(frame, start),
+        };
+        self.engine.save(&mut self.warm);
+        self.warm.has_previous = self.has_previous;
+        self.solve_once(frame, start)?;
+        let limit = test.limit();
+        let most = (valid - 1) / 2;
+        let mut rejected = 0;
+        let mut work = std::mem::replace(&mut self.work, MarkerFrame::empty(0));
+        let outcome = loop {
+            if self.result.flagged() || rejected == most {
+                break Ok(());
+            }
+            let worst = (0..frame.len())
+                .filter(|&m| (rejected == 0 && frame.valid[m]) || (rejected > 0 && work.valid[m]))
+                .map(|m| (m, self.result.marker_misfit[m]))
+                .filter(|(_, phi)| *phi > limit)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let Some((m, _)) = worst else {
+                break Ok(());
+            };
+            if rejected == 0 {
+                work.position.copy_from_slice(&frame.position);
+                work.lab_from_material
+                    .copy_from_slice(&frame.lab_from_material);
+                work.valid.copy_from_slice(&frame.valid);
+            }
+            work.valid[m] = false;
+            rejected += 1;
+            self.engine.restore(&self.warm);
+            self.has_previous = self.warm.has_previous;
+            if let Err(e) = self.solve_once(&work, start) {
+                break Err(e);
+            }
+        };
+        if outcome.is_ok() && rejected > 0 {
+            // misfits of every seen marker (the rejected too: how far off they are), and
+            // the rejected marked as such
+            let out = &mut self.result;
+            if !out.flagged() {
+                out.set_misfits(&self.setup.arm, &self.engine.workspace().marker_pose, frame);
+            }
+            for m in 0..frame.len() {
+                if frame.valid[m] && !work.valid[m] {
+                    out.markers[m] = MarkerStatus::Rejected;
+                }
+            }
+        }
+        self.work = work;
+        outcome
+    }
+
+    /// One frame into `self.result`, as it is.
+    fn solve_once(&mut self, frame: &MarkerFrame, start: Instant) -> Result<(), SolveError> {
         let setup = &*self.setup;
         let arm = &setup.arm;
         let out = &mut self.result;

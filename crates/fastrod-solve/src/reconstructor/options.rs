@@ -4,7 +4,7 @@
 use std::str::FromStr;
 use std::sync::Arc;
 
-use fastrod_core::{Arm, InitialGuess};
+use fastrod_core::{Arm, InitialGuess, MarkerNoise};
 
 use crate::error::{SolveError, check_option};
 use crate::fb::FbOptions;
@@ -127,6 +127,90 @@ pub struct ReconstructorOptions {
     /// The weight `η` of the marker mismatch in `J = U + η/2·Φ`. (default: `None`, the
     /// arm's `reconstruction.eta`)
     pub eta: Option<f64>,
+    /// The outlier test: after the fit, a marker whose misfit lies beyond a multiple of the
+    /// noise level is rejected and the frame solved again without it. `None` turns it
+    /// off. (default: [`OutlierTest::default`], on)
+    pub outliers: Option<OutlierTest>,
+}
+
+/// The outlier test of a frame (docs/conventions.md §4): a marker is rejected when its
+/// misfit after the fit,
+///
+/// ```text
+/// Φ_m = |x(s_m) − x_m|²/L² + ‖R(s_m) − R_m‖²_F/8,
+/// ```
+///
+/// exceeds `k²` times the misfit that the markers' noise alone gives on average,
+///
+/// ```text
+/// E[Φ_m] = 3σ_p² + ¾σ_a²
+/// ```
+///
+/// (position noise `σ_p·L` per coordinate, rotation noise `σ_a` per rotation-vector
+/// component: `‖I − Exp(ξ)‖²_F = 4(1 − cos|ξ|) ≈ 2|ξ|²`), i.e. when its residual
+/// `√Φ_m` lies beyond `k` noise levels. The worst such marker is rejected and the frame
+/// solved again from the same start without it, until none is left, at most
+/// `⌊(N_valid − 1)/2⌋` markers per frame (a minority: with 3 markers one, with 8 three);
+/// frames with fewer than 3 valid markers are not tested (two markers cannot tell which
+/// of them is wrong), nor are the frames of the network alone (`nn`), which fits nothing. Rejected markers are reported per frame
+/// ([`MarkerStatus::Rejected`](crate::MarkerStatus::Rejected)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct OutlierTest {
+    /// `k`: the residual, in noise levels, beyond which a marker is rejected.
+    /// (default: `5`)
+    pub threshold: f64,
+    /// The markers' noise level. (default: [`MarkerNoise::REFERENCE`], 0.02·L and
+    /// 0.02 rad, the training noise of the built-in pipeline)
+    pub noise: MarkerNoise,
+}
+
+impl Default for OutlierTest {
+    fn default() -> OutlierTest {
+        OutlierTest {
+            threshold: 5.0,
+            noise: MarkerNoise::REFERENCE,
+        }
+    }
+}
+
+impl OutlierTest {
+    /// The test with `k = threshold` and the noise level `noise`.
+    #[must_use]
+    pub fn new(threshold: f64, noise: MarkerNoise) -> OutlierTest {
+        OutlierTest { threshold, noise }
+    }
+
+    /// The misfit the noise alone gives on average, `3σ_p² + ¾σ_a²`.
+    #[must_use]
+    pub fn expected_misfit(&self) -> f64 {
+        3.0 * self.noise.position * self.noise.position + 0.75 * self.noise.angle * self.noise.angle
+    }
+
+    /// The misfit above which a marker is rejected, `k²·E[Φ_m]`.
+    #[must_use]
+    pub fn limit(&self) -> f64 {
+        self.threshold * self.threshold * self.expected_misfit()
+    }
+
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// [`SolveError::InvalidOption`].
+    pub fn validate(&self) -> Result<(), SolveError> {
+        check_option(
+            self.threshold.is_finite() && self.threshold > 0.0,
+            "OutlierTest::threshold",
+            self.threshold,
+            "a positive number of noise levels, e.g. 5",
+        )?;
+        check_option(
+            self.noise.is_valid() && self.expected_misfit() > 0.0,
+            "OutlierTest::noise",
+            self.noise.position,
+            "a positive marker noise level (position as a fraction of L, angle in rad)",
+        )
+    }
 }
 
 impl Default for ReconstructorOptions {
@@ -138,6 +222,7 @@ impl Default for ReconstructorOptions {
             fb: FbOptions::default(),
             warm_start: true,
             eta: None,
+            outliers: Some(OutlierTest::default()),
         }
     }
 }
@@ -217,6 +302,13 @@ impl ReconstructorOptions {
         self
     }
 
+    /// With the outlier test `test` (`None`: off).
+    #[must_use]
+    pub fn with_outliers(mut self, test: Option<OutlierTest>) -> ReconstructorOptions {
+        self.outliers = test;
+        self
+    }
+
     /// Checks every setting.
     ///
     /// # Errors
@@ -225,6 +317,9 @@ impl ReconstructorOptions {
         self.lm.validate()?;
         self.refine.validate()?;
         self.fb.validate()?;
+        if let Some(t) = &self.outliers {
+            t.validate()?;
+        }
         if let Some(eta) = self.eta {
             check_option(
                 eta.is_finite() && eta > 0.0,

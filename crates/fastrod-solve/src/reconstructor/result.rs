@@ -36,6 +36,10 @@ pub enum MarkerStatus {
     Fitted,
     /// Not seen (its `valid` flag is off): it did not enter the fit.
     Occluded,
+    /// Seen, but rejected by the outlier test ([`OutlierTest`](crate::OutlierTest)): its
+    /// misfit after the fit lay beyond the threshold, and the frame was solved again
+    /// without it.
+    Rejected,
 }
 
 /// The reconstruction of one frame: the posture, the strains, the coefficients, the parts
@@ -220,6 +224,15 @@ impl FrameResult {
         self.set_markers(frame);
         self.marker_misfit.fill(f64::NAN);
         self.clear_uncertainty();
+    }
+
+    /// Markers the outlier test rejected in this frame.
+    #[must_use]
+    pub fn rejected(&self) -> usize {
+        self.markers
+            .iter()
+            .filter(|s| **s == MarkerStatus::Rejected)
+            .count()
     }
 
     /// Marker statuses from the frame's `valid` flags.

@@ -5,14 +5,14 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use fastrod_core::Arm;
+use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::npz::NpzOut;
 use fastrod_io::tolerance::Precision;
 use fastrod_io::{MarkerMap, MarkerRecording, MocapRecording};
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, ReconstructorOptions,
-    RecordingOptions, SolverKind, reconstruct_with_progress,
+    Basis, FbOptions, FullLm, Inputs, LmOptions, OutlierTest, ReconstructOptions,
+    ReconstructorOptions, RecordingOptions, SolverKind, reconstruct_with_progress,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -71,9 +71,45 @@ pub struct SolverArgs {
     /// FB: make the base strain a variable too (the prior work holds it fixed).
     #[arg(long)]
     pub fb_free_base: bool,
+    /// The outlier test: a marker whose residual after the fit lies beyond this many noise
+    /// levels is rejected and the frame solved again without it (docs/conventions.md §4).
+    #[arg(long, default_value_t = OutlierTest::default().threshold)]
+    pub outlier_threshold: f64,
+    /// Turn the outlier test off.
+    #[arg(long)]
+    pub no_outlier_test: bool,
+    /// The outlier test's marker noise, position σ_p as a fraction of L per coordinate
+    /// (default: the model's training noise, else 0.02).
+    #[arg(long)]
+    pub outlier_noise_position: Option<f64>,
+    /// The outlier test's marker noise, angle σ_a in rad per rotation-vector component
+    /// (default: the model's training noise, else 0.02).
+    #[arg(long)]
+    pub outlier_noise_angle: Option<f64>,
 }
 
 impl SolverArgs {
+    /// The outlier test (`None` when turned off), with the noise level of `model` when
+    /// none is given.
+    pub fn outliers(&self, model: Option<&Model>) -> Option<OutlierTest> {
+        if self.no_outlier_test {
+            return None;
+        }
+        let trained = model.map(|m| m.training().noise);
+        let default = OutlierTest::default().noise;
+        let noise = MarkerNoise {
+            position: self
+                .outlier_noise_position
+                .or(trained.map(|n| n[0]))
+                .unwrap_or(default.position),
+            angle: self
+                .outlier_noise_angle
+                .or(trained.map(|n| n[1]))
+                .unwrap_or(default.angle),
+        };
+        Some(OutlierTest::new(self.outlier_threshold, noise))
+    }
+
     /// The LM, refinement and FB options.
     pub fn options(&self) -> (LmOptions, LmOptions, FbOptions) {
         let lm = LmOptions {
@@ -295,7 +331,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             })
             .with_refine(refine)
             .with_fb(fb)
-            .with_warm_start(!args.cold),
+            .with_warm_start(!args.cold)
+            .with_outliers(args.settings.outliers(loaded.model.as_deref())),
         recording: RecordingOptions {
             chunk: args.chunk,
             parallel: true,
