@@ -11,7 +11,7 @@
 //! sweep) and, through a [`LinearStrainMap`] `ε = ε̄ + A·c`, the gradient `∂J/∂c` and the
 //! Gauss–Newton [`NormalEquations`] (one forward tangent sweep).
 //!
-//! Frames, grid, kinematics and files follow `conventions.md` of the project exactly.
+//! Frames, grid, kinematics and files follow docs/conventions.md exactly.
 //!
 //! ```
 //! use fastrod_core::{Arm, Strain, integrate};

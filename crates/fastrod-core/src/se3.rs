@@ -1,7 +1,7 @@
 //! Rigid poses SE(3): composition, inverse, Exp and Log.
 //!
 //! A pose `q = (R, x)` maps material to lab coordinates, `p_lab = R·p + x`; the rod's posture
-//! obeys `dq/ds = q·ε̂(s)` with the twist `ε = (κ, ν)` (conventions §2). References: Solà et
+//! obeys `dq/ds = q·ε̂(s)` with the twist `ε = (κ, ν)` (docs/conventions.md §2). References: Solà et
 //! al. (2018), "A micro Lie theory", eqs. (172)–(174); Barfoot (2017), §7.1.9.
 
 use serde::{Deserialize, Serialize};

@@ -1,6 +1,6 @@
 //! The rotation group SO(3): hat/vee, Exp, Log, right Jacobians, distance.
 //!
-//! Conventions (see `conventions.md` §1–2): a rotation `R = [d1 d2 d3]` maps material to
+//! Conventions (see docs/conventions.md §1–2): a rotation `R = [d1 d2 d3]` maps material to
 //! lab coordinates; a body-frame perturbation is `R → R·Exp(δθ)`. References: Solà, Deray,
 //! Atchuthan, "A micro Lie theory for state estimation in robotics" (2018), eqs. (143)–(146);
 //! Barfoot, "State Estimation for Robotics" (2017), §7.1.

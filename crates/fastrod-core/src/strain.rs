@@ -1,5 +1,5 @@
 //! Strain fields on the staggered grid: curvature `κ` on the Voronoi points, shear/stretch
-//! `ν` on the elements (conventions §1).
+//! `ν` on the elements (docs/conventions.md §1).
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 

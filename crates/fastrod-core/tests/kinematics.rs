@@ -50,7 +50,7 @@ fn tilted_base() -> (Vec3, Mat3) {
 }
 
 /// The discrete rod's frames are exact samples of the continuum frame field
-/// `R(s) = R_0·Exp((s − c_0)κ)` (the clamp acts on element 0, conventions §3).
+/// `R(s) = R_0·Exp((s − c_0)κ)` (the clamp acts on element 0, docs/conventions.md §3).
 #[test]
 fn constant_curvature_frames_are_exact_at_any_arc_length() {
     let (x0, r0) = tilted_base();
@@ -76,7 +76,7 @@ fn constant_curvature_frames_are_exact_at_any_arc_length() {
 
 /// Distance of the discrete marker positions to the continuum rod clamped at `c_0`
 /// (straight with `R_0` on `[0, c_0]`, then the helix), the continuum the discrete clamp
-/// approximates (models.md, key finding 4).
+/// approximates (docs/models.md §3.9).
 fn position_error(n: usize, k: Vec3, s: &[f64]) -> f64 {
     let (x0, r0) = tilted_base();
     let arm = arm_with(n, x0, r0);

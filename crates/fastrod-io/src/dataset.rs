@@ -1,4 +1,4 @@
-//! The strain dataset (conventions §6): the output of `simulate`, the input of `reduce`.
+//! The strain dataset (docs/conventions.md §6): the output of `simulate`, the input of `reduce`.
 
 use std::path::Path;
 
@@ -17,7 +17,7 @@ pub struct StrainFrame {
     pub time: f64,
     /// Which simulation run the frame came from.
     pub run: i64,
-    /// Strains of the posture (conventions §2 inverted).
+    /// Strains of the posture (docs/conventions.md §2 inverted).
     pub strain: Strain,
     /// Node positions and element frames.
     pub posture: Posture,

@@ -1,4 +1,4 @@
-//! Array layouts of conventions §6: frames along axis 0, then PyElastica's per-frame layout
+//! Array layouts of docs/conventions.md §6: frames along axis 0, then PyElastica's per-frame layout
 //! (`position (3, n+1)`, `director (3, 3, n)` in row form, `kappa (3, n−1)`, `nu (3, n)`).
 
 use fastrod_core::{Mat3, Posture, Strain, Vec3};

@@ -1,5 +1,5 @@
 //! fastrod's files: strain datasets, marker recordings and reconstructions as NumPy `.npz`
-//! archives that a Python user opens with `numpy.load` (schemas in conventions §6).
+//! archives that a Python user opens with `numpy.load` (schemas in docs/conventions.md §6).
 //!
 //! # Brief overview
 //!

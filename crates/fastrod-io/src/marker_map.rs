@@ -4,7 +4,7 @@
 //! A motion-capture system reports, per tracked ring (a Vicon segment, an OptiTrack rigid
 //! body, or a ring fitted from labelled points), a *body* pose in its *world* frame. The
 //! arm needs, per marker, the pose of its own material frame at the marker's arc length,
-//! in its *base* (reference) frame (conventions §5). Two transforms connect them:
+//! in its *base* (reference) frame (docs/conventions.md §5). Two transforms connect them:
 //!
 //! ```text
 //! base_from_material(t) = base_from_world(t) · world_from_body(t) · body_from_material

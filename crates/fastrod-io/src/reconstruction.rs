@@ -1,4 +1,4 @@
-//! The reconstruction (conventions §6): the output of `reconstruct`.
+//! The reconstruction (docs/conventions.md §6): the output of `reconstruct`.
 
 use std::path::Path;
 

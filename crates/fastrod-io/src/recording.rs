@@ -1,4 +1,4 @@
-//! The marker recording (conventions §6): the input of `reconstruct`.
+//! The marker recording (docs/conventions.md §6): the input of `reconstruct`.
 
 use std::path::Path;
 

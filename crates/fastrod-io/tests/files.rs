@@ -87,7 +87,7 @@ fn pyelastica_callback_files_are_imported_with_exact_strains() {
         let p = integrate(&arm, &f.strain);
         assert!(p.max_position_diff(&f.posture) < 1e-12);
     }
-    // bend and twist of the 30 psi / 25 psi state (models.md §1.2: κ ≈ (−0.04, 16.9, −14.2) at 1.5 s)
+    // bend and twist of the 30 psi / 25 psi state (docs/models.md §1.2: κ ≈ (−0.04, 16.9, −14.2) at 1.5 s)
     let last = &ds.frames[4].strain;
     let mean: f64 = last.kappa.iter().map(|k| k[1]).sum::<f64>() / last.kappa.len() as f64;
     assert!((mean - 16.9).abs() < 0.2, "mean κ2 {mean}");

@@ -1,4 +1,4 @@
-//! Network input of one marker frame (conventions §5).
+//! Network input of one marker frame (docs/conventions.md §5).
 
 use fastrod_core::{MarkerFrame, Vec3};
 
@@ -12,7 +12,7 @@ pub const FEATURE_ORDER: &str = "marker-major: x−x_base, d1, d3";
 /// ```text
 /// f[9m..9m+3] = x_m − x_0,   f[9m+3..9m+6] = d1_m,   f[9m+6..9m+9] = d3_m
 /// ```
-/// in the arm's reference frame (`x_0` the base node; conventions §5). Allocation-free;
+/// in the arm's reference frame (`x_0` the base node; docs/conventions.md §5). Allocation-free;
 /// invalid markers are written as they are (the network needs every marker).
 ///
 /// # Panics

@@ -290,7 +290,7 @@ impl Model {
     /// Allocation-free.
     ///
     /// ```text
-    /// f = features(frame) (conventions §5),  u = (f − input_mean)/input_std,
+    /// f = features(frame) (docs/conventions.md §5),  u = (f − input_mean)/input_std,
     /// y = MLP(u),                            α = output_mean + output_std·y
     /// ```
     /// **Contract:** every marker of `frame` must be valid (the network takes every

@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | `format` | () string | `fastrod-training-set 1` |
 //! | `coefficients` | (N, P) | the true coefficients `α` of each sample |
-//! | `features` | (N, 9·N_m) | network input of the noisy markers (conventions §5, marker-major: x−x_base, d1, d3) |
+//! | `features` | (N, 9·N_m) | network input of the noisy markers (docs/conventions.md §5, marker-major: x−x_base, d1, d3) |
 //! | `marker_s` | (N_m) | marker arc lengths \[m\] |
 //! | `marker_position` | (N, N_m, 3) | noisy marker positions \[m\] |
 //! | `marker_director` | (N, N_m, 3, 3) | noisy marker directors, row form (`[t,m,i,:]` = d_(i+1)) |

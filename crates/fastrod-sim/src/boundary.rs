@@ -1,4 +1,4 @@
-//! Boundary conditions (`elastica/boundary_conditions.py`; `models.md` §3.9).
+//! Boundary conditions (`elastica/boundary_conditions.py`; docs/models.md §3.9).
 
 use fastrod_core::{Mat3, Vec3};
 

@@ -1,5 +1,5 @@
 //! Dampers: PyElastica's `AnalyticalLinearDamper` in its three protocols and the rod-internal
-//! ν damping of PyElastica 0.2 (`elastica/dissipation.py`; `models.md` §3.8).
+//! ν damping of PyElastica 0.2 (`elastica/dissipation.py`; docs/models.md §3.8).
 
 use fastrod_core::Vec3;
 use serde::{Deserialize, Serialize};

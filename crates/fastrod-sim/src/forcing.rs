@@ -1,5 +1,5 @@
 //! External loads: the [`Forcing`] trait and PyElastica's gravity, end-point forces and
-//! uniform torques (`elastica/external_forces.py`; `models.md` §3.9).
+//! uniform torques (`elastica/external_forces.py`; docs/models.md §3.9).
 
 use fastrod_core::Vec3;
 

@@ -1,6 +1,6 @@
 //! The internal loads of the discrete Cosserat rod: geometry, strains, stresses, and the
 //! elastic and transport forces and torques, exactly as PyElastica 1.0 computes them
-//! (`elastica/rod/cosserat_rod.py`, `models.md` §3.2–3.4).
+//! (`elastica/rod/cosserat_rod.py`, docs/models.md §3.2–3.4).
 
 use std::f64::consts::PI;
 
@@ -10,7 +10,7 @@ use crate::rod::{Rod, RodConstants, RodFields};
 use crate::rotations::{Fidelity, inv_rotate};
 
 /// One force evaluation on the rod's current state, in PyElastica's order of operations
-/// (`compute_internal_forces_and_torques`; `models.md` §3.2–3.4):
+/// (`compute_internal_forces_and_torques`; docs/models.md §3.2–3.4):
 ///
 /// ```text
 /// l_k   = |x_{k+1} − x_k| + 1e-14,  t_k = (x_{k+1} − x_k)/l_k,  r_k = √(V_k/l_k/π)

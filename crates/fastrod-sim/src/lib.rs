@@ -9,7 +9,7 @@
 //! [`Forcing`]s ([`Gravity`], [`EndpointForces`], [`UniformTorques`]), [`Damping`]s and
 //! [`Actuator`]s, which add internal stresses (the BR2 arm's [`FreeChamber`]s). A
 //! [`Stepper`] advances the rod by PyElastica 1.0's position-Verlet step, operation by
-//! operation (`models.md` §3), so that its results agree with PyElastica's to round-off.
+//! operation (docs/models.md §3), so that its results agree with PyElastica's to round-off.
 //!
 //! On top of that: a [`Schedule`] gives the actuator inputs as functions of time, a
 //! [`Protocol`] is a list of runs (the built-in `br2` protocol reproduces the published BR2

@@ -1,4 +1,4 @@
-//! PyElastica's two staggered-grid operators (`elastica/_calculus.py`; `models.md` §3.3–3.4).
+//! PyElastica's two staggered-grid operators (`elastica/_calculus.py`; docs/models.md §3.3–3.4).
 
 use fastrod_core::Vec3;
 

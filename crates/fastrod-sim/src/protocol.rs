@@ -1,5 +1,5 @@
 //! Run protocols: lists of runs, each an actuation schedule and a duration. The built-in
-//! `br2` protocol is the published BR2 dataset's (`models.md` §1.3).
+//! `br2` protocol is the published BR2 dataset's (docs/models.md §1.3).
 
 use std::collections::BTreeMap;
 use std::path::Path;

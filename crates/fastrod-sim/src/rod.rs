@@ -6,7 +6,7 @@ use crate::fast::soa::SoaConstants;
 use crate::internal_forces::compute_internal_forces_and_torques;
 use crate::rotations::Fidelity;
 
-/// A discrete Cosserat rod as PyElastica 1.0 stores it (`models.md` §3.1, `CosseratRod`):
+/// A discrete Cosserat rod as PyElastica 1.0 stores it (docs/models.md §3.1, `CosseratRod`):
 /// the state on the staggered grid, the per-rod constants, and the fields of the last force
 /// evaluation.
 ///
@@ -146,7 +146,7 @@ impl RodConstants {
     }
 }
 
-/// What one force evaluation computes from the state (`models.md` §3.2–3.4), kept on the rod
+/// What one force evaluation computes from the state (docs/models.md §3.2–3.4), kept on the rod
 /// as PyElastica keeps it: during a run these are the values of the **mid-step** state of the
 /// last step.
 #[derive(Clone, Debug)]
@@ -224,7 +224,7 @@ impl Rod {
     /// (PyElastica's `allocate`, see the source). A straight arm (rest strain `κ° = 0`, `ν° = e3`) starts as
     /// `CosseratRod.straight_rod` lays it out: nodes on `numpy.linspace` from the base along
     /// `d3`, every element with the base directors. A pre-curved arm starts from its rest
-    /// posture (conventions §2). The fields are evaluated once, so that they describe the
+    /// posture (docs/conventions.md §2). The fields are evaluated once, so that they describe the
     /// initial state.
     #[must_use]
     pub fn new(arm: &Arm) -> Rod {

@@ -113,7 +113,7 @@ pub fn acos(x: f64, trig: Fidelity) -> f64 {
 }
 
 /// The drift rotation of PyElastica's position-Verlet step, `_get_rotation_matrix(h, ω)`
-/// (`elastica/_rotations.py`; `models.md` §3.7): the directors advance as `Q ← R Q` with
+/// (`elastica/_rotations.py`; docs/models.md §3.7): the directors advance as `Q ← R Q` with
 /// ```text
 /// θ = |ω|,  u = ω/(θ + 1e-14),  θ ← h θ
 /// R = I − sin θ [u]× + (1 − cos θ) [u]×²   = exp(−h [ω]×)
@@ -152,7 +152,7 @@ pub fn rotation_matrix(scale: f64, axis: Vec3, trig: Fidelity) -> Mat3 {
 }
 
 /// PyElastica's `_inv_rotate` for one pair of directors (`elastica/_rotations.py`;
-/// `models.md` §3.2): the rotation vector of `Q_{k+1} Q_kᵀ`, negated,
+/// docs/models.md §3.2): the rotation vector of `Q_{k+1} Q_kᵀ`, negated,
 /// ```text
 /// v = (R₂₁ − R₁₂, R₀₂ − R₂₀, R₁₀ − R₀₁),   R = Q_{k+1} Q_kᵀ  (rows dotted: Rᵢⱼ = q_{k+1,i}·q_{k,j})
 /// θ = arccos(½ clip(tr R, −1, 3) − ½) + 1e-14

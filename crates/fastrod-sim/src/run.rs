@@ -103,7 +103,7 @@ impl RunOptions {
     }
 }
 
-/// One recorded frame: the pose and its exact strains (conventions §2 inverted, not the
+/// One recorded frame: the pose and its exact strains (docs/conventions.md §2 inverted, not the
 /// half-step-old strains of the last force evaluation).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {

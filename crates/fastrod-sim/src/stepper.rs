@@ -1,5 +1,5 @@
 //! PyElastica's position-Verlet step (`elastica/timestepper/symplectic_steppers.py`,
-//! `elastica/rod/data_structures.py`; `models.md` §3.7).
+//! `elastica/rod/data_structures.py`; docs/models.md §3.7).
 
 use std::sync::OnceLock;
 
@@ -121,7 +121,7 @@ impl Stepper {
 
     /// One position-Verlet step from `time`, with the actuator inputs `inputs` (one per
     /// actuator of `model`, held through the step); returns the new time. In PyElastica's
-    /// order (`models.md` §3.7):
+    /// order (docs/models.md §3.7):
     /// ```text
     /// 1. x += ½dt v,  Q ← exp(−½dt [ω]×) Q,  t += ½dt;  constrain values
     /// 2. internal forces and torques on the mid-step state

@@ -1,7 +1,7 @@
 //! Reconstruction solvers for soft arms: the one-frame [`Reconstructor`] over the
 //! forward–backward baseline of the prior work, Levenberg–Marquardt in a basis and on the
 //! full strain field, and a network's answer refined to the optimum, all on the same
-//! objective `J = U + η/2·Φ` (conventions §4); the loop over a recording and the benchmark
+//! objective `J = U + η/2·Φ` (docs/conventions.md §4); the loop over a recording and the benchmark
 //! that compares the solvers.
 //!
 //! # Brief overview

@@ -64,7 +64,7 @@ impl ReconstructOptions {
 /// A reconstructed recording with its summary.
 #[derive(Clone, Debug)]
 pub struct ReconstructionOutput {
-    /// The frames (conventions §6 schema with [`Reconstruction::write_npz`]).
+    /// The frames (docs/conventions.md §6 schema with [`Reconstruction::write_npz`]).
     pub reconstruction: Reconstruction,
     /// Statistics (and errors against ground truth when the recording has it).
     pub summary: Summary,

@@ -103,7 +103,7 @@ pub enum Error {
 #[doc = include_str!("../../../README.md")]
 pub struct ReadmeDoctests;
 
-/// The strain dataset (conventions §6) of a simulated protocol: the frames of every finished
+/// The strain dataset (docs/conventions.md §6) of a simulated protocol: the frames of every finished
 /// run in protocol order, each tagged with its run's index, on the simulated `arm`.
 #[must_use]
 pub fn dataset_of_protocol(

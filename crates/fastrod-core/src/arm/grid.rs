@@ -13,7 +13,7 @@ use crate::se3::Pose;
 use crate::strain::{Strain, StrainMask};
 
 /// A soft arm as a discrete Cosserat rod: the validated [`ArmSpec`] and the quantities
-/// derived from it exactly as PyElastica derives them (conventions §1, §4;
+/// derived from it exactly as PyElastica derives them (docs/conventions.md §1, §4;
 /// `elastica/rod/factory_function.py` of PyElastica 1.0):
 ///
 /// ```text

@@ -1,4 +1,4 @@
-//! Where a marker sits on the staggered grid (conventions §3).
+//! Where a marker sits on the staggered grid (docs/conventions.md §3).
 
 /// Where the orientation of a marker comes from.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,4 +1,4 @@
-//! The built-in arms (`../shared/design.md`, `reference/models.md` §1.1 and §2.1).
+//! The built-in arms (docs/models.md §1.1 and §2.1).
 
 use super::spec::{
     ArmSpec, BaseSpec, CrossSectionSpec, MarkersSpec, MaterialSpec, ReconstructionSpec,

@@ -1,4 +1,4 @@
-//! Strains → posture (conventions §2).
+//! Strains → posture (docs/conventions.md §2).
 
 use rayon::prelude::*;
 
@@ -64,7 +64,7 @@ impl Posture {
 /// R_0 = base,  R_{i+1} = R_i · Exp(D0_i · κ_i)       (i = 0..n−1)
 /// x_0 = base,  x_{k+1} = x_k + l0_k · R_k · ν_k       (k = 0..n)
 /// ```
-/// (conventions §2; the exact inverse of PyElastica's `κ_i = −log(Q_{i+1}Q_iᵀ)^∨/D0_i`,
+/// (docs/conventions.md §2; the exact inverse of PyElastica's `κ_i = −log(Q_{i+1}Q_iᵀ)^∨/D0_i`,
 /// `σ_k = e_k Q_k t_k − e3`). Allocation-free.
 ///
 /// # Panics

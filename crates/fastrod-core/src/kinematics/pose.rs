@@ -1,4 +1,4 @@
-//! The pose at any arc length, and marker poses (conventions §3).
+//! The pose at any arc length, and marker poses (docs/conventions.md §3).
 
 use crate::arm::{Arm, MarkerLocation, OrientationSource};
 use crate::kinematics::Posture;
@@ -58,7 +58,7 @@ pub fn marker_poses_into(arm: &Arm, strain: &Strain, posture: &Posture, out: &mu
     }
 }
 
-/// Network features of one frame of marker poses (conventions §5): per marker, marker-major,
+/// Network features of one frame of marker poses (docs/conventions.md §5): per marker, marker-major,
 /// the position relative to the base node (3), `d1` (3) and `d3` (3), in the arm's
 /// reference frame. Writes `9·N_m` numbers.
 ///

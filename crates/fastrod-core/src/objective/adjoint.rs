@@ -1,7 +1,7 @@
 //! The exact gradient of `J` by one reverse sweep (the discrete adjoint).
 //!
 //! Derived and checked in `reference/adjoint/README.md` §2 for markers on nodes; here
-//! generalised to markers anywhere (conventions §3). With `λ_{k+1} = ∂J/∂x_{k+1}` (lab
+//! generalised to markers anywhere (docs/conventions.md §3). With `λ_{k+1} = ∂J/∂x_{k+1}` (lab
 //! frame: minus the internal force, constant between markers, jumping by `w_x·Δx_m` at each
 //! marker) and `μ_k` the body-frame gradient for `R_k → R_k·Exp(δθ)` (minus the internal
 //! couple), sweeping from the tip (`λ = μ = 0`, a free end) to the base:

@@ -4,7 +4,7 @@ use crate::arm::Arm;
 use crate::linalg::Vec3;
 use crate::strain::{Strain, StrainMask};
 
-/// The elastic energy of the free components (conventions §4):
+/// The elastic energy of the free components (docs/conventions.md §4):
 /// ```text
 /// U = ½ Σ_i D0_i (κ_i − κ°_i)ᵀ B_i (κ_i − κ°_i) + ½ Σ_k l0_k (ν_k − ν°_k)ᵀ S_k (ν_k − ν°_k)
 /// ```

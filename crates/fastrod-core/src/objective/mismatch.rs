@@ -10,7 +10,7 @@ use crate::se3::Pose;
 use crate::so3;
 use crate::strain::{Strain, StrainMask};
 
-/// The reconstruction objective of conventions §4:
+/// The reconstruction objective of docs/conventions.md §4:
 /// ```text
 /// J = U(ε) + η/2·Φ,   Φ = Σ_m valid_m·( |x(s_m) − x_m|²/L² + ‖R(s_m) − R_m‖²_F/8 )
 /// ```
@@ -116,7 +116,7 @@ impl Workspace {
 }
 
 impl Objective {
-    /// The objective of `arm` with its default `η` (conventions: `1e4`).
+    /// The objective of `arm` with its default `η` (docs/conventions.md: `1e4`).
     #[must_use]
     pub fn new(arm: &Arm) -> Objective {
         Objective::with_eta(arm, arm.eta())

@@ -1,5 +1,5 @@
 //! The reconstruction objective `J = U + η/2·Φ`, its exact gradient (reverse sweep) and the
-//! forward-mode Jacobian of the marker residuals (conventions §4).
+//! forward-mode Jacobian of the marker residuals (docs/conventions.md §4).
 
 mod adjoint;
 pub mod batched;

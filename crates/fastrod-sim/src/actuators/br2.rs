@@ -1,5 +1,5 @@
 //! The BR2 arm's fibre-reinforced pressure chambers (FREEs), as COBRA models them for the
-//! published dataset (`models.md` §1.2; commit ced7301; reproduced by `e1_br2_bend_twist`).
+//! published dataset (docs/models.md §1.2; commit ced7301; reproduced by `e1_br2_bend_twist`).
 
 use fastrod_core::Vec3;
 
@@ -11,7 +11,7 @@ pub const BR2_MAX_PRESSURE_PSI: f64 = 30.0;
 
 /// One FREE: a straight fibre at a constant material-frame offset `r_a` from the centreline,
 /// whose pressure `p` gives a force `k_f(p) = force_per_psi·p` along the fibre tangent and a
-/// twist couple `k_c(p) = couple_per_psi·p` (`models.md` §1.2):
+/// twist couple `k_c(p) = couple_per_psi·p` (docs/models.md §1.2):
 /// ```text
 /// q_i    = κ_i × r_a                                   (Voronoi)
 /// ν_a,k  = ν_k + ½(q_{k−1} + q_k),  q_{−1} = q_{n−1} = 0,   ν = σ + e3

@@ -7,7 +7,7 @@ use crate::rod::Rod;
 
 /// A couple `C_i = u·c` at every Voronoi point (material frame), scaled by the input `u`
 /// (e.g. a ramp `min(1, t/t_ramp)`). With `e_v = 1` it acts as a rest curvature
-/// `κ° = −B⁻¹ c` (`models.md` §3.6).
+/// `κ° = −B⁻¹ c` (docs/models.md §3.6).
 #[derive(Clone, Debug, PartialEq)]
 pub struct UniformInternalCouple {
     /// Name of the input that scales the couple.

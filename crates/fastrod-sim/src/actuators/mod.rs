@@ -1,4 +1,4 @@
-//! Actuators as internal stresses (`models.md` §3.6): the [`Actuator`] trait, the
+//! Actuators as internal stresses (docs/models.md §3.6): the [`Actuator`] trait, the
 //! [`InternalStress`] it produces, and the map that turns it into loads.
 
 mod actuator;

@@ -1,4 +1,4 @@
-//! The internal stress of actuators and its equivalent loads (`models.md` §3.6).
+//! The internal stress of actuators and its equivalent loads (docs/models.md §3.6).
 
 use fastrod_core::Vec3;
 
@@ -33,7 +33,7 @@ impl InternalStress {
 }
 
 /// The loads of an internal stress, through the operators of the elastic stresses
-/// (COBRA/COOMM's "equivalent external load"; `models.md` §3.6, fastrod's
+/// (COBRA/COOMM's "equivalent external load"; docs/models.md §3.6, fastrod's
 /// `common.internal_load_to_external`):
 /// ```text
 /// F_ext += Δʰ(Q_kᵀ f_k)

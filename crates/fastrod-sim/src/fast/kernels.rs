@@ -114,7 +114,7 @@ fn poly<V: Lanes<L>, const L: usize, const N: usize>(u: V, c: &[f64; N]) -> V {
 }
 
 /// The drift rotation of the position-Verlet step on row-major directors
-/// (`_get_rotation_matrix`, `models.md` §3.7):
+/// (`_get_rotation_matrix`, docs/models.md §3.7):
 /// ```text
 /// Q ← R Q,   R = exp(−h [ω]×) = I − a [ω]× + b [ω]×²,
 /// a = h sin x / x,  b = h² (1 − cos x)/x²,  x = h|ω|,  [ω]×² = ω ωᵀ − |ω|² I
@@ -153,7 +153,7 @@ pub(crate) fn rotate<V: Lanes<N>, const N: usize>(h: f64, w: [V; 3], q: &[V; 9])
     })
 }
 
-/// `θ / sin θ` of `_inv_rotate` (`models.md` §3.2) from `s² = sin²(θ/2) = (3 − tr R)/4`,
+/// `θ / sin θ` of `_inv_rotate` (docs/models.md §3.2) from `s² = sin²(θ/2) = (3 − tr R)/4`,
 /// by the series of `asin(s)/(s √(1 − s²))`:
 /// ```text
 /// θ / sin θ = Σ c_n s²ⁿ,   c_0 = 1,  c_n = c_{n−1}·2n/(2n + 1)

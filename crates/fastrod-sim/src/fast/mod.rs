@@ -1,5 +1,5 @@
 //! The [`Fidelity::Fast`](crate::Fidelity) step: PyElastica's position-Verlet step
-//! (`models.md` §3.2–3.8, the same equations as [`internal_forces`](crate::internal_forces)
+//! (docs/models.md §3.2–3.8, the same equations as [`internal_forces`](crate::internal_forces)
 //! and [`Stepper`](crate::Stepper) document) restructured for speed.
 //!
 //! # Why it is laid out this way

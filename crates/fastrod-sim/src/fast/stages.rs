@@ -330,7 +330,7 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
     /// Everything on elements (`_compute_geometry_from_state`, `_compute_all_dilatations`,
     /// `_compute_dilatation_rate`, `_compute_shear_stretch_strains`,
     /// `_compute_internal_shear_stretch_stresses_from_model`, the element terms of
-    /// `_compute_internal_torques`; `models.md` §3.2–3.4):
+    /// `_compute_internal_torques`; docs/models.md §3.2–3.4):
     /// ```text
     /// l = |x_{k+1} − x_k| + 1e-14,  t = (x_{k+1} − x_k)/l,  r = √(V/(π l)),  e = l/l0
     /// σ = e Q t − e3,  n_L = S (σ − σ°),  Qᵀ n_L / e
@@ -398,7 +398,7 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
 
     /// Everything on Voronoi points (`_compute_bending_twist_strains`,
     /// `_compute_internal_bending_twist_stresses_from_model`, the Voronoi terms of
-    /// `_compute_internal_torques`; `models.md` §3.2, §3.4):
+    /// `_compute_internal_torques`; docs/models.md §3.2, §3.4):
     /// ```text
     /// v = (R₂₁ − R₁₂, R₀₂ − R₂₀, R₁₀ − R₀₁),  R = Q_{i+1} Q_iᵀ,  s² = (3 − tr R)/4 = sin²(θ/2)
     /// κ = −θ/(2 sin θ) v / D0,   m_L = B (κ − κ°),   e_v = (l_i + l_{i+1})/(2 D0)
@@ -459,7 +459,7 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
         }
     }
 
-    /// The actuators' internal stress per element and its element load terms (`models.md`
+    /// The actuators' internal stress per element and its element load terms (docs/models.md
     /// §1.2, §3.6; [`FreeChamber`](crate::FreeChamber),
     /// [`add_internal_stress_loads`](crate::actuators::add_internal_stress_loads)):
     /// ```text
@@ -563,7 +563,7 @@ impl<'a, 'id, V: Lanes<N>, const N: usize> Stages<'a, 'id, V, N> {
     /// Assembly, kick, dampers and the second half drift (`_compute_internal_forces`,
     /// `_compute_internal_torques`, `_update_accelerations`,
     /// `overload_operator_dynamic_numba`, `AnalyticalLinearDamper`,
-    /// `overload_operator_kinematic_numba`; `models.md` §3.3–3.8):
+    /// `overload_operator_kinematic_numba`; docs/models.md §3.3–3.8):
     /// ```text
     /// F_int = Δʰ(Qᵀ n_L/e),   τ_int = Δʰ(m_L/e_v³) + Aʰ((κ × m_L) D0/e_v³) + element terms
     /// F_ext = m g + forcings + Δʰ(Qᵀ f),   τ_ext = forcings + Δʰ(C) + Aʰ((κ × C) D0) + (ν × f) l0

@@ -133,7 +133,7 @@ pub fn small_arm(preset: &str, elements: usize) -> Arm {
     Arm::from_spec(spec).unwrap()
 }
 
-/// A linear map from the network features (conventions §5) to coefficients, fitted by
+/// A linear map from the network features (docs/conventions.md §5) to coefficients, fitted by
 /// ridge regression on noisy frames of random in-basis strains: a legitimate, cheap
 /// stand-in for a trained network (it sees only the frame).
 pub struct LinearGuess {

@@ -26,7 +26,7 @@ fn optional_arm(arm: Option<&str>) -> anyhow::Result<Option<Arm>> {
 }
 
 /// A strain dataset, with the arm of `--arm` when given (then a dataset may carry strains
-/// only; conventions §6).
+/// only; docs/conventions.md §6).
 fn read_dataset(path: &Path, arm: Option<&str>) -> anyhow::Result<StrainDataset> {
     expect_kind(path, fastrod_io::kind::FileKind::StrainDataset)?;
     let arm = optional_arm(arm)?;

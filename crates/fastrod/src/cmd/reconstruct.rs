@@ -145,7 +145,7 @@ impl SolverArgs {
 pub struct Args {
     /// The marker recording (.npz).
     recording: PathBuf,
-    /// Output reconstruction (.npz, conventions §6).
+    /// Output reconstruction (.npz, docs/conventions.md §6).
     #[arg(long, default_value = "reconstruction.npz")]
     out: PathBuf,
     /// The solver: nn, nn+lm, lm, lm-full or fb.

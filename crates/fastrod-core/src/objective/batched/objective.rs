@@ -18,7 +18,7 @@ use crate::objective::mismatch::Objective;
 /// `J = U + η/2·Φ` and `∂J/∂α` through a [`LinearStrainMap`] `ε = ε̄ + A·α` for
 /// [`Lanes::LANES`] samples at once (4 in `f64`, 8 in `f32`), structure-of-arrays.
 ///
-/// The same equations as [`Objective::value_and_gradient_coefficients`] (conventions §4,
+/// The same equations as [`Objective::value_and_gradient_coefficients`] (docs/conventions.md §4,
 /// `reference/adjoint/README.md` §2, markers anywhere along the arm as in
 /// `objective/adjoint.rs`), with every scalar operation of one sample replaced by one
 /// lane-wise operation over the samples: `ε̄ + A·α` over the columns' spans, the forward

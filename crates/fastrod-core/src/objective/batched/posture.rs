@@ -18,7 +18,7 @@ const L: usize = 4;
 /// phase 1, four grid points per operation (no dependency between points):
 ///   κ_i = κ̄_i + A_κ,i·c,   ν_k = ν̄_k + A_ν,k·c     (only the columns of each axis' span)
 ///   E_i = Exp(D0_i κ_i)                              (Rodrigues, Taylor coefficients)
-/// phase 2, the recursion (conventions §2), on the columns of R as lane vectors:
+/// phase 2, the recursion (docs/conventions.md §2), on the columns of R as lane vectors:
 ///   R_{i+1}[:, j] = Σ_l R_i[:, l]·E_i[l][j],   x_{k+1} = x_k + Σ_l R_k[:, l]·(l0_k ν_k)_l
 /// ```
 /// The same posture as [`LinearStrainMap::apply_into`] followed by
