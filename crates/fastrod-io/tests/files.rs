@@ -87,7 +87,7 @@ fn pyelastica_callback_files_are_imported_with_exact_strains() {
         let p = integrate(&arm, &f.strain);
         assert!(p.max_position_diff(&f.posture) < 1e-12);
     }
-    // bend and twist of the 30 psi / 25 psi state (models.md §1.2: κ ≈ (−0.04, 16.9, −14.2) at 1.5 s)
+    // bend and twist of the 30 psi / 25 psi state (docs/models.md §1.2: κ ≈ (−0.04, 16.9, −14.2) at 1.5 s)
     let last = &ds.frames[4].strain;
     let mean: f64 = last.kappa.iter().map(|k| k[1]).sum::<f64>() / last.kappa.len() as f64;
     assert!((mean - 16.9).abs() < 0.2, "mean κ2 {mean}");
@@ -100,6 +100,7 @@ fn recording(arm: &Arm, frames: usize) -> MarkerRecording {
         marker_s: arm.marker_arc_lengths().to_vec(),
         frames: Vec::new(),
         truth: Some(Vec::new()),
+        input: Default::default(),
     };
     for t in 0..frames {
         let s = bent(arm, t as f64 * 2.0);
@@ -155,6 +156,8 @@ fn reconstruction_round_trips() {
         normalized_loss: 2.5 / (1e4 * 3.0),
         latency_s: 2e-6,
         iterations: 2,
+        converged: true,
+        rejected: vec![false, true, false],
         flagged: false,
     };
     let rec = Reconstruction {
@@ -167,6 +170,31 @@ fn reconstruction_round_trips() {
     rec.write_npz(&path).unwrap();
     let back = Reconstruction::read_npz(&path).unwrap();
     assert!(back == rec);
+}
+
+/// Whether `python3` can import NumPy, for the optional cross-checks. Without it they are
+/// skipped with a message (no Python traceback), unless `FASTROD_REQUIRE_NUMPY` is set
+/// (as `.ci/run` does), which makes a missing NumPy a failure.
+fn numpy_available(test: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import numpy"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        assert!(
+            std::env::var_os("FASTROD_REQUIRE_NUMPY").is_none(),
+            "{test}: FASTROD_REQUIRE_NUMPY is set but `python3 -c 'import numpy'` fails"
+        );
+        // straight to stderr, past the test harness's capture, so the skip is seen
+        use std::io::Write as _;
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED {test}: python3 with NumPy is not available (`python3 -m pip install numpy` runs it)"
+        );
+    }
+    ok
 }
 
 fn write_npz_with_python(path: &std::path::Path, code: &str) -> bool {
@@ -278,8 +306,7 @@ fn numpy_reads_what_fastrod_writes() {
     let path = dir.path().join("d.npz");
     ds.write_npz(&path).unwrap();
     let check = "import os, json\nd = np.load(os.environ['OUT'])\nassert d['position'].shape == (1, 3, 101)\nassert d['director'].shape == (1, 3, 3, 100)\nassert d['run'][0] == 3\nassert json.loads(str(d['arm']))['name'] == 'br2'\nassert abs(d['position'][0, 2, -1]) > 0.1\n";
-    if !write_npz_with_python(&path, "pass") {
-        eprintln!("skipped: python3 with numpy is not available");
+    if !numpy_available("numpy_reads_what_fastrod_writes") {
         return;
     }
     assert!(

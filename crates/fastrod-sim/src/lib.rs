@@ -9,7 +9,7 @@
 //! [`Forcing`]s ([`Gravity`], [`EndpointForces`], [`UniformTorques`]), [`Damping`]s and
 //! [`Actuator`]s, which add internal stresses (the BR2 arm's [`FreeChamber`]s). A
 //! [`Stepper`] advances the rod by PyElastica 1.0's position-Verlet step, operation by
-//! operation (`models.md` §3), so that its results agree with PyElastica's to round-off.
+//! operation (docs/models.md §3), so that its results agree with PyElastica's to round-off.
 //!
 //! The octopus arm of COOMM adds [`MuscleGroup`]s (11 muscles in 7 groups, internal
 //! stresses like the chambers', [`octopus_muscle_groups`]) and [`WaterDrag`]; its

@@ -1,5 +1,5 @@
 //! The octopus reaching protocol (`tixianw/COOMM`, `examples/icra_data_collect/run_simulation.py`
-//! and `set_environment.py`; `models.md` §2.4): per target, the energy-shaping controller's
+//! and `set_environment.py`; docs/models.md §2.4): per target, the energy-shaping controller's
 //! static activations, then the dynamic run with the activations ramped in, stopped when the
 //! arm touches the target.
 

@@ -208,7 +208,7 @@ impl SimulationSetup {
     /// * `br2`: the BR2 arm as COBRA simulates it for the published dataset: clamped base,
     ///   gravity (0, 0, −9.80665) m/s², old-protocol damper `damping_constant = 0.05`, the
     ///   three FREE chambers with the ced7301 constants ([`br2_chambers`]).
-    /// * `octopus`: the COOMM arm (`models.md` §2.1–2.2): clamped base, no gravity,
+    /// * `octopus`: the COOMM arm (docs/models.md §2.1–2.2): clamped base, no gravity,
     ///   PyElastica-0.2 rod-internal damping `ν = 0.05 (r0/12 mm)²`,
     ///   `ν_t = 0.05 (r0/12 mm)⁴`, COOMM's water drag ([`WaterDrag::coomm`]) and the 11
     ///   muscles in 7 groups ([`octopus_muscle_groups`]; inputs `TM`, `LM0`…`LM3`,

@@ -1,5 +1,5 @@
 //! COOMM's energy-shaping controller for grid target 21, x* = (0.12, 0.12, 0.12) m
-//! (`models.md` §2.3): with COOMM's quirks it converges after 53,540 iterations with the
+//! (docs/models.md §2.3): with COOMM's quirks it converges after 53,540 iterations with the
 //! static tip at (0.11879, 0.11963, 0.11962) m; without the costate quirk after 52,797.
 
 use std::time::Instant;
@@ -54,7 +54,7 @@ fn target_21_with_coomms_quirks() {
     assert!((tip - want).max_abs() < 1e-5, "static tip {:?}", tip.0);
 }
 
-/// The costate step length with `|σ + e3|` (the one quirk `models.md` gives a count for):
+/// The costate step length with `|σ + e3|` (the one quirk docs/models.md §2.3 gives a count for):
 /// 52,797 iterations.
 #[test]
 fn target_21_without_the_costate_quirk() {

@@ -1,4 +1,4 @@
-//! The reaching protocol (`models.md` §2.4): a short reach records 30 Hz frames with the
+//! The reaching protocol (docs/models.md §2.4): a short reach records 30 Hz frames with the
 //! controller's activations ramped in; a target at the arm stops the run after one step; a
 //! target out of reach runs to the time limit and says so; bad inputs get clear errors.
 

@@ -1,7 +1,7 @@
 //! Reconstruction solvers for soft arms: the one-frame [`Reconstructor`] over the
 //! forward–backward baseline of the prior work, Levenberg–Marquardt in a basis and on the
 //! full strain field, and a network's answer refined to the optimum, all on the same
-//! objective `J = U + η/2·Φ` (conventions §4); the loop over a recording and the benchmark
+//! objective `J = U + η/2·Φ` (docs/conventions.md §4); the loop over a recording and the benchmark
 //! that compares the solvers.
 //!
 //! # Brief overview
@@ -76,8 +76,10 @@ pub use fb::{FbOptions, FbReport, ForwardBackward};
 pub use lm::{Basis, BasisLm, FullLm, LmOptions, LmReport, StopReason};
 pub use pipeline::{
     ReconstructOptions, ReconstructionOutput, RecordingOptions, check_recording, reconstruct,
+    reconstruct_with_progress,
 };
 pub use reconstructor::{
-    FrameResult, FrameStatus, Inputs, MarkerStatus, Reconstructor, ReconstructorOptions, SolverKind,
+    FrameResult, FrameStatus, Inputs, MarkerStatus, OutlierTest, Reconstructor,
+    ReconstructorOptions, SolverKind,
 };
 pub use stats::{Distribution, Summary, TruthErrors, format_seconds, quantile_sorted};

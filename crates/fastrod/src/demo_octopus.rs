@@ -4,7 +4,7 @@
 //! set is sampled, the network trained on the physics, and every reach is reconstructed from
 //! noisy markers — the 27 of the training protocol (in-sample, as the publication) and
 //! reaches to targets that are not in it (out-of-sample). Per target the report gives the
-//! averaged reconstruction error `e_t = Φ/N_m` (conventions §4) and the mean centreline
+//! averaged reconstruction error `e_t = Φ/N_m` (docs/conventions.md §4) and the mean centreline
 //! error in % of L; `fig4.png`/`.svg` show (a) `e_t` over the workspace, (b) `e_t` over time
 //! for the worst target, (c) its posture with the markers and (d) all six strains,
 //! estimated against true, at its frames of highest and lowest error and its final frame.
@@ -92,7 +92,7 @@ pub struct TargetErrors {
     pub reached: bool,
     /// Frames.
     pub frames: usize,
-    /// `e_t`: the mean over the reach's frames of `Φ/N_m` (conventions §4).
+    /// `e_t`: the mean over the reach's frames of `Φ/N_m` (docs/conventions.md §4).
     pub e_t: f64,
     /// The mean over frames of the mean node distance, as a fraction of L.
     pub centreline: f64,

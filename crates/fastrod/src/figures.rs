@@ -82,11 +82,13 @@ pub fn strain_panels(rec: &Reconstruction, truth: &[GroundTruth], frames: &[usiz
             let truth_pts = strain_profile(arm, c, |i| truth[t].strain.get(c, i));
             let est_pts = strain_profile(arm, c, |i| rec.frames[t].strain.get(c, i));
             series.push(Series::line(format!("true, {label}"), truth_pts).with_color(j));
-            series.push(Series::markers(format!("estimated, {label}"), est_pts).with_color(j));
+            series.push(
+                Series::markers(format!("{}, {label}", solver_of(rec)), est_pts).with_color(j),
+            );
         }
         let unit = if c.is_curvature() { "1/m" } else { "-" };
         panels.push(Panel::Lines(LineChart {
-            title: format!("{c} along the arm"),
+            title: format!("{c} along the arm ({})", solver_of(rec)),
             x_label: "arc length s [m]".into(),
             y_label: format!("{c} [{unit}]"),
             log_y: false,
@@ -94,6 +96,15 @@ pub fn strain_panels(rec: &Reconstruction, truth: &[GroundTruth], frames: &[usiz
         }));
     }
     panels
+}
+
+/// The solver that made `rec`, for titles and legends (`reconstruction` when unknown).
+fn solver_of(rec: &Reconstruction) -> &str {
+    if rec.solver.is_empty() {
+        "reconstruction"
+    } else {
+        &rec.solver
+    }
 }
 
 /// Tip coordinates over time, estimated vs true (one panel per coordinate).
@@ -124,13 +135,13 @@ pub fn tip_trajectory(
                 }))
                 .collect();
             Panel::Lines(LineChart {
-                title: format!("tip {name}"),
+                title: format!("tip {name} ({})", solver_of(rec)),
                 x_label: "time [s]".into(),
                 y_label: format!("{name} [mm]"),
                 log_y: false,
                 series: vec![
                     Series::line("true", truth_pts),
-                    Series::markers("estimated", est_pts),
+                    Series::markers(format!("estimated ({})", solver_of(rec)), est_pts),
                 ],
             })
         })
@@ -161,7 +172,7 @@ pub fn error_over_time(
             .collect::<Vec<_>>()
     };
     let centre = LineChart {
-        title: "centreline error".into(),
+        title: format!("centreline error ({})", solver_of(rec)),
         x_label: "time [s]".into(),
         y_label: "error [mm]".into(),
         log_y: false,
@@ -171,7 +182,7 @@ pub fn error_over_time(
         ],
     };
     let marker = LineChart {
-        title: "marker error e = Φ/N_m".into(),
+        title: format!("marker error e = Φ/N_m ({})", solver_of(rec)),
         x_label: "time [s]".into(),
         y_label: "e".into(),
         log_y: true,
@@ -227,6 +238,8 @@ mod tests {
                 normalized_loss: 1.0 / 3e4,
                 latency_s: 1e-6,
                 iterations: 0,
+                converged: true,
+                rejected: Vec::new(),
                 flagged: t == 7,
             });
             time.push(t as f64 / 15.0);

@@ -1,4 +1,4 @@
-//! The strain dataset of octopus reaches (conventions §6) with per-run metadata, and the
+//! The strain dataset of octopus reaches (docs/conventions.md §6) with per-run metadata, and the
 //! summary `fastrod simulate` and the octopus demo print.
 
 use std::fmt::Write as _;

@@ -1,12 +1,12 @@
 //! The octopus arm's muscles as COOMM models them (`tixianw/COOMM`,
 //! `coomm/actuations/muscles/*.py`, `examples/icra_data_collect/set_arm_environment.py`;
-//! `models.md` §2.2; reproduced by `f1_octopus_muscles`).
+//! docs/models.md §2.2; reproduced by `f1_octopus_muscles`).
 //!
 //! A muscle is a fibre at a material-frame offset `r_m,k = r_k ρ_m,k` from the centreline,
 //! where `r_k = √(V_k/(π l_k))` is the current (volume-conserving) radius, so the fibre moves
 //! in and out with the cross-section. Its stretch comes from the rod's strains; its force
 //! follows the force–length curve, is scaled by its activation and acts along the fibre as
-//! an internal stress (`models.md` §3.6). Muscles share one activation per element within
+//! an internal stress (docs/models.md §3.6). Muscles share one activation per element within
 //! their [`MuscleGroup`]; the 11 muscles of the arm form 7 groups
 //! ([`octopus_muscle_groups`]).
 
@@ -84,7 +84,7 @@ impl<'a> MuscleGeometry<'a> {
 /// One muscle (COOMM's `MuscleForce`): a fibre at `r_m,k = r_k ρ_m,k` in the cross-section
 /// (material frame), with rest area `A_m,k` and maximal stress `σ_max`.
 ///
-/// Its strain, length, force and couple (`models.md` §2.2):
+/// Its strain, length, force and couple (docs/models.md §2.2):
 /// ```text
 /// q_i     = κ_i × ½(r_m,i + r_m,i+1) + (r_m,i+1 − r_m,i)/(D0_i e_v,i)     (Voronoi)
 /// ν_m,k   = ν_k + Aʰ(q)_k,   ν = σ + e3
@@ -280,7 +280,7 @@ pub const OCTOPUS_MUSCLE_GROUPS: [&str; 7] = ["TM", "LM0", "LM1", "LM2", "LM3", 
 pub const OBLIQUE_TURNS: f64 = 6.0;
 
 /// The 11 muscles of COOMM's octopus arm in its 7 groups (`set_arm_environment.py`,
-/// `add_muscle_actuation`; `models.md` §2.2), for `rod` in its initial state, whose
+/// `add_muscle_actuation`; docs/models.md §2.2), for `rod` in its initial state, whose
 /// lengths become the muscles' rest lengths. With `R = 12 mm` the base radius and `r0_k`
 /// the rod's element radii (`A_k = π r0_k²`):
 ///

@@ -1,7 +1,7 @@
 //! COOMM's energy-shaping controller (`tixianw/COOMM`,
 //! `coomm/algorithms/forward_backward_muscle.py`, `examples/icra_data_collect/run_simulation.py`;
 //! Chang, Shih, Gazzola et al., "Energy shaping control of a muscular octopus arm moving in
-//! three dimensions", Proc. R. Soc. A 2023; `models.md` §2.3): the static muscle activations
+//! three dimensions", Proc. R. Soc. A 2023; docs/models.md §2.3): the static muscle activations
 //! that bring the arm's tip to a target position and frame, by a forward–backward sweep on a
 //! static rod.
 
@@ -21,7 +21,7 @@ use crate::rod::Rod;
 use crate::rotations::Fidelity;
 
 /// The details of COOMM's code that differ from the equations of the method but decide its
-/// iteration count (`models.md` §2.3). All on reproduces COOMM (the default); all off is
+/// iteration count (docs/models.md §2.3). All on reproduces COOMM (the default); all off is
 /// the method as written.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -1,4 +1,4 @@
-//! The muscles' loads (`models.md` §2.2, [`Muscle`](crate::Muscle)) over whole arrays in
+//! The muscles' loads (docs/models.md §2.2, [`Muscle`](crate::Muscle)) over whole arrays in
 //! structure-of-arrays form: the kernel of the fast stepper and of the controller.
 //!
 //! The same equations as [`Muscle::for_each_load`](crate::Muscle::for_each_load), written

@@ -1,5 +1,5 @@
 //! COOMM's water drag on the octopus arm (`tixianw/COOMM`, `coomm/forces/drag_force.py`,
-//! `examples/icra_data_collect/set_arm_environment.py::set_drag_force`; `models.md` §2.1).
+//! `examples/icra_data_collect/set_arm_environment.py::set_drag_force`; docs/models.md §2.1).
 
 use fastrod_core::Vec3;
 

@@ -5,13 +5,14 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, bail};
-use fastrod_core::Arm;
-use fastrod_io::MarkerRecording;
+use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::npz::NpzOut;
+use fastrod_io::tolerance::Precision;
+use fastrod_io::{MarkerMap, MarkerRecording, MocapRecording};
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, FullLm, Inputs, LmOptions, ReconstructOptions, ReconstructorOptions,
-    RecordingOptions, SolverKind, reconstruct,
+    Basis, FbOptions, FullLm, Inputs, LmOptions, OutlierTest, ReconstructOptions,
+    ReconstructorOptions, RecordingOptions, SolverKind, reconstruct_with_progress,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -70,9 +71,45 @@ pub struct SolverArgs {
     /// FB: make the base strain a variable too (the prior work holds it fixed).
     #[arg(long)]
     pub fb_free_base: bool,
+    /// The outlier test: a marker whose residual after the fit lies beyond this many noise
+    /// levels is rejected and the frame solved again without it (docs/conventions.md §4).
+    #[arg(long, default_value_t = OutlierTest::default().threshold)]
+    pub outlier_threshold: f64,
+    /// Turn the outlier test off.
+    #[arg(long)]
+    pub no_outlier_test: bool,
+    /// The outlier test's marker noise, position σ_p as a fraction of L per coordinate
+    /// (default: the model's training noise, else 0.02).
+    #[arg(long)]
+    pub outlier_noise_position: Option<f64>,
+    /// The outlier test's marker noise, angle σ_a in rad per rotation-vector component
+    /// (default: the model's training noise, else 0.02).
+    #[arg(long)]
+    pub outlier_noise_angle: Option<f64>,
 }
 
 impl SolverArgs {
+    /// The outlier test (`None` when turned off), with the noise level of `model` when
+    /// none is given.
+    pub fn outliers(&self, model: Option<&Model>) -> Option<OutlierTest> {
+        if self.no_outlier_test {
+            return None;
+        }
+        let trained = model.map(|m| m.training().noise);
+        let default = OutlierTest::default().noise;
+        let noise = MarkerNoise {
+            position: self
+                .outlier_noise_position
+                .or(trained.map(|n| n[0]))
+                .unwrap_or(default.position),
+            angle: self
+                .outlier_noise_angle
+                .or(trained.map(|n| n[1]))
+                .unwrap_or(default.angle),
+        };
+        Some(OutlierTest::new(self.outlier_threshold, noise))
+    }
+
     /// The LM, refinement and FB options.
     pub fn options(&self) -> (LmOptions, LmOptions, FbOptions) {
         let lm = LmOptions {
@@ -108,7 +145,7 @@ impl SolverArgs {
 pub struct Args {
     /// The marker recording (.npz).
     recording: PathBuf,
-    /// Output reconstruction (.npz, conventions §6).
+    /// Output reconstruction (.npz, docs/conventions.md §6).
     #[arg(long, default_value = "reconstruction.npz")]
     out: PathBuf,
     /// The solver: nn, nn+lm, lm, lm-full or fb.
@@ -129,6 +166,11 @@ pub struct Args {
     /// Worker threads for frames run in parallel (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// A marker map (TOML, docs/markers.md): register the raw motion-capture poses that
+    /// `fastrod import` kept in the recording with it (e.g. after `fastrod calibrate`),
+    /// instead of using the recording's own marker poses.
+    #[arg(long)]
+    map: Option<PathBuf>,
     /// Also write the posterior uncertainty per frame to this .npz, with `time (T)`: for
     /// `lm` and `nn+lm` the covariance of the coefficients (`covariance (T, P, P)`), for
     /// `lm-full` the variance of each free strain (`strain_variance (T, N)`, the
@@ -166,6 +208,13 @@ impl Loaded {
 /// Loads the model, basis and arm named by `args` (the arm from the recording when
 /// nothing else names one).
 pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loaded> {
+    use fastrod_io::kind::FileKind;
+    if let Some(p) = &args.model {
+        super::expect_kind(p, FileKind::Model)?;
+    }
+    if let Some(p) = &args.basis {
+        super::expect_kind(p, FileKind::Basis)?;
+    }
     let model = args
         .model
         .as_deref()
@@ -236,8 +285,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.covariance.is_some() && matches!(args.solver, SolverKind::Nn | SolverKind::Fb) {
         bail!("{}", covariance_needs(args.solver));
     }
-    let recording = MarkerRecording::read_npz(&args.recording)
-        .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
+    let mut inputs: Vec<&std::path::Path> = vec![&args.recording];
+    inputs.extend(args.inputs.model.as_deref());
+    inputs.extend(args.inputs.basis.as_deref());
+    inputs.extend(args.map.as_deref());
+    super::distinct(&args.out, &inputs)?;
+    if let Some(c) = &args.covariance {
+        super::distinct(c, &inputs)?;
+        if super::same_file(c, &args.out) {
+            bail!("--covariance and --out name the same file; give them different names");
+        }
+    }
+    super::expect_kind(&args.recording, fastrod_io::kind::FileKind::MarkerRecording)?;
+    let recording = match &args.map {
+        None => MarkerRecording::read_npz(&args.recording)
+            .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?,
+        Some(map_path) => {
+            let map = MarkerMap::read(map_path).context("cannot read the marker map")?;
+            let mocap = MocapRecording::read_npz(&args.recording).with_context(|| {
+                format!(
+                    "cannot read raw motion-capture poses from `{}` (--map registers files written by `fastrod import`)",
+                    args.recording.display()
+                )
+            })?;
+            let shown = map_path.display().to_string();
+            let arm = super::import::arm_of(None, &map, &shown)?;
+            mocap.register(&map, &shown, arm.as_ref())?
+        }
+    };
+    if !recording.input.is_clean() || recording.input.precision != Precision::F64 {
+        eprintln!(
+            "read `{}`: {}",
+            args.recording.display(),
+            recording.input.describe()
+        );
+    }
     let loaded = load(&args.inputs, &recording)?;
     let (lm, mut refine, fb) = args.settings.options();
     refine.covariance = args.covariance.is_some();
@@ -249,14 +331,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             })
             .with_refine(refine)
             .with_fb(fb)
-            .with_warm_start(!args.cold),
+            .with_warm_start(!args.cold)
+            .with_outliers(args.settings.outliers(loaded.model.as_deref())),
         recording: RecordingOptions {
             chunk: args.chunk,
             parallel: true,
         },
     };
-    let out = reconstruct(&loaded.inputs(), &recording, &options)
+    let frames = recording.len() as u64;
+    fastrod::progress::stage(
+        true,
+        format!(
+            "reconstruct: {frames} frames of `{}` with {} …",
+            args.recording.display(),
+            args.solver
+        ),
+    );
+    // a bar for the slow solvers (the FB baseline takes a fraction of a second per frame)
+    let slow = matches!(args.solver, SolverKind::Fb | SolverKind::LmFull);
+    let bar = fastrod::progress::frames_bar(slow, frames, args.solver.name());
+    let progress = |k: u64| bar.inc(k);
+    let out = reconstruct_with_progress(&loaded.inputs(), &recording, &options, &progress)
         .with_context(|| format!("cannot reconstruct `{}`", args.recording.display()))?;
+    bar.finish_and_clear();
     out.reconstruction
         .write_npz(&args.out)
         .with_context(|| format!("cannot write `{}`", args.out.display()))?;
