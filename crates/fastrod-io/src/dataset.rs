@@ -272,8 +272,12 @@ fn import_time(npz: &NpzIn, t: usize) -> Result<Vec<f64>, IoError> {
     Ok(time.iter().copied().collect())
 }
 
-/// Writes the rod's constants: `rest_lengths`, `bend_matrix`, `shear_matrix`, `radius`, `arm`.
-pub(crate) fn write_rod(out: &mut NpzOut, arm: &Arm) -> Result<(), IoError> {
+/// Writes the rod's constants: `rest_lengths`, `bend_matrix`, `shear_matrix`, `radius`, `arm`
+/// (the members every dataset and reconstruction file carries, conventions §6).
+///
+/// # Errors
+/// [`IoError::Io`].
+pub fn write_rod(out: &mut NpzOut, arm: &Arm) -> Result<(), IoError> {
     let n = arm.elements();
     out.f64("rest_lengths", &[n], arm.rest_lengths().to_vec())?;
     let diag = |v: &[fastrod_core::Vec3]| {

@@ -33,7 +33,7 @@ pub mod plot;
 mod reconstruction;
 mod recording;
 
-pub use dataset::{StrainDataset, StrainFrame};
+pub use dataset::{StrainDataset, StrainFrame, write_rod};
 pub use error::IoError;
 pub use reconstruction::{ReconstructedFrame, Reconstruction};
 pub use recording::{GroundTruth, MarkerRecording};

@@ -1,0 +1,536 @@
+//! Frame assembly: messages in, one frame per mocap frame out.
+//!
+//! A frame is the newest pose of every marker for one mocap frame number (when the
+//! stream numbers its frames: JSON `frame`, Vicon `frame_number`) or, without numbers,
+//! for one time window (PoseStamped stamps within [`AssemblyOptions::window`] of the
+//! frame's first). A whole-frame message (one JSON datagram or line) is a frame by
+//! itself, its missing markers occluded. Per-marker messages (one ROS 2 message per
+//! segment) are collected until every marker has reported, until a message of a later
+//! frame arrives, or until [`AssemblyOptions::timeout`] has passed; markers still missing
+//! then are occluded.
+//!
+//! Frames go out in order: a frame number (time) equal to one already served is a
+//! *duplicate*, a smaller one is *out of order*, and both are dropped and counted — unless
+//! it lies more than [`AssemblyOptions::restart_frames`] frames
+//! ([`AssemblyOptions::restart_seconds`]) behind, or comes after
+//! [`AssemblyOptions::restart_silence`] of silence: then the sender has *restarted*
+//! (a new take, a rebooted mocap PC), and the live loop starts afresh (filter and warm
+//! start reset) from it.
+//!
+//! The newest frame wins: when a frame is ready before the previous ready one was
+//! taken, the older one is *stale* and is dropped and counted.
+
+use std::time::{Duration, Instant};
+
+use fastrod_core::Pose;
+
+use crate::message::Message;
+
+/// Settings of the [`Assembler`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AssemblyOptions {
+    /// Per-marker messages without frame numbers belong to one frame when their stamps
+    /// lie within this of the frame's first \[s\]; set it below half the mocap period.
+    /// (default: `0.001`)
+    pub window: f64,
+    /// How long an incomplete frame of per-marker messages waits for its missing
+    /// markers before it is served with them occluded (wall clock). (default: 20 ms)
+    pub timeout: Duration,
+    /// A frame number this many frames or more behind the last one served means the
+    /// sender restarted. (default: `100`)
+    pub restart_frames: i64,
+    /// Without frame numbers: a stamp this many seconds or more behind the last served
+    /// means the sender restarted. (default: `1.0`)
+    pub restart_seconds: f64,
+    /// After this long without any message, any step back in the frame numbers or
+    /// stamps means the sender restarted. (default: 0.5 s)
+    pub restart_silence: Duration,
+}
+
+impl Default for AssemblyOptions {
+    fn default() -> AssemblyOptions {
+        AssemblyOptions {
+            window: 0.001,
+            timeout: Duration::from_millis(20),
+            restart_frames: 100,
+            restart_seconds: 1.0,
+            restart_silence: Duration::from_millis(500),
+        }
+    }
+}
+
+impl AssemblyOptions {
+    /// Checks the settings.
+    ///
+    /// # Errors
+    /// A message naming the setting.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.window.is_finite() && self.window >= 0.0) {
+            return Err(format!(
+                "the assembly window = {} s must be ≥ 0",
+                self.window
+            ));
+        }
+        if self.restart_frames < 1 {
+            return Err(format!(
+                "restart after {} frames: must be ≥ 1",
+                self.restart_frames
+            ));
+        }
+        if !(self.restart_seconds.is_finite() && self.restart_seconds > 0.0) {
+            return Err(format!(
+                "restart after {} s back in time: must be > 0",
+                self.restart_seconds
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// An assembled frame: marker poses in the mocap world frame, `None` for occluded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AssembledFrame {
+    /// The mocap frame number, when the stream has them.
+    pub frame: Option<i64>,
+    /// The sender's stamp \[s\], when it has one.
+    pub time: Option<f64>,
+    /// The sender's ROS stamp, exactly, when it sent one.
+    pub stamp: Option<(i32, u32)>,
+    /// When the newest message of the frame was received.
+    pub received: Instant,
+    /// Per marker (model order), the pose, or `None` when occluded.
+    pub poses: Vec<Option<Pose>>,
+    /// The sender restarted before this frame: start afresh.
+    pub after_restart: bool,
+}
+
+impl AssembledFrame {
+    fn empty(markers: usize, now: Instant) -> AssembledFrame {
+        AssembledFrame {
+            frame: None,
+            time: None,
+            stamp: None,
+            received: now,
+            poses: vec![None; markers],
+            after_restart: false,
+        }
+    }
+}
+
+/// Counts of what the assembler dropped or noticed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AssemblyCounts {
+    /// Frames assembled (served to the loop, or dropped as stale).
+    pub assembled: u64,
+    /// Messages of a frame already served (dropped).
+    pub duplicates: u64,
+    /// Messages of a frame older than the last served (dropped).
+    pub out_of_order: u64,
+    /// Sender restarts (the loop started afresh).
+    pub restarts: u64,
+    /// Frames that were ready but superseded by a newer one before they were taken
+    /// (newest frame wins).
+    pub stale: u64,
+    /// Frame numbers skipped in the sequence (frames the sender numbered but that never
+    /// arrived).
+    pub skipped: u64,
+}
+
+/// Which frame a message belongs to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Key {
+    frame: Option<i64>,
+    time: Option<f64>,
+}
+
+/// How a key relates to another (`Less`: earlier).
+fn compare(a: &Key, b: &Key) -> Option<std::cmp::Ordering> {
+    match (a.frame, b.frame) {
+        (Some(x), Some(y)) => Some(x.cmp(&y)),
+        _ => match (a.time, b.time) {
+            (Some(x), Some(y)) => x.partial_cmp(&y),
+            _ => None,
+        },
+    }
+}
+
+struct Pending {
+    key: Key,
+    first_received: Instant,
+    frame: AssembledFrame,
+    seen: Vec<bool>,
+    seen_count: usize,
+}
+
+/// Turns messages into frames (see the [module documentation](self)).
+pub struct Assembler {
+    options: AssemblyOptions,
+    markers: usize,
+    pending: Option<Pending>,
+    spare: Option<Pending>,
+    ready: Option<AssembledFrame>,
+    spare_frame: Option<AssembledFrame>,
+    last_served: Option<Key>,
+    last_activity: Option<Instant>,
+    restart_next: bool,
+    counts: AssemblyCounts,
+}
+
+impl Assembler {
+    /// An assembler for `markers` markers.
+    #[must_use]
+    pub fn new(markers: usize, options: AssemblyOptions) -> Assembler {
+        Assembler {
+            options,
+            markers,
+            pending: None,
+            spare: None,
+            ready: None,
+            spare_frame: None,
+            last_served: None,
+            last_activity: None,
+            restart_next: false,
+            counts: AssemblyCounts::default(),
+        }
+    }
+
+    /// What was dropped or noticed so far.
+    #[must_use]
+    pub fn counts(&self) -> AssemblyCounts {
+        self.counts
+    }
+
+    /// When the pending incomplete frame times out, if there is one.
+    #[must_use]
+    pub fn deadline(&self) -> Option<Instant> {
+        self.pending
+            .as_ref()
+            .map(|p| p.first_received + self.options.timeout)
+    }
+
+    /// Serves the pending incomplete frame if it has waited past its timeout.
+    pub fn poll(&mut self, now: Instant) {
+        if self.deadline().is_some_and(|d| now >= d) {
+            self.flush_pending();
+        }
+    }
+
+    /// Whether a frame is ready.
+    #[must_use]
+    pub fn has_ready(&self) -> bool {
+        self.ready.is_some()
+    }
+
+    /// Takes the ready frame, swapping buffers with `into` (no allocation once warm).
+    pub fn take_ready(&mut self, into: &mut AssembledFrame) -> bool {
+        match self.ready.take() {
+            Some(mut f) => {
+                std::mem::swap(into, &mut f);
+                self.spare_frame = Some(f);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Feeds one message received at `received`.
+    pub fn push(&mut self, message: &Message, received: Instant) {
+        let key = Key {
+            frame: message.frame,
+            time: message.time,
+        };
+        let silent = self
+            .last_activity
+            .is_some_and(|t| received.saturating_duration_since(t) >= self.options.restart_silence);
+        self.last_activity = Some(received);
+        // against the last served frame: duplicate, out of order, or a restart
+        if let Some(last) = self.last_served {
+            // a straggler of the frame just served (stamps within the window)
+            if !message.whole_frame
+                && key.frame.is_none()
+                && let (Some(t), Some(l)) = (key.time, last.time)
+                && (t - l).abs() <= self.options.window
+            {
+                self.counts.duplicates += 1;
+                return;
+            }
+            match compare(&key, &last) {
+                Some(std::cmp::Ordering::Greater) | None => {}
+                Some(order) => {
+                    if silent || self.is_restart(&key, &last) {
+                        self.restart();
+                    } else {
+                        if order == std::cmp::Ordering::Equal {
+                            self.counts.duplicates += 1;
+                        } else {
+                            self.counts.out_of_order += 1;
+                        }
+                        return;
+                    }
+                }
+            }
+        }
+        if message.whole_frame {
+            // a frame by itself: serve what was pending before it, then it
+            if self.pending.is_some() {
+                self.flush_pending();
+            }
+            let mut f = self.fresh_frame(received);
+            f.frame = key.frame;
+            f.time = key.time;
+            f.stamp = message.stamp;
+            for r in &message.readings {
+                f.poses[r.marker] = r.pose;
+            }
+            self.serve(key, f);
+            return;
+        }
+        // one marker's part of a frame
+        if let Some(p) = &self.pending {
+            let same = match (key.frame, p.key.frame) {
+                (Some(a), Some(b)) => a == b,
+                _ => match (key.time, p.key.time) {
+                    (Some(a), Some(b)) => (a - b).abs() <= self.options.window,
+                    _ => false,
+                },
+            };
+            if !same {
+                let later = match (key.frame, p.key.frame) {
+                    (Some(a), Some(b)) => a > b,
+                    _ => match (key.time, p.key.time) {
+                        (Some(a), Some(b)) => a > b,
+                        _ => true,
+                    },
+                };
+                if !later {
+                    // a late part of a frame that a later one has overtaken
+                    self.counts.out_of_order += 1;
+                    return;
+                }
+                self.flush_pending();
+            }
+        }
+        if self.pending.is_none() {
+            let mut p = self.spare.take().unwrap_or_else(|| Pending {
+                key,
+                first_received: received,
+                frame: AssembledFrame::empty(self.markers, received),
+                seen: vec![false; self.markers],
+                seen_count: 0,
+            });
+            p.key = key;
+            p.first_received = received;
+            p.frame.frame = key.frame;
+            p.frame.time = key.time;
+            p.frame.stamp = message.stamp;
+            p.frame.poses.fill(None);
+            p.seen.fill(false);
+            p.seen_count = 0;
+            self.pending = Some(p);
+        }
+        let p = self.pending.as_mut().expect("just made");
+        p.frame.received = received;
+        for r in &message.readings {
+            p.frame.poses[r.marker] = r.pose;
+            if !p.seen[r.marker] {
+                p.seen[r.marker] = true;
+                p.seen_count += 1;
+            }
+        }
+        if p.seen_count == self.markers {
+            self.flush_pending();
+        }
+    }
+
+    fn is_restart(&self, key: &Key, last: &Key) -> bool {
+        match (key.frame, last.frame) {
+            (Some(a), Some(b)) => b - a >= self.options.restart_frames,
+            _ => match (key.time, last.time) {
+                (Some(a), Some(b)) => b - a >= self.options.restart_seconds,
+                _ => false,
+            },
+        }
+    }
+
+    fn restart(&mut self) {
+        self.counts.restarts += 1;
+        self.last_served = None;
+        if let Some(p) = self.pending.take() {
+            self.spare = Some(p);
+        }
+        self.restart_next = true;
+    }
+
+    fn fresh_frame(&mut self, received: Instant) -> AssembledFrame {
+        let mut f = self
+            .spare_frame
+            .take()
+            .unwrap_or_else(|| AssembledFrame::empty(self.markers, received));
+        f.received = received;
+        f.poses.fill(None);
+        f.frame = None;
+        f.time = None;
+        f.stamp = None;
+        f.after_restart = false;
+        f
+    }
+
+    fn flush_pending(&mut self) {
+        let Some(mut p) = self.pending.take() else {
+            return;
+        };
+        let mut f = self.fresh_frame(p.frame.received);
+        std::mem::swap(&mut f, &mut p.frame);
+        let key = p.key;
+        self.spare = Some(p);
+        self.serve(key, f);
+    }
+
+    fn serve(&mut self, key: Key, mut frame: AssembledFrame) {
+        if let (Some(last), Some(now)) = (self.last_served.and_then(|k| k.frame), key.frame)
+            && now > last + 1
+        {
+            self.counts.skipped += (now - last - 1) as u64;
+        }
+        self.last_served = Some(key);
+        self.counts.assembled += 1;
+        frame.after_restart = std::mem::take(&mut self.restart_next);
+        if let Some(old) = self.ready.replace(frame) {
+            // newest frame wins; a restart flag carries over to the frame that replaces it
+            self.counts.stale += 1;
+            if old.after_restart {
+                self.ready.as_mut().expect("just set").after_restart = true;
+            }
+            self.spare_frame = Some(old);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::message::Reading;
+    use fastrod_core::Vec3;
+
+    fn pose(x: f64) -> Option<Pose> {
+        Some(Pose {
+            position: Vec3::new(x, 0.0, 0.0),
+            ..Pose::IDENTITY
+        })
+    }
+
+    fn whole(frame: Option<i64>, time: Option<f64>, markers: &[usize]) -> Message {
+        Message {
+            frame,
+            time,
+            whole_frame: true,
+            stamp: None,
+            readings: markers
+                .iter()
+                .map(|&m| Reading {
+                    marker: m,
+                    pose: pose(m as f64),
+                })
+                .collect(),
+            unknown: vec![],
+        }
+    }
+
+    fn part(frame: Option<i64>, time: Option<f64>, marker: usize) -> Message {
+        Message {
+            whole_frame: false,
+            ..whole(frame, time, &[marker])
+        }
+    }
+
+    fn take(a: &mut Assembler) -> Option<AssembledFrame> {
+        let mut f = AssembledFrame::empty(3, Instant::now());
+        a.take_ready(&mut f).then_some(f)
+    }
+
+    #[test]
+    fn whole_frames_duplicates_out_of_order_skips_and_restarts() {
+        let t0 = Instant::now();
+        let mut a = Assembler::new(3, AssemblyOptions::default());
+        a.push(&whole(Some(1000), Some(10.0), &[0, 1, 2]), t0);
+        let f = take(&mut a).unwrap();
+        assert_eq!((f.frame, f.poses.iter().flatten().count()), (Some(1000), 3));
+        assert!(!f.after_restart);
+        // a marker left out is occluded
+        a.push(&whole(Some(1001), Some(10.01), &[0, 2]), t0);
+        let f = take(&mut a).unwrap();
+        assert!(f.poses[1].is_none() && f.poses[2].is_some());
+        // duplicate, out of order, then two frames skipped
+        a.push(&whole(Some(1001), Some(10.01), &[0, 1, 2]), t0);
+        a.push(&whole(Some(999), Some(9.99), &[0, 1, 2]), t0);
+        assert!(take(&mut a).is_none());
+        a.push(&whole(Some(1004), Some(10.04), &[0, 1, 2]), t0);
+        assert_eq!(take(&mut a).unwrap().frame, Some(1004));
+        // a restart: far behind
+        a.push(&whole(Some(0), Some(0.0), &[0, 1, 2]), t0);
+        let f = take(&mut a).unwrap();
+        assert!(f.after_restart && f.frame == Some(0));
+        // a restart: slightly behind but after silence
+        a.push(&whole(Some(5), Some(0.05), &[0, 1, 2]), t0);
+        take(&mut a).unwrap();
+        a.push(
+            &whole(Some(1), Some(0.01), &[0, 1, 2]),
+            t0 + Duration::from_secs(1),
+        );
+        assert!(take(&mut a).unwrap().after_restart);
+        let c = a.counts();
+        assert_eq!(
+            (c.duplicates, c.out_of_order, c.restarts, c.skipped, c.stale),
+            (1, 1, 2, 2 + 4, 0),
+            "{c:?}"
+        );
+    }
+
+    #[test]
+    fn newest_frame_wins() {
+        let t0 = Instant::now();
+        let mut a = Assembler::new(3, AssemblyOptions::default());
+        for k in 0..5 {
+            a.push(&whole(Some(k), None, &[0, 1, 2]), t0);
+        }
+        assert_eq!(take(&mut a).unwrap().frame, Some(4));
+        assert_eq!(a.counts().stale, 4);
+        assert_eq!(a.counts().assembled, 5);
+    }
+
+    #[test]
+    fn per_marker_messages_by_frame_number_and_by_time() {
+        let t0 = Instant::now();
+        let mut a = Assembler::new(3, AssemblyOptions::default());
+        a.push(&part(Some(1), None, 0), t0);
+        a.push(&part(Some(1), None, 2), t0);
+        assert!(!a.has_ready());
+        a.push(&part(Some(1), None, 1), t0);
+        assert_eq!(take(&mut a).unwrap().poses.iter().flatten().count(), 3);
+        // marker 1 missing: served when frame 3 starts
+        a.push(&part(Some(2), None, 0), t0);
+        a.push(&part(Some(2), None, 2), t0);
+        a.push(&part(Some(3), None, 0), t0);
+        let f = take(&mut a).unwrap();
+        assert_eq!(f.frame, Some(2));
+        assert!(f.poses[1].is_none());
+        // … or when its timeout passes
+        assert!(a.deadline().is_some());
+        a.poll(t0 + Duration::from_millis(100));
+        assert_eq!(take(&mut a).unwrap().frame, Some(3));
+        // by time window
+        let mut a = Assembler::new(3, AssemblyOptions::default());
+        a.push(&part(None, Some(1.0), 0), t0);
+        a.push(&part(None, Some(1.0004), 1), t0);
+        a.push(&part(None, Some(1.01), 2), t0);
+        let f = take(&mut a).unwrap();
+        assert_eq!(f.time, Some(1.0));
+        assert!(f.poses[2].is_none() && f.poses[1].is_some());
+        a.push(&part(None, Some(1.0101), 0), t0);
+        a.push(&part(None, Some(1.0102), 1), t0);
+        assert_eq!(take(&mut a).unwrap().time, Some(1.01));
+        // a late part of a frame overtaken by a later one
+        a.push(&part(None, Some(1.005), 2), t0);
+        assert_eq!(a.counts().out_of_order, 1);
+    }
+}

@@ -1,0 +1,529 @@
+//! The real-time loop: receive, assemble, filter, reconstruct, publish, log.
+//!
+//! One thread does it all, so a frame goes from the socket to the published output
+//! without a hand-over between threads. After a frame is ready, everything already
+//! waiting in the transport is read first: when frames came in faster than they were
+//! reconstructed, only the newest is reconstructed and the stale ones are dropped and
+//! counted (newest frame wins, no backlog). The log is written after publication, off
+//! the latency path; it is synced to disk by a thread of its own.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use fastrod_core::{MarkerFrame, Pose};
+use fastrod_io::ReconstructedFrame;
+use fastrod_solve::SolveError;
+
+use crate::assembly::{AssembledFrame, Assembler, AssemblyOptions};
+use crate::calibrate::{Calibration, RestCalibration};
+use crate::filter::{FilterGains, PoseFilter};
+use crate::log::{LiveLog, LogError, LogRecord};
+use crate::message::{DecodeError, Message};
+use crate::reconstructor::{FrameReconstructor, blank_frame};
+use crate::stats::{LiveStats, Quantiles};
+use crate::transport::{Published, Receipt, Sink, Source, TransportError, stamp_of};
+
+/// Why the loop stopped with an error.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LiveError {
+    /// The input or an output failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// The log could not be written.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// A setting is out of range.
+    #[error("{0}")]
+    Option(String),
+}
+
+/// Settings of the live loop.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LiveOptions {
+    /// Frame assembly.
+    pub assembly: AssemblyOptions,
+    /// The per-marker filter (`None`: off, `--no-filter`). (default: the reference's gains
+    /// 0.1)
+    pub filter: Option<FilterGains>,
+    /// The pose of the mocap world in the arm's base frame, applied to every received
+    /// pose (`base_from_world`). (default: identity: poses arrive in the base frame)
+    pub base_from_world: Pose,
+    /// Calibrate `base_from_world` from this many frames of the arm at rest first (0:
+    /// off). (default: `0`)
+    pub calibrate_rest: usize,
+    /// Stop after this long without any message (once one came). (default: never)
+    pub idle_exit: Option<Duration>,
+    /// Stop after serving this many frames. (default: never)
+    pub max_frames: Option<u64>,
+    /// How often the loop looks at the stop flag while nothing arrives. (default: 50 ms)
+    pub poll: Duration,
+}
+
+impl Default for LiveOptions {
+    fn default() -> LiveOptions {
+        LiveOptions {
+            assembly: AssemblyOptions::default(),
+            filter: Some(FilterGains::default()),
+            base_from_world: Pose::IDENTITY,
+            calibrate_rest: 0,
+            idle_exit: None,
+            max_frames: None,
+            poll: Duration::from_millis(50),
+        }
+    }
+}
+
+impl LiveOptions {
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`LiveError::Option`] naming it.
+    pub fn validate(&self) -> Result<(), LiveError> {
+        self.assembly.validate().map_err(LiveError::Option)?;
+        if let Some(g) = &self.filter {
+            g.validate().map_err(LiveError::Option)?;
+        }
+        if self
+            .base_from_world
+            .lab_from_material
+            .orthonormality_error()
+            > 1e-9
+            || !self.base_from_world.position.is_finite()
+        {
+            return Err(LiveError::Option(
+                "the world → base transform must be a rigid pose (a unit quaternion and a finite position)".into(),
+            ));
+        }
+        if self.poll.is_zero() {
+            return Err(LiveError::Option(
+                "the poll interval must be positive".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Something the operator should hear about (the binary prints these).
+#[derive(Debug)]
+pub enum LiveEvent<'a> {
+    /// A malformed message (the first few of a run, then every 1000th).
+    Malformed {
+        /// How many so far.
+        count: u64,
+        /// Why.
+        error: &'a DecodeError,
+    },
+    /// A marker name the layout does not know, the first time it is seen.
+    UnknownName(&'a str),
+    /// The sender restarted: filter and warm start were reset.
+    Restart,
+    /// The world → base transform was calibrated.
+    Calibrated(&'a Calibration),
+    /// A frame the reconstructor refused.
+    Refused(&'a SolveError),
+    /// A publication failed (the first few, then every 1000th).
+    PublishFailed {
+        /// The sink.
+        sink: String,
+        /// Why.
+        error: &'a TransportError,
+    },
+}
+
+/// What one [`LiveEngine::step`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Step {
+    /// Nothing arrived within the wait.
+    Idle,
+    /// Messages arrived; no frame was served.
+    Received,
+    /// A frame was served.
+    Served,
+    /// The input ended, an output closed, or a limit was reached: stop.
+    Finished,
+}
+
+/// The live loop's state (see the [module documentation](self)).
+pub struct LiveEngine<'a> {
+    reconstructor: &'a mut dyn FrameReconstructor,
+    sinks: Vec<Box<dyn Sink + 'a>>,
+    log: Option<LiveLog>,
+    options: LiveOptions,
+    assembler: Assembler,
+    filters: Vec<PoseFilter>,
+    calibration: Option<RestCalibration>,
+    base_from_world: Pose,
+    message: Message,
+    ready: AssembledFrame,
+    raw: Vec<Option<Pose>>,
+    filtered: Vec<Option<Pose>>,
+    frame: MarkerFrame,
+    result: ReconstructedFrame,
+    stats: LiveStats,
+    latencies: Vec<f64>,
+    solve_latencies: Vec<f64>,
+    stale_published: u64,
+    started: Instant,
+    last_message: Option<Instant>,
+    finished: bool,
+}
+
+impl<'a> LiveEngine<'a> {
+    /// A loop over `reconstructor`, publishing to `sinks` and logging to `log`.
+    ///
+    /// # Errors
+    /// [`LiveError::Option`] for settings out of range.
+    pub fn new(
+        reconstructor: &'a mut dyn FrameReconstructor,
+        sinks: Vec<Box<dyn Sink + 'a>>,
+        log: Option<LiveLog>,
+        options: LiveOptions,
+    ) -> Result<LiveEngine<'a>, LiveError> {
+        options.validate()?;
+        let arm = reconstructor.arm().clone();
+        let m = arm.marker_count();
+        let p = reconstructor.parameters();
+        let now = Instant::now();
+        Ok(LiveEngine {
+            assembler: Assembler::new(m, options.assembly),
+            filters: vec![PoseFilter::new(options.filter.unwrap_or_default()); m],
+            calibration: (options.calibrate_rest > 0).then(|| RestCalibration::new(&arm)),
+            base_from_world: options.base_from_world,
+            message: Message::default(),
+            ready: AssembledFrame {
+                frame: None,
+                time: None,
+                stamp: None,
+                received: now,
+                poses: vec![None; m],
+                after_restart: false,
+            },
+            raw: vec![None; m],
+            filtered: vec![None; m],
+            frame: MarkerFrame::empty(m),
+            result: blank_frame(&arm, p),
+            stats: LiveStats::default(),
+            latencies: Vec::with_capacity(1 << 16),
+            solve_latencies: Vec::with_capacity(1 << 16),
+            stale_published: 0,
+            started: now,
+            last_message: None,
+            finished: false,
+            reconstructor,
+            sinks,
+            log,
+            options,
+        })
+    }
+
+    /// The statistics so far.
+    #[must_use]
+    pub fn stats(&self) -> LiveStats {
+        let mut s = self.stats.clone();
+        let c = self.assembler.counts();
+        s.assembled = c.assembled;
+        s.dropped = c.stale;
+        s.duplicates = c.duplicates;
+        s.out_of_order = c.out_of_order;
+        s.restarts = c.restarts;
+        s.skipped = c.skipped;
+        s.latency = Quantiles::of(&self.latencies);
+        s.solve_latency = Quantiles::of(&self.solve_latencies);
+        s.wall_s = self.started.elapsed().as_secs_f64();
+        s
+    }
+
+    /// The calibrated (or given) world → base transform, as `base_from_world`.
+    #[must_use]
+    pub fn base_from_world(&self) -> Pose {
+        self.base_from_world
+    }
+
+    /// The last served frame's reconstruction.
+    #[must_use]
+    pub fn last_result(&self) -> &ReconstructedFrame {
+        &self.result
+    }
+
+    /// Runs until `stop` is set, the input ends, an output closes or a limit is reached.
+    ///
+    /// # Errors
+    /// [`LiveError`] when the input, an output or the log fails.
+    pub fn run(
+        &mut self,
+        source: &mut dyn Source,
+        stop: &AtomicBool,
+        events: &mut dyn FnMut(LiveEvent<'_>),
+    ) -> Result<(), LiveError> {
+        while !stop.load(Ordering::Relaxed) {
+            if self.step(source, self.options.poll, events)? == Step::Finished {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits up to `wait` for input, reads what else is waiting, and serves the newest
+    /// ready frame.
+    ///
+    /// # Errors
+    /// [`LiveError`] when the input, an output or the log fails.
+    pub fn step(
+        &mut self,
+        source: &mut dyn Source,
+        wait: Duration,
+        events: &mut dyn FnMut(LiveEvent<'_>),
+    ) -> Result<Step, LiveError> {
+        if self.finished {
+            return Ok(Step::Finished);
+        }
+        let wait = match self.assembler.deadline() {
+            Some(d) => wait.min(d.saturating_duration_since(Instant::now())),
+            None => wait,
+        };
+        let mut outcome = Step::Idle;
+        let mut closed = false;
+        match source.receive(wait.max(Duration::from_micros(1)), &mut self.message)? {
+            Receipt::Timeout => {}
+            Receipt::Closed => closed = true,
+            r => {
+                self.take(r, events);
+                outcome = Step::Received;
+            }
+        }
+        // newest frame wins: read what is already waiting before serving
+        if !closed && (self.assembler.has_ready() || outcome == Step::Received) {
+            for _ in 0..4096 {
+                match source.receive(Duration::ZERO, &mut self.message)? {
+                    Receipt::Timeout => break,
+                    Receipt::Closed => {
+                        closed = true;
+                        break;
+                    }
+                    r => self.take(r, events),
+                }
+            }
+        }
+        let now = Instant::now();
+        if closed {
+            // serve what is pending, then stop
+            self.assembler.poll(now + Duration::from_secs(3600));
+        } else {
+            self.assembler.poll(now);
+        }
+        if self.assembler.has_ready() {
+            let mut ready = std::mem::replace(
+                &mut self.ready,
+                AssembledFrame {
+                    frame: None,
+                    time: None,
+                    stamp: None,
+                    received: now,
+                    poses: Vec::new(),
+                    after_restart: false,
+                },
+            );
+            self.assembler.take_ready(&mut ready);
+            let go_on = self.serve(&ready, events)?;
+            self.ready = ready;
+            outcome = Step::Served;
+            if !go_on {
+                self.finished = true;
+            }
+        }
+        if closed {
+            self.finished = true;
+        }
+        if let (Some(limit), Some(last)) = (self.options.idle_exit, self.last_message)
+            && now.saturating_duration_since(last) >= limit
+        {
+            self.finished = true;
+        }
+        if self.finished {
+            return Ok(Step::Finished);
+        }
+        Ok(outcome)
+    }
+
+    fn take(&mut self, receipt: Receipt, events: &mut dyn FnMut(LiveEvent<'_>)) {
+        match receipt {
+            Receipt::Message(at) => {
+                self.stats.received += 1;
+                self.last_message = Some(at);
+                for name in &self.message.unknown {
+                    match self.stats.unknown_names.iter_mut().find(|(n, _)| n == name) {
+                        Some((_, k)) => *k += 1,
+                        None => {
+                            if self.stats.unknown_names.len() < 64 {
+                                self.stats.unknown_names.push((name.clone(), 1));
+                            }
+                            events(LiveEvent::UnknownName(name));
+                        }
+                    }
+                }
+                self.assembler.push(&self.message, at);
+            }
+            Receipt::Malformed(at, error) => {
+                self.stats.received += 1;
+                self.stats.malformed += 1;
+                self.last_message = Some(at);
+                let k = self.stats.malformed;
+                if k <= 5 || k.is_multiple_of(1000) {
+                    events(LiveEvent::Malformed {
+                        count: k,
+                        error: &error,
+                    });
+                }
+            }
+            Receipt::Timeout | Receipt::Closed => {}
+        }
+    }
+
+    /// Filters, reconstructs, publishes and logs one frame; `false`: stop.
+    fn serve(
+        &mut self,
+        ready: &AssembledFrame,
+        events: &mut dyn FnMut(LiveEvent<'_>),
+    ) -> Result<bool, LiveError> {
+        if ready.after_restart {
+            self.reconstructor.reset();
+            for f in &mut self.filters {
+                f.reset();
+            }
+            events(LiveEvent::Restart);
+        }
+        if let Some(c) = &mut self.calibration {
+            if c.add(&ready.poses) {
+                self.stats.calibration_frames += 1;
+            }
+            if c.frames() >= self.options.calibrate_rest {
+                let fit = c.fit().expect("frames were taken");
+                self.base_from_world = fit.world_from_base.inverse();
+                events(LiveEvent::Calibrated(&fit));
+                self.calibration = None;
+            }
+            return Ok(true);
+        }
+        let m = self.raw.len();
+        for i in 0..m {
+            self.raw[i] = ready.poses[i].map(|p| self.base_from_world.compose(&p));
+            self.filtered[i] = match (&self.raw[i], &self.options.filter) {
+                (Some(p), Some(_)) => Some(self.filters[i].update(p)),
+                (p, _) => *p,
+            };
+            match &self.filtered[i] {
+                Some(p) => {
+                    self.frame.position[i] = p.position;
+                    self.frame.lab_from_material[i] = p.lab_from_material;
+                    self.frame.valid[i] = true;
+                }
+                None => {
+                    self.frame.valid[i] = false;
+                    self.stats.occluded_markers += 1;
+                }
+            }
+        }
+        if let Err(e) = self
+            .reconstructor
+            .reconstruct(&self.frame, &mut self.result)
+        {
+            self.stats.failed += 1;
+            events(LiveEvent::Refused(&e));
+            return Ok(true);
+        }
+        let time = ready.time.unwrap_or_else(|| {
+            ready
+                .received
+                .saturating_duration_since(self.started)
+                .as_secs_f64()
+        });
+        let stale = self.assembler.counts().stale;
+        let dropped_before = stale - self.stale_published;
+        self.stale_published = stale;
+        let published = Published {
+            frame: ready.frame,
+            time,
+            stamp: ready.stamp.unwrap_or_else(|| stamp_of(time)),
+            received: ready.received,
+            arm: self.reconstructor.arm(),
+            result: &self.result,
+            markers: &self.frame,
+            dropped_before,
+        };
+        let mut go_on = true;
+        for sink in &mut self.sinks {
+            match sink.publish(&published) {
+                Ok(()) => {}
+                Err(TransportError::Closed(what)) => {
+                    go_on = false;
+                    let e = TransportError::Closed(what);
+                    events(LiveEvent::PublishFailed {
+                        sink: sink.describe(),
+                        error: &e,
+                    });
+                }
+                Err(e) => {
+                    self.stats.publish_errors += 1;
+                    let k = self.stats.publish_errors;
+                    if k <= 5 || k.is_multiple_of(1000) {
+                        events(LiveEvent::PublishFailed {
+                            sink: sink.describe(),
+                            error: &e,
+                        });
+                    }
+                }
+            }
+        }
+        let latency = ready.received.elapsed().as_secs_f64();
+        self.stats.served += 1;
+        if self.result.flagged {
+            self.stats.flagged += 1;
+        }
+        self.latencies.push(latency);
+        self.solve_latencies.push(self.result.latency_s);
+        if let Some(log) = &mut self.log {
+            log.append(&LogRecord {
+                frame: ready.frame.unwrap_or(-1),
+                time,
+                receipt_s: ready
+                    .received
+                    .saturating_duration_since(self.started)
+                    .as_secs_f64(),
+                latency_s: latency,
+                dropped_before,
+                raw: &self.raw,
+                filtered: &self.filtered,
+                result: &self.result,
+            })?;
+        }
+        if self
+            .options
+            .max_frames
+            .is_some_and(|k| self.stats.served >= k)
+        {
+            go_on = false;
+        }
+        Ok(go_on)
+    }
+
+    /// Ends the run: writes the log (if any) with the statistics, and returns them.
+    ///
+    /// # Errors
+    /// [`LiveError::Log`]; the journal then stays for `recover`.
+    pub fn finish(mut self) -> Result<(LiveStats, Option<crate::log::Recovered>), LiveError> {
+        let stats = self.stats();
+        let log = match self.log.take() {
+            Some(log) => {
+                let mut json = stats.to_json();
+                json["base_from_world"] = serde_json::json!({
+                    "position": self.base_from_world.position.0,
+                    "quaternion_xyzw": crate::quaternion::quaternion_from_rotation(&self.base_from_world.lab_from_material),
+                });
+                Some(log.finish(&json)?)
+            }
+            None => None,
+        };
+        Ok((stats, log))
+    }
+}

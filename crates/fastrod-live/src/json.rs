@@ -1,0 +1,361 @@
+//! The JSON wire format of fastrod's plain (non-ROS) transports: one frame of marker
+//! poses per UDP datagram or stdin line in, one reconstructed frame per line out
+//! (schemas in docs/live.md).
+//!
+//! In:
+//! ```text
+//! {"frame": 12, "time": 0.12,
+//!  "markers": [{"name": "marker1", "p": [x, y, z], "q": [qx, qy, qz, qw]},
+//!              {"name": "marker2", "occluded": true}, ...]}
+//! ```
+//! positions in metres, quaternions `(x, y, z, w)` of unit norm; `frame` (the mocap
+//! frame number) or `time` (seconds), or both; a marker left out or `"occluded": true`
+//! is occluded. Unknown keys are ignored, so senders may add their own.
+
+use std::borrow::Cow;
+
+use fastrod_core::{Pose, Vec3};
+use serde::{Deserialize, Serialize};
+
+use crate::message::{DecodeError, MarkerNames, Message, Reading};
+use crate::quaternion::{quaternion_from_rotation, rotation_from_quaternion};
+use crate::transport::Published;
+
+#[derive(Deserialize)]
+struct WireFrame<'a> {
+    #[serde(default)]
+    frame: Option<i64>,
+    #[serde(default)]
+    time: Option<f64>,
+    #[serde(borrow)]
+    markers: Vec<WireMarker<'a>>,
+}
+
+#[derive(Deserialize)]
+struct WireMarker<'a> {
+    #[serde(borrow)]
+    name: Cow<'a, str>,
+    #[serde(default)]
+    p: Option<[f64; 3]>,
+    #[serde(default)]
+    q: Option<[f64; 4]>,
+    #[serde(default)]
+    occluded: bool,
+}
+
+/// Decodes one JSON frame into `out` (cleared first), resolving marker names with
+/// `names`.
+///
+/// # Errors
+/// [`DecodeError`] naming the field: bad JSON, no `frame` nor `time`, a non-finite time,
+/// a marker without `p` and `q`, a zero or non-unit quaternion, a name given twice.
+pub fn decode_frame(
+    bytes: &[u8],
+    names: &MarkerNames,
+    out: &mut Message,
+) -> Result<(), DecodeError> {
+    out.clear();
+    let text = std::str::from_utf8(bytes).map_err(|e| DecodeError::Utf8(e.to_string()))?;
+    let wire: WireFrame<'_> =
+        serde_json::from_str(text.trim_end()).map_err(|e| DecodeError::Json(e.to_string()))?;
+    if wire.frame.is_none() && wire.time.is_none() {
+        return Err(DecodeError::field(
+            "frame",
+            "and `time` are both missing: give the mocap frame number, the time in seconds, or both",
+        ));
+    }
+    if let Some(t) = wire.time
+        && !t.is_finite()
+    {
+        return Err(DecodeError::field("time", format!("= {t} is not finite")));
+    }
+    out.frame = wire.frame;
+    out.time = wire.time;
+    out.whole_frame = true;
+    for (i, m) in wire.markers.iter().enumerate() {
+        let Some(index) = names.index(&m.name) else {
+            if !out.unknown.iter().any(|u| *u == m.name) {
+                out.unknown.push(m.name.to_string());
+            }
+            continue;
+        };
+        if out.readings.iter().any(|r| r.marker == index) {
+            return Err(DecodeError::field(
+                format!("markers[{i}].name"),
+                format!(
+                    "`{}` appears twice in one frame; send each marker once",
+                    m.name
+                ),
+            ));
+        }
+        let pose = if m.occluded {
+            None
+        } else {
+            let (Some(p), Some(q)) = (m.p, m.q) else {
+                return Err(DecodeError::field(
+                    format!("markers[{i}]"),
+                    format!(
+                        "(`{}`) needs both `p` [x, y, z] and `q` [qx, qy, qz, qw], or `\"occluded\": true`",
+                        m.name
+                    ),
+                ));
+            };
+            Some(pose_of(p, q, &format!("markers[{i}]"))?)
+        };
+        out.readings.push(Reading {
+            marker: index,
+            pose,
+        });
+    }
+    Ok(())
+}
+
+/// A pose from a position \[m\] and a quaternion `(x, y, z, w)`, checked.
+///
+/// # Errors
+/// [`DecodeError::Field`] naming `<field>.p` or `<field>.q`.
+pub fn pose_of(p: [f64; 3], q: [f64; 4], field: &str) -> Result<Pose, DecodeError> {
+    if p.iter().any(|c| !c.is_finite()) {
+        return Err(DecodeError::field(
+            format!("{field}.p"),
+            "holds NaN or infinity",
+        ));
+    }
+    let r = rotation_from_quaternion(q)
+        .map_err(|e| DecodeError::field(format!("{field}.q"), e.to_string()))?;
+    Ok(Pose {
+        lab_from_material: r,
+        position: Vec3(p),
+    })
+}
+
+#[derive(Serialize)]
+struct OutMarker<'a> {
+    name: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    p: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    q: Option<[f64; 4]>,
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    occluded: bool,
+}
+
+#[derive(Serialize)]
+struct OutFrame<'a> {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    frame: Option<i64>,
+    time: f64,
+    markers: Vec<OutMarker<'a>>,
+}
+
+/// Encodes a frame of marker poses as one JSON line (without the newline) into `out`
+/// (cleared first): the sender's side of [`decode_frame`]. `poses[m] = None` is sent as
+/// `"occluded": true`; markers in `omit` are left out.
+pub fn encode_frame(
+    frame: Option<i64>,
+    time: f64,
+    names: &MarkerNames,
+    poses: &[Option<Pose>],
+    omit: &[bool],
+    out: &mut Vec<u8>,
+) {
+    out.clear();
+    let markers = names
+        .names()
+        .iter()
+        .zip(poses)
+        .enumerate()
+        .filter(|(m, _)| !omit.get(*m).copied().unwrap_or(false))
+        .map(|(_, (name, pose))| match pose {
+            Some(pose) => OutMarker {
+                name,
+                p: Some(pose.position.0),
+                q: Some(quaternion_from_rotation(&pose.lab_from_material)),
+                occluded: false,
+            },
+            None => OutMarker {
+                name,
+                p: None,
+                q: None,
+                occluded: true,
+            },
+        })
+        .collect();
+    let f = OutFrame {
+        frame,
+        time,
+        markers,
+    };
+    serde_json::to_writer(&mut *out, &f).expect("a frame serialises");
+}
+
+#[derive(Serialize)]
+struct OutResult<'a> {
+    frame: Option<i64>,
+    time: f64,
+    latency_s: f64,
+    solve_latency_s: f64,
+    flagged: bool,
+    #[serde(rename = "J")]
+    objective: f64,
+    error: f64,
+    iterations: u32,
+    dropped_before: u64,
+    valid: &'a [bool],
+    position: &'a [Vec3],
+    kappa: &'a [Vec3],
+    nu: &'a [Vec3],
+    coefficients: &'a [f64],
+}
+
+/// Encodes reconstructed frames as JSON (schema in docs/live.md), reusing one buffer:
+/// ```text
+/// {"frame": 12, "time": 0.12, "latency_s": 2.1e-5, "solve_latency_s": 1.6e-5,
+///  "flagged": false, "J": …, "error": …, "iterations": 2, "dropped_before": 0,
+///  "valid": [true, …], "position": [[x, y, z], …], "kappa": [[κ1, κ2, κ3], …],
+///  "nu": [[ν1, ν2, ν3], …], "coefficients": […]}
+/// ```
+/// `latency_s` is the time from the receipt of the frame to this encoding; NaN (a
+/// flagged frame's `J`) is written as `null`.
+#[derive(Default)]
+pub struct OutputEncoder {
+    buffer: Vec<u8>,
+}
+
+impl OutputEncoder {
+    /// The frame as one JSON document.
+    pub fn encode(&mut self, p: &Published<'_>) -> &[u8] {
+        self.buffer.clear();
+        let r = p.result;
+        let out = OutResult {
+            frame: p.frame,
+            time: p.time,
+            latency_s: p.received.elapsed().as_secs_f64(),
+            solve_latency_s: r.latency_s,
+            flagged: r.flagged,
+            objective: r.objective,
+            error: r.error,
+            iterations: r.iterations,
+            dropped_before: p.dropped_before,
+            valid: &p.markers.valid,
+            position: &r.posture.position,
+            kappa: &r.strain.kappa,
+            nu: &r.strain.nu,
+            coefficients: &r.coefficients,
+        };
+        serde_json::to_writer(&mut self.buffer, &out).expect("a result serialises");
+        &self.buffer
+    }
+
+    /// The frame as one JSON line (with its newline).
+    pub fn encode_line(&mut self, p: &Published<'_>) -> &[u8] {
+        self.encode(p);
+        self.buffer.push(b'\n');
+        &self.buffer
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fastrod_core::so3;
+
+    fn names() -> MarkerNames {
+        MarkerNames::default_for(3)
+    }
+
+    #[test]
+    fn encode_then_decode_is_exact() {
+        let poses: Vec<_> = (0..3)
+            .map(|i| {
+                Some(Pose {
+                    lab_from_material: so3::exp(Vec3::new(0.1 * i as f64, -0.7, 0.3)),
+                    position: Vec3::new(0.1 / 3.0, -1e-17, 0.123_456_789_012_345_6 * i as f64),
+                })
+            })
+            .collect();
+        let mut bytes = Vec::new();
+        encode_frame(
+            Some(7),
+            0.07,
+            &names(),
+            &poses,
+            &[false, false, false],
+            &mut bytes,
+        );
+        let mut m = Message::default();
+        decode_frame(&bytes, &names(), &mut m).unwrap();
+        assert_eq!(
+            (m.frame, m.time, m.whole_frame),
+            (Some(7), Some(0.07), true)
+        );
+        for (r, p) in m.readings.iter().zip(&poses) {
+            let (want, got) = (p.unwrap(), r.pose.unwrap());
+            assert_eq!(got.position, want.position, "positions round-trip exactly");
+            assert!((got.lab_from_material - want.lab_from_material).max_abs() < 5e-16);
+        }
+        // an occluded and an omitted marker
+        let mut poses = poses;
+        poses[1] = None;
+        encode_frame(
+            None,
+            1.5,
+            &names(),
+            &poses,
+            &[false, false, true],
+            &mut bytes,
+        );
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(
+            text.contains("\"occluded\":true") && !text.contains("marker3"),
+            "{text}"
+        );
+        decode_frame(&bytes, &names(), &mut m).unwrap();
+        assert_eq!(m.frame, None);
+        assert_eq!(m.readings.len(), 2);
+        assert!(m.readings[1].pose.is_none());
+    }
+
+    #[test]
+    fn malformed_frames_name_the_field() {
+        let mut m = Message::default();
+        let mut err = |s: &str| {
+            decode_frame(s.as_bytes(), &names(), &mut m)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err("{").contains("JSON"));
+        assert!(err("{\"frame\": 1}").contains("markers"));
+        assert!(err("{\"markers\": []}").contains("time"));
+        assert!(err("{\"time\": 1, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0], \"q\": [0, 0, 0, 1]}]}").contains("length 3"));
+        assert!(err("{\"time\": 1, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0, 0], \"q\": [0, 0, 0, 0]}]}").contains("markers[0].q"));
+        assert!(err("{\"time\": 1, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0, 0], \"q\": [0, 0, 0, 3]}]}").contains("norm 3"));
+        assert!(
+            err("{\"time\": 1, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0, 0]}]}")
+                .contains("`q`")
+        );
+        assert!(err("{\"time\": NaN, \"markers\": []}").contains("JSON"));
+        assert!(err("{\"time\": 1e999, \"markers\": []}").contains("JSON"));
+        assert!(err("{\"time\": 1, \"markers\": [{\"name\": \"marker1\", \"occluded\": true}, {\"name\": \"marker1\", \"occluded\": true}]}").contains("twice"));
+        assert!(
+            decode_frame(&[0xff, 0xfe], &names(), &mut m)
+                .unwrap_err()
+                .to_string()
+                .contains("UTF-8")
+        );
+    }
+
+    #[test]
+    fn unknown_names_are_reported_not_fatal() {
+        let mut m = Message::default();
+        decode_frame(
+            b"{\"frame\": 3, \"markers\": [{\"name\": \"wand\", \"p\": [0, 0, 0], \"q\": [0, 0, 0, 1]}, {\"name\": \"marker2\", \"p\": [1, 2, 3], \"q\": [0, 0, 0, 1]}], \"extra\": 1}\n",
+            &names(),
+            &mut m,
+        )
+        .unwrap();
+        assert_eq!(m.unknown, vec!["wand".to_string()]);
+        assert_eq!(m.readings.len(), 1);
+        assert_eq!(m.readings[0].marker, 1);
+    }
+}

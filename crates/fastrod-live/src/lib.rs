@@ -1,0 +1,72 @@
+//! Live reconstruction: marker poses in from a motion-capture stream, the smooth posture
+//! and strains out, in real time, with nothing lost.
+//!
+//! # Brief overview
+//!
+//! A [`Source`](transport::Source) (UDP datagrams or stdin lines of JSON frames; ROS 2
+//! topics with the `ros2` feature) decodes each message into a [`Message`] of marker
+//! [`Reading`]s. The [`Assembler`] makes frames of them (by mocap frame number or time
+//! window; duplicates, out-of-order frames and sender restarts handled; missing markers
+//! occluded). The [`LiveEngine`] runs the real-time loop: it keeps only the newest ready
+//! frame (stale ones are dropped and counted), moves the poses from the mocap world to the
+//! arm's base frame (given, or calibrated from frames at rest by [`RestCalibration`]),
+//! filters each marker with the SE(3) complementary [`PoseFilter`], reconstructs with a
+//! [`FrameReconstructor`] (warm-started, one frame at a time), publishes to its
+//! [`Sink`](transport::Sink)s (JSON lines over UDP or stdout; ROS 2 `PoseArray`, `Path`,
+//! `MarkerArray`, `Float64MultiArray`), and appends the frame to a crash-safe
+//! [`LiveLog`] that becomes, once closed, a reconstruction file. [`replay`](replay::replay)
+//! sends a recording as a mocap system would, with faults on request.
+//! [`LiveStats`] are what a run did. Schemas: docs/live.md.
+//!
+//! ```
+//! use std::time::Duration;
+//! use fastrod_core::{Arm, Pose};
+//! use fastrod_live::{Assembler, AssemblyOptions, MarkerNames, Message, json};
+//!
+//! let names = MarkerNames::default_for(3);
+//! let mut message = Message::default();
+//! json::decode_frame(
+//!     br#"{"frame": 7, "time": 0.07, "markers": [
+//!           {"name": "marker1", "p": [0, 0, -0.096], "q": [0, 0, 0, 1]},
+//!           {"name": "marker3", "p": [0, 0, -0.288], "q": [0, 0, 0, 1]}]}"#,
+//!     &names,
+//!     &mut message,
+//! )?;
+//! let mut assembler = Assembler::new(3, AssemblyOptions::default());
+//! assembler.push(&message, std::time::Instant::now());
+//! let mut frame = fastrod_live::AssembledFrame {
+//!     frame: None, time: None, stamp: None, received: std::time::Instant::now(),
+//!     poses: vec![None; 3], after_restart: false,
+//! };
+//! assert!(assembler.take_ready(&mut frame));
+//! assert_eq!(frame.frame, Some(7));
+//! assert!(frame.poses[1].is_none()); // marker2 was not in the frame: occluded
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+mod assembly;
+mod calibrate;
+mod engine;
+mod filter;
+pub mod json;
+mod log;
+mod message;
+pub mod quaternion;
+mod reconstructor;
+pub mod replay;
+#[cfg(feature = "ros2")]
+pub mod ros2;
+mod stats;
+pub mod transport;
+
+pub use assembly::{AssembledFrame, Assembler, AssemblyCounts, AssemblyOptions};
+pub use calibrate::{Calibration, RestCalibration, polar};
+pub use engine::{LiveEngine, LiveError, LiveEvent, LiveOptions, Step};
+pub use filter::{FilterGains, PoseFilter};
+pub use log::{
+    LiveLog, LogError, LogHeader, LogRecord, Recovered, finalize, journal_path, recover,
+};
+pub use message::{DecodeError, MarkerNames, Message, Reading};
+pub use reconstructor::{FrameReconstructor, RefinerReconstructor, blank_frame};
+pub use stats::{LiveStats, Quantiles};
