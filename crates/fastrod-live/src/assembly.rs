@@ -17,8 +17,11 @@
 //! (a new take, a rebooted mocap PC), and the live loop starts afresh (filter and warm
 //! start reset) from it.
 //!
-//! The newest frame wins: when a frame is ready before the previous ready one was
-//! taken, the older one is *stale* and is dropped and counted.
+//! No backlog: ready frames wait in order, but a frame that has waited longer than
+//! [`AssemblyOptions::max_lag`] while a newer one is ready is *stale* and is dropped and
+//! counted, as are the oldest beyond [`AssemblyOptions::max_ready`]. A burst (a network
+//! hiccup, a busy sender) is served in full; a loop that falls behind serves the newest
+//! frames and drops the rest (with `max_lag = 0`, the newest frame always wins).
 
 use std::time::{Duration, Instant};
 
@@ -45,6 +48,12 @@ pub struct AssemblyOptions {
     /// After this long without any message, any step back in the frame numbers or
     /// stamps means the sender restarted. (default: 0.5 s)
     pub restart_silence: Duration,
+    /// A ready frame that has waited longer than this while a newer one is ready is
+    /// dropped as stale. `0`: only the newest frame is ever reconstructed. (default: 2 ms)
+    pub max_lag: Duration,
+    /// At most this many frames wait; beyond them the oldest is dropped as stale.
+    /// (default: `256`)
+    pub max_ready: usize,
 }
 
 impl Default for AssemblyOptions {
@@ -55,6 +64,8 @@ impl Default for AssemblyOptions {
             restart_frames: 100,
             restart_seconds: 1.0,
             restart_silence: Duration::from_millis(500),
+            max_lag: Duration::from_millis(2),
+            max_ready: 256,
         }
     }
 }
@@ -76,6 +87,12 @@ impl AssemblyOptions {
                 "restart after {} frames: must be ≥ 1",
                 self.restart_frames
             ));
+        }
+        if self.max_ready == 0 {
+            return Err("at most 0 waiting frames: allow at least 1 (the newest)".into());
+        }
+        if self.timeout.is_zero() {
+            return Err("the assembly timeout must be positive".into());
         }
         if !(self.restart_seconds.is_finite() && self.restart_seconds > 0.0) {
             return Err(format!(
@@ -128,8 +145,8 @@ pub struct AssemblyCounts {
     pub out_of_order: u64,
     /// Sender restarts (the loop started afresh).
     pub restarts: u64,
-    /// Frames that were ready but superseded by a newer one before they were taken
-    /// (newest frame wins).
+    /// Frames that were ready but dropped before they were taken because newer ones
+    /// filled the queue (the loop fell behind).
     pub stale: u64,
     /// Frame numbers skipped in the sequence (frames the sender numbered but that never
     /// arrived).
@@ -168,8 +185,8 @@ pub struct Assembler {
     markers: usize,
     pending: Option<Pending>,
     spare: Option<Pending>,
-    ready: Option<AssembledFrame>,
-    spare_frame: Option<AssembledFrame>,
+    ready: std::collections::VecDeque<AssembledFrame>,
+    spare_frames: Vec<AssembledFrame>,
     last_served: Option<Key>,
     last_activity: Option<Instant>,
     restart_next: bool,
@@ -185,8 +202,8 @@ impl Assembler {
             markers,
             pending: None,
             spare: None,
-            ready: None,
-            spare_frame: None,
+            ready: std::collections::VecDeque::with_capacity(options.max_ready + 1),
+            spare_frames: Vec::with_capacity(options.max_ready + 2),
             last_served: None,
             last_activity: None,
             restart_next: false,
@@ -218,15 +235,32 @@ impl Assembler {
     /// Whether a frame is ready.
     #[must_use]
     pub fn has_ready(&self) -> bool {
-        self.ready.is_some()
+        !self.ready.is_empty()
     }
 
-    /// Takes the ready frame, swapping buffers with `into` (no allocation once warm).
-    pub fn take_ready(&mut self, into: &mut AssembledFrame) -> bool {
-        match self.ready.take() {
+    /// Frames ready.
+    #[must_use]
+    pub fn ready_count(&self) -> usize {
+        self.ready.len()
+    }
+
+    /// Takes the oldest ready frame that is not stale at `now` (see the [module
+    /// documentation](self)), swapping buffers with `into` (no allocation once warm).
+    pub fn take_ready(&mut self, into: &mut AssembledFrame, now: Instant) -> bool {
+        while self.ready.len() > 1
+            && self
+                .ready
+                .front()
+                .is_some_and(|f| now.saturating_duration_since(f.received) > self.options.max_lag)
+        {
+            self.drop_oldest();
+        }
+        match self.ready.pop_front() {
             Some(mut f) => {
                 std::mem::swap(into, &mut f);
-                self.spare_frame = Some(f);
+                if f.poses.len() == self.markers {
+                    self.spare_frames.push(f);
+                }
                 true
             }
             None => false,
@@ -363,8 +397,8 @@ impl Assembler {
 
     fn fresh_frame(&mut self, received: Instant) -> AssembledFrame {
         let mut f = self
-            .spare_frame
-            .take()
+            .spare_frames
+            .pop()
             .unwrap_or_else(|| AssembledFrame::empty(self.markers, received));
         f.received = received;
         f.poses.fill(None);
@@ -395,14 +429,23 @@ impl Assembler {
         self.last_served = Some(key);
         self.counts.assembled += 1;
         frame.after_restart = std::mem::take(&mut self.restart_next);
-        if let Some(old) = self.ready.replace(frame) {
-            // newest frame wins; a restart flag carries over to the frame that replaces it
-            self.counts.stale += 1;
-            if old.after_restart {
-                self.ready.as_mut().expect("just set").after_restart = true;
-            }
-            self.spare_frame = Some(old);
+        self.ready.push_back(frame);
+        while self.ready.len() > self.options.max_ready {
+            self.drop_oldest();
         }
+    }
+
+    /// Drops the oldest waiting frame as stale; a restart flag carries over to the frame
+    /// after it.
+    fn drop_oldest(&mut self) {
+        let old = self.ready.pop_front().expect("not empty");
+        self.counts.stale += 1;
+        if old.after_restart
+            && let Some(next) = self.ready.front_mut()
+        {
+            next.after_restart = true;
+        }
+        self.spare_frames.push(old);
     }
 }
 
@@ -445,7 +488,7 @@ mod tests {
 
     fn take(a: &mut Assembler) -> Option<AssembledFrame> {
         let mut f = AssembledFrame::empty(3, Instant::now());
-        a.take_ready(&mut f).then_some(f)
+        a.take_ready(&mut f, Instant::now()).then_some(f)
     }
 
     #[test]
@@ -487,15 +530,53 @@ mod tests {
     }
 
     #[test]
-    fn newest_frame_wins() {
+    fn no_backlog_and_the_newest_frame_wins() {
         let t0 = Instant::now();
-        let mut a = Assembler::new(3, AssemblyOptions::default());
+        let strict = AssemblyOptions {
+            max_lag: Duration::ZERO,
+            ..AssemblyOptions::default()
+        };
+        let mut a = Assembler::new(3, strict);
         for k in 0..5 {
             a.push(&whole(Some(k), None, &[0, 1, 2]), t0);
         }
         assert_eq!(take(&mut a).unwrap().frame, Some(4));
+        assert!(take(&mut a).is_none());
         assert_eq!(a.counts().stale, 4);
         assert_eq!(a.counts().assembled, 5);
+        // a burst is served in full and in order while it is fresh …
+        let mut a = Assembler::new(3, AssemblyOptions::default());
+        let now = Instant::now();
+        for k in 0..5 {
+            a.push(&whole(Some(k), None, &[0, 1, 2]), now);
+        }
+        let mut f = AssembledFrame::empty(3, now);
+        assert!(a.take_ready(&mut f, now + Duration::from_millis(1)));
+        assert_eq!(f.frame, Some(0));
+        // … but what waited past the lag while newer frames are ready is stale
+        assert!(a.take_ready(&mut f, now + Duration::from_millis(3)));
+        assert_eq!(f.frame, Some(4));
+        assert_eq!(a.counts().stale, 3);
+        // and the queue is bounded
+        let mut a = Assembler::new(
+            3,
+            AssemblyOptions {
+                max_ready: 3,
+                ..AssemblyOptions::default()
+            },
+        );
+        for k in 0..5 {
+            a.push(&whole(Some(k), None, &[0, 1, 2]), now);
+        }
+        assert_eq!(a.ready_count(), 3);
+        let order: Vec<_> = (0..3)
+            .map(|_| {
+                a.take_ready(&mut f, now);
+                f.frame.unwrap()
+            })
+            .collect();
+        assert_eq!(order, vec![2, 3, 4]);
+        assert_eq!(a.counts().stale, 2);
     }
 
     #[test]

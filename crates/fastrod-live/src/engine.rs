@@ -2,9 +2,10 @@
 //!
 //! One thread does it all, so a frame goes from the socket to the published output
 //! without a hand-over between threads. After a frame is ready, everything already
-//! waiting in the transport is read first: when frames came in faster than they were
-//! reconstructed, only the newest is reconstructed and the stale ones are dropped and
-//! counted (newest frame wins, no backlog). The log is written after publication, off
+//! waiting in the transport is read first, and a frame that has waited longer than
+//! [`AssemblyOptions::max_lag`] while a newer one is ready is dropped and counted as
+//! stale: a burst is served in full, a loop that falls behind serves the newest frames,
+//! and no backlog builds up (with `max_lag = 0`, the newest frame always wins). The log is written after publication, off
 //! the latency path; it is synced to disk by a thread of its own.
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -278,13 +279,18 @@ impl<'a> LiveEngine<'a> {
         if self.finished {
             return Ok(Step::Finished);
         }
-        let wait = match self.assembler.deadline() {
-            Some(d) => wait.min(d.saturating_duration_since(Instant::now())),
-            None => wait,
+        let wait = if self.assembler.has_ready() {
+            // frames are waiting: take only what has arrived, then serve
+            Duration::ZERO
+        } else {
+            match self.assembler.deadline() {
+                Some(d) => wait.min(d.saturating_duration_since(Instant::now())),
+                None => wait,
+            }
         };
         let mut outcome = Step::Idle;
         let mut closed = false;
-        match source.receive(wait.max(Duration::from_micros(1)), &mut self.message)? {
+        match source.receive(wait, &mut self.message)? {
             Receipt::Timeout => {}
             Receipt::Closed => closed = true,
             r => {
@@ -292,7 +298,8 @@ impl<'a> LiveEngine<'a> {
                 outcome = Step::Received;
             }
         }
-        // newest frame wins: read what is already waiting before serving
+        // no backlog: read what is already waiting before serving, so that frames the loop
+        // cannot catch up with are dropped
         if !closed && (self.assembler.has_ready() || outcome == Step::Received) {
             for _ in 0..4096 {
                 match source.receive(Duration::ZERO, &mut self.message)? {
@@ -324,7 +331,7 @@ impl<'a> LiveEngine<'a> {
                     after_restart: false,
                 },
             );
-            self.assembler.take_ready(&mut ready);
+            self.assembler.take_ready(&mut ready, Instant::now());
             let go_on = self.serve(&ready, events)?;
             self.ready = ready;
             outcome = Step::Served;

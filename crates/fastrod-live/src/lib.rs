@@ -38,7 +38,7 @@
 //!     frame: None, time: None, stamp: None, received: std::time::Instant::now(),
 //!     poses: vec![None; 3], after_restart: false,
 //! };
-//! assert!(assembler.take_ready(&mut frame));
+//! assert!(assembler.take_ready(&mut frame, std::time::Instant::now()));
 //! assert_eq!(frame.frame, Some(7));
 //! assert!(frame.poses[1].is_none()); // marker2 was not in the frame: occluded
 //! # Ok::<(), Box<dyn std::error::Error>>(())

@@ -42,6 +42,12 @@ enum Command {
     /// Levenberg–Marquardt in a basis (lm) or on the full strain (lm-full), or the
     /// forward–backward baseline (fb).
     Reconstruct(cmd::reconstruct::Args),
+    /// Reconstruct a live marker stream (UDP or stdin JSON frames, or ROS 2 topics) in
+    /// real time: publish the posture and strains, log every served frame.
+    Live(Box<cmd::live::Args>),
+    /// Publish a marker recording as a motion-capture system would (UDP, stdout, ROS 2),
+    /// with faults on request.
+    Replay(Box<cmd::replay::Args>),
     /// Benchmarks: `fastrod bench reconstruct` compares the solvers on a recording.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -58,6 +64,8 @@ fn main() -> ExitCode {
         Command::Sample(a) => cmd::sample::run(a),
         Command::Train(a) => cmd::train::run(a),
         Command::Reconstruct(a) => cmd::reconstruct::run(a),
+        Command::Live(a) => cmd::live::run(*a),
+        Command::Replay(a) => cmd::replay::run(*a),
         Command::Bench(c) => cmd::bench::run(c),
     };
     match result {

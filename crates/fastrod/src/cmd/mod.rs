@@ -3,9 +3,12 @@
 pub mod arm;
 pub mod bench;
 pub mod demo;
+pub mod live;
 pub mod markers;
 pub mod reconstruct;
 pub mod reduce;
+pub mod replay;
+pub mod ros;
 pub mod sample;
 pub mod simulate;
 pub mod train;
