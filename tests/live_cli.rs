@@ -228,17 +228,17 @@ fn assert_reproduces(log: &Path, offline: &Path, tol: f64) {
 }
 
 fn stat(text: &str, what: &str) -> u64 {
-    // "… 1000 served, 0 dropped (stale), …"
+    // "… 1000 served, 0 dropped (stale), …" (the report comes last)
     let i = text
-        .find(what)
+        .rfind(what)
         .unwrap_or_else(|| panic!("no `{what}` in {text}"));
     text[..i]
         .trim_end()
-        .rsplit([' ', ','])
+        .rsplit([' ', ',', '('])
         .next()
         .unwrap()
         .parse()
-        .unwrap()
+        .unwrap_or_else(|_| panic!("no count before `{what}` in {text}"))
 }
 
 fn udp_round(rate: &str, frames: usize) {
@@ -259,7 +259,7 @@ fn udp_round(rate: &str, frames: usize) {
     replay(&f.recording, &live.url(), &["--rate", rate]);
     let (status, text) = live.wait();
     assert!(status.success(), "{text}");
-    assert_eq!(stat(&text, "served"), frames as u64, "{text}");
+    assert_eq!(stat(&text, "served,"), frames as u64, "{text}");
     assert_eq!(stat(&text, "dropped"), 0, "{text}");
     assert_eq!(stat(&text, "malformed"), 0, "{text}");
     assert!(text.contains("p99"), "{text}");
@@ -319,7 +319,7 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
     replay(&short, &live.url(), &["--rate", "100"]);
     let (status, text) = live.wait();
     assert!(status.success(), "{text}");
-    assert_eq!(stat(&text, "served"), 300, "{text}");
+    assert_eq!(stat(&text, "served,"), 300, "{text}");
     assert_eq!(stat(&text, "dropped"), 0, "{text}");
     assert_reproduces(&log, &offline, 1e-12);
 }
@@ -327,4 +327,273 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
 #[test]
 fn udp_at_1_khz_reproduces_the_offline_reconstruction() {
     udp_round("1000", 1000);
+}
+
+/// Sends crafted datagrams: every fault of the input side, in one stream.
+#[test]
+fn malformed_unknown_missing_duplicate_out_of_order_and_restart() {
+    use fastrod_core::Pose;
+    use fastrod_live::MarkerNames;
+    use fastrod_live::json::encode_frame;
+    use fastrod_live::transport::{UdpJsonSender, parse_udp_address};
+
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("live.npz");
+    let live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--idle-exit", "1.5"]);
+    let rec = MarkerRecording::read_npz(&f.recording).unwrap();
+    let names = MarkerNames::default_for(3);
+    let tx = UdpJsonSender::new(parse_udp_address(&live.url()).unwrap(), names.clone()).unwrap();
+    let poses = |k: usize| -> Vec<Option<Pose>> {
+        let fr = &rec.frames[k];
+        (0..3)
+            .map(|m| {
+                Some(Pose {
+                    lab_from_material: fr.lab_from_material[m],
+                    position: fr.position[m],
+                })
+            })
+            .collect()
+    };
+    let mut buf = Vec::new();
+    let send = |frame: i64, k: usize, omit: [bool; 3], buf: &mut Vec<u8>| {
+        encode_frame(Some(frame), rec.time[k], &names, &poses(k), &omit, buf);
+        tx.send_raw(buf).unwrap();
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    for k in 0..=10 {
+        send(k as i64, k, [false; 3], &mut buf);
+    }
+    for bad in [
+        &b"{"[..],
+        b"{\"frame\": 11}",
+        b"{\"frame\": 11, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0], \"q\": [0, 0, 0, 1]}]}",
+        b"{\"frame\": 11, \"markers\": [{\"name\": \"marker1\", \"p\": [NaN, 0, 0], \"q\": [0, 0, 0, 1]}]}",
+        b"{\"frame\": 11, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0, 0], \"q\": [0, 0, 0, 0]}]}",
+        b"{\"frame\": 11, \"markers\": [{\"name\": \"marker1\", \"p\": [0, 0, 0], \"q\": [0.5, 0, 0, 0.5]}]}",
+        &[0xde, 0xad, 0xbe, 0xef, 0x00][..],
+    ] {
+        tx.send_raw(bad).unwrap();
+    }
+    // an unknown marker alongside the known ones
+    encode_frame(Some(11), rec.time[11], &names, &poses(11), &[false; 3], &mut buf);
+    let text = String::from_utf8(buf.clone()).unwrap().replacen(
+        "\"markers\":[",
+        "\"markers\":[{\"name\":\"wand\",\"p\":[1,2,3],\"q\":[0,0,0,1]},",
+        1,
+    );
+    tx.send_raw(text.as_bytes()).unwrap();
+    std::thread::sleep(Duration::from_millis(2));
+    send(11, 11, [false; 3], &mut buf); // duplicate
+    send(9, 9, [false; 3], &mut buf); // out of order
+    send(12, 12, [false, true, false], &mut buf); // marker2 missing
+    for k in 13..=20 {
+        send(k as i64, k, [false; 3], &mut buf);
+    }
+    // the sender stops, then starts again from frame 0
+    std::thread::sleep(Duration::from_millis(800));
+    for k in 0..6 {
+        send(k as i64, k, [false; 3], &mut buf);
+    }
+    let (status, text) = live.wait();
+    assert!(status.success(), "{text}");
+    assert_eq!(stat(&text, "served,"), 21 + 6, "{text}");
+    assert_eq!(stat(&text, "malformed"), 7, "{text}");
+    assert_eq!(stat(&text, "duplicate"), 1, "{text}");
+    assert_eq!(stat(&text, "out of order"), 1, "{text}");
+    assert_eq!(stat(&text, "restart(s)"), 1, "{text}");
+    assert_eq!(stat(&text, "occluded over"), 1, "{text}");
+    assert!(text.contains("`wand` ×1"), "{text}");
+    assert!(text.contains("the sender restarted"), "{text}");
+    for why in ["markers", "length 3", "expected value", "markers[0].q", "norm", "UTF-8"] {
+        assert!(text.contains(why), "no malformed message mentions `{why}`: {text}");
+    }
+    let npz = NpzIn::open(&log).unwrap();
+    let frames = npz.i64("frame", "").unwrap();
+    let expected: Vec<i64> = (0..=20).chain(0..6).collect();
+    assert_eq!(frames.iter().copied().collect::<Vec<_>>(), expected);
+    let valid = npz.bool("valid", "").unwrap();
+    assert!(!valid[[12, 1]] && valid[[12, 0]] && valid[[11, 1]]);
+    let r = Reconstruction::read_npz(&log).unwrap();
+    assert!(!r.frames[12].flagged, "nn+lm serves a frame with a marker missing");
+    assert!(r.frames.iter().all(|f| f.objective.is_finite()));
+    // raw and filtered poses differ (the filter is on) but agree on the first frame
+    let raw = npz.f64("raw_marker_position", "").unwrap();
+    let filtered = npz.f64("marker_position", "").unwrap();
+    assert_eq!(raw[[0, 2, 0]], filtered[[0, 2, 0]]);
+    assert_ne!(raw[[5, 2, 0]], filtered[[5, 2, 0]]);
+    assert!(raw[[12, 1, 0]].is_nan() && filtered[[12, 1, 0]].is_nan());
+}
+
+/// The replay's own faults: dropped messages, jitter that reorders frames, an occluded
+/// marker over an interval.
+#[test]
+fn replay_faults_drop_jitter_and_occlusion() {
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("live.npz");
+    let live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--idle-exit", "1"]);
+    let o = fastrod(&[
+        "replay",
+        f.recording.to_str().unwrap(),
+        "--to",
+        &live.url(),
+        "--rate",
+        "500",
+        "--drop",
+        "0.05",
+        "--jitter",
+        "4",
+        "--occlude",
+        "marker2@0.2-0.4",
+        "--seed",
+        "7",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sent_text = stderr(&o);
+    let (status, text) = live.wait();
+    assert!(status.success(), "{text}");
+    // "replay: sent 951 messages for 1000 frames … (49 dropped, 190 markers occluded …"
+    let sent: u64 = sent_text.split("sent ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let dropped = stat(&sent_text, "dropped,");
+    assert!(dropped > 20 && dropped < 90, "{sent_text}");
+    assert_eq!(sent + dropped, 1000);
+    let served = stat(&text, "served,");
+    let late = stat(&text, "out of order");
+    assert!(late > 0, "a 4 ms jitter at 500 Hz reorders frames: {text}");
+    assert_eq!(served + late + stat(&text, "dropped (stale)"), sent, "{text}");
+    assert!(stat(&text, "skipped") >= dropped, "{text}");
+    let npz = NpzIn::open(&log).unwrap();
+    let time = npz.f64("time", "").unwrap();
+    let valid = npz.bool("valid", "").unwrap();
+    for (i, t) in time.iter().enumerate() {
+        let inside = (0.2..=0.4).contains(t);
+        assert_eq!(valid[[i, 1]], !inside, "frame at t = {t}");
+        assert!(valid[[i, 0]] && valid[[i, 2]]);
+    }
+    let frames: Vec<i64> = npz.i64("frame", "").unwrap().iter().copied().collect();
+    assert!(frames.windows(2).all(|w| w[1] > w[0]), "frames are served in order");
+}
+
+/// JSON lines in on stdin, JSON lines out on stdout, through a pipe.
+#[test]
+fn stdin_lines_in_json_lines_out() {
+    let _g = serial();
+    let f = fixture();
+    let replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
+        .args(["replay", f.recording.to_str().unwrap(), "--to", "stdout", "--rate", "2000", "--quiet"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let live = Command::new(env!("CARGO_BIN_EXE_fastrod"))
+        // a pipe fills while the model loads: serve the frames that waited, too
+        .args(["live", "--model", f.model.to_str().unwrap(), "--input", "stdin", "--no-filter", "--quiet", "--max-lag-ms", "10000"])
+        .stdin(replay.stdout.unwrap())
+        .output()
+        .unwrap();
+    assert!(live.status.success(), "{}", stderr(&live));
+    let out = String::from_utf8(live.stdout.clone()).unwrap();
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines.len(), 1000, "{}", stderr(&live));
+    let offline = Reconstruction::read_npz(&f.offline).unwrap();
+    for (k, line) in lines.iter().enumerate().step_by(97) {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(v["frame"], k as i64);
+        let tip = &v["position"][offline.arm.elements()];
+        let want = offline.frames[k].posture.tip();
+        for a in 0..3 {
+            assert!((tip[a].as_f64().unwrap() - want[a]).abs() < 1e-12);
+        }
+        assert_eq!(v["kappa"].as_array().unwrap().len(), offline.arm.elements() - 1);
+        assert!(v["latency_s"].as_f64().unwrap() > 0.0);
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig}");
+}
+
+/// SIGINT mid-stream: a clean stop, and the log holds every served frame.
+#[test]
+fn sigint_mid_stream_keeps_every_served_frame() {
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("live.npz");
+    let live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--no-filter"]);
+    let mut replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
+        .args(["replay", f.recording.to_str().unwrap(), "--to", &live.url(), "--rate", "200", "--quiet"])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&live.child, "-INT");
+    let (status, text) = live.wait();
+    let _ = replay.kill();
+    let _ = replay.wait();
+    assert!(status.success(), "{text}");
+    let served = stat(&text, "served,");
+    assert!(served > 100 && served < 1000, "{text}");
+    let r = Reconstruction::read_npz(&log).unwrap();
+    assert_eq!(r.frames.len() as u64, served);
+    assert!(!fastrod_live::journal_path(&log).exists());
+    let offline = Reconstruction::read_npz(&f.offline).unwrap();
+    let frames = NpzIn::open(&log).unwrap().i64("frame", "").unwrap();
+    for (i, k) in frames.iter().enumerate() {
+        let d = (r.frames[i].posture.tip() - offline.frames[*k as usize].posture.tip()).norm();
+        assert!(d < 1e-12, "frame {k}: {d:e}");
+    }
+}
+
+/// A crash (SIGKILL) leaves the journal; `--recover` writes the log from it, also when the
+/// last record was cut short.
+#[test]
+fn a_crash_keeps_the_journal_and_recover_writes_the_log() {
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("live.npz");
+    let mut live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--no-filter"]);
+    let mut replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
+        .args(["replay", f.recording.to_str().unwrap(), "--to", &live.url(), "--rate", "200", "--quiet"])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    live.child.kill().unwrap();
+    live.child.wait().unwrap();
+    let _ = replay.kill();
+    let _ = replay.wait();
+    let journal = fastrod_live::journal_path(&log);
+    assert!(journal.exists() && !log.exists());
+    // a torn last write
+    {
+        use std::io::Write;
+        let mut j = std::fs::OpenOptions::new().append(true).open(&journal).unwrap();
+        j.write_all(&[7u8; 1000]).unwrap();
+    }
+    // a new run refuses to overwrite the journal
+    let o = fastrod(&["live", "--model", f.model.to_str().unwrap(), "--log", log.to_str().unwrap(), "--input", "udp://127.0.0.1:0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--recover"), "{}", stderr(&o));
+    let o = fastrod(&["live", "--recover", log.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("1000 bytes"), "{}", stderr(&o));
+    assert!(!journal.exists());
+    let r = Reconstruction::read_npz(&log).unwrap();
+    assert!(r.frames.len() > 100, "{}", r.frames.len());
+    let offline = Reconstruction::read_npz(&f.offline).unwrap();
+    let frames = NpzIn::open(&log).unwrap().i64("frame", "").unwrap();
+    for (i, k) in frames.iter().enumerate() {
+        assert_eq!(r.frames[i].coefficients.len(), offline.frames[0].coefficients.len());
+        let d = (r.frames[i].posture.tip() - offline.frames[*k as usize].posture.tip()).norm();
+        assert!(d < 1e-12, "frame {k}: {d:e}");
+    }
+    let live_json = NpzIn::open(&log).unwrap().string("live", "").unwrap();
+    assert!(live_json.contains("recovered"), "{live_json}");
 }

@@ -108,7 +108,7 @@ impl LiveOptions {
 /// Something the operator should hear about (the binary prints these).
 #[derive(Debug)]
 pub enum LiveEvent<'a> {
-    /// A malformed message (the first few of a run, then every 1000th).
+    /// A malformed message (the first ten of a run, then every 1000th).
     Malformed {
         /// How many so far.
         count: u64,
@@ -376,7 +376,7 @@ impl<'a> LiveEngine<'a> {
                 self.stats.malformed += 1;
                 self.last_message = Some(at);
                 let k = self.stats.malformed;
-                if k <= 5 || k.is_multiple_of(1000) {
+                if k <= 10 || k.is_multiple_of(1000) {
                     events(LiveEvent::Malformed {
                         count: k,
                         error: &error,
