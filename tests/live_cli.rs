@@ -7,239 +7,15 @@
 //! The tests share one model and run one at a time (a real-time stream wants the cores).
 
 mod common;
+mod live_common;
 use common::*;
+use live_common::*;
 
-use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::{Mutex, MutexGuard, OnceLock};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::npz::NpzIn;
 use fastrod_io::{MarkerRecording, Reconstruction};
-use fastrod_learn::synthetic::br2_like;
-use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions, sample, train};
-
-/// One test at a time: the loopback streams are real time.
-fn serial() -> MutexGuard<'static, ()> {
-    static LOCK: Mutex<()> = Mutex::new(());
-    LOCK.lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-struct Fixture {
-    _dir: tempfile::TempDir,
-    model: PathBuf,
-    /// 1000 frames with noise and ground truth.
-    recording: PathBuf,
-    /// Its offline `fastrod reconstruct` (nn+lm).
-    offline: PathBuf,
-}
-
-/// A small BR2 model, a recording and its offline reconstruction, made once.
-fn fixture() -> &'static Fixture {
-    static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let arm = Arm::preset("br2").unwrap();
-        let ds = br2_like(&arm, 12, 20, 1);
-        let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
-        let noise = MarkerNoise {
-            position: 0.005,
-            angle: 0.01,
-        };
-        let set = sample(
-            &basis,
-            &SampleOptions {
-                count: 2000,
-                seed: 1,
-                noise,
-                ..SampleOptions::default()
-            },
-        )
-        .unwrap();
-        let model = train(
-            &set,
-            &TrainOptions {
-                epochs: 5,
-                learning_rate: 3e-3,
-                ..TrainOptions::default()
-            },
-        )
-        .unwrap()
-        .model;
-        let model_path = dir.path().join("model.fastrod");
-        model.save(&model_path).unwrap();
-        let held = br2_like(&arm, 1, 1000, 42);
-        let rec = MarkerRecording::from_dataset(&held, &noise, 3);
-        let recording = dir.path().join("recording.npz");
-        rec.write_npz(&recording).unwrap();
-        let offline = dir.path().join("offline.npz");
-        let o = fastrod(&[
-            "reconstruct",
-            recording.to_str().unwrap(),
-            "--model",
-            model_path.to_str().unwrap(),
-            "--out",
-            offline.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
-        Fixture {
-            _dir: dir,
-            model: model_path,
-            recording,
-            offline,
-        }
-    })
-}
-
-/// A running `fastrod live`, with the address it listens on.
-struct Live {
-    child: Child,
-    address: String,
-    stderr: std::sync::mpsc::Receiver<String>,
-}
-
-impl Live {
-    /// Starts `fastrod live --input udp://127.0.0.1:0 <extra>` and waits until it listens.
-    fn start(model: &Path, extra: &[&str]) -> Live {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_fastrod"))
-            .args([
-                "live",
-                "--model",
-                model.to_str().unwrap(),
-                "--input",
-                "udp://127.0.0.1:0",
-            ])
-            .args(extra)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let err = child.stderr.take().unwrap();
-        let (tx, rx) = std::sync::mpsc::channel();
-        std::thread::spawn(move || {
-            for line in BufReader::new(err).lines().map_while(Result::ok) {
-                if tx.send(line).is_err() {
-                    break;
-                }
-            }
-        });
-        let deadline = Instant::now() + Duration::from_secs(30);
-        let address = loop {
-            let line = rx
-                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-                .expect("fastrod live prints where it listens");
-            if let Some(rest) = line.split("listening on udp://").nth(1) {
-                break rest.split([',', ' ']).next().unwrap().to_string();
-            }
-        };
-        Live {
-            child,
-            address,
-            stderr: rx,
-        }
-    }
-
-    fn url(&self) -> String {
-        format!("udp://{}", self.address)
-    }
-
-    /// Waits for the process to end (it stops by --idle-exit) and returns its stderr.
-    fn wait(mut self) -> (std::process::ExitStatus, String) {
-        let status = self.child.wait().unwrap();
-        let mut text = String::new();
-        while let Ok(l) = self.stderr.recv_timeout(Duration::from_secs(5)) {
-            text.push_str(&l);
-            text.push('\n');
-        }
-        (status, text)
-    }
-}
-
-fn replay(recording: &Path, to: &str, extra: &[&str]) {
-    let o = fastrod(
-        &[
-            &["replay", recording.to_str().unwrap(), "--to", to][..],
-            extra,
-        ]
-        .concat(),
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-}
-
-/// `max |a − b| / max(1, max |b|)` of two arrays of the same name in two .npz files:
-/// the difference relative to the array's scale (κ runs to ~20 1/m, J to ~1e3).
-fn max_diff(a: &NpzIn, b: &NpzIn, name: &str) -> f64 {
-    let x = a.f64(name, "").unwrap();
-    let y = b.f64(name, "").unwrap();
-    assert_eq!(x.shape(), y.shape(), "{name}");
-    let scale = y
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold(1.0f64, |m, v| m.max(v.abs()));
-    x.iter()
-        .zip(y.iter())
-        .map(|(p, q)| {
-            if p.is_nan() && q.is_nan() {
-                0.0
-            } else {
-                (p - q).abs()
-            }
-        })
-        .fold(0.0, f64::max)
-        / scale
-}
-
-/// The log reproduces the offline reconstruction: same keys, same frames, to `tol`.
-fn assert_reproduces(log: &Path, offline: &Path, tol: f64) {
-    let a = NpzIn::open(log).unwrap();
-    let b = NpzIn::open(offline).unwrap();
-    for name in b.names() {
-        assert!(a.has(name), "the log lacks `{name}` of fastrod reconstruct");
-    }
-    assert_eq!(a.string("solver", "").unwrap(), "nn+lm");
-    for name in [
-        "time",
-        "position",
-        "director",
-        "kappa",
-        "nu",
-        "coefficients",
-        "J",
-        "error",
-        "normalized_loss",
-    ] {
-        let d = max_diff(&a, &b, name);
-        assert!(d <= tol, "`{name}` differs by {d:e} of its scale");
-        eprintln!("{name}: max difference {d:.1e} of its scale");
-    }
-    assert_eq!(
-        a.i64("iterations", "").unwrap(),
-        b.i64("iterations", "").unwrap()
-    );
-    assert_eq!(
-        a.bool("flagged", "").unwrap(),
-        b.bool("flagged", "").unwrap()
-    );
-    let r = Reconstruction::read_npz(log).unwrap();
-    assert!(r.frames.iter().all(|f| f.latency_s > 0.0));
-}
-
-fn stat(text: &str, what: &str) -> u64 {
-    // "… 1000 served, 0 dropped (stale), …" (the report comes last)
-    let i = text
-        .rfind(what)
-        .unwrap_or_else(|| panic!("no `{what}` in {text}"));
-    text[..i]
-        .trim_end()
-        .rsplit([' ', ',', '('])
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap_or_else(|_| panic!("no count before `{what}` in {text}"))
-}
 
 fn udp_round(rate: &str, frames: usize) {
     let _g = serial();
@@ -263,7 +39,7 @@ fn udp_round(rate: &str, frames: usize) {
     assert_eq!(stat(&text, "dropped"), 0, "{text}");
     assert_eq!(stat(&text, "malformed"), 0, "{text}");
     assert!(text.contains("p99"), "{text}");
-    assert_reproduces(&log, &f.offline, 1e-12);
+    assert_reproduces(&log, &f.offline, 1e-12, &[]);
     assert!(
         !fastrod_live::journal_path(&log).exists(),
         "the journal is removed"
@@ -321,7 +97,7 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
     assert!(status.success(), "{text}");
     assert_eq!(stat(&text, "served,"), 300, "{text}");
     assert_eq!(stat(&text, "dropped"), 0, "{text}");
-    assert_reproduces(&log, &offline, 1e-12);
+    assert_reproduces(&log, &offline, 1e-12, &[]);
 }
 
 #[test]
@@ -341,7 +117,10 @@ fn malformed_unknown_missing_duplicate_out_of_order_and_restart() {
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("live.npz");
-    let live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--idle-exit", "1.5"]);
+    let live = Live::start(
+        &f.model,
+        &["--log", log.to_str().unwrap(), "--idle-exit", "1.5"],
+    );
     let rec = MarkerRecording::read_npz(&f.recording).unwrap();
     let names = MarkerNames::default_for(3);
     let tx = UdpJsonSender::new(parse_udp_address(&live.url()).unwrap(), names.clone()).unwrap();
@@ -377,7 +156,14 @@ fn malformed_unknown_missing_duplicate_out_of_order_and_restart() {
         tx.send_raw(bad).unwrap();
     }
     // an unknown marker alongside the known ones
-    encode_frame(Some(11), rec.time[11], &names, &poses(11), &[false; 3], &mut buf);
+    encode_frame(
+        Some(11),
+        rec.time[11],
+        &names,
+        &poses(11),
+        &[false; 3],
+        &mut buf,
+    );
     let text = String::from_utf8(buf.clone()).unwrap().replacen(
         "\"markers\":[",
         "\"markers\":[{\"name\":\"wand\",\"p\":[1,2,3],\"q\":[0,0,0,1]},",
@@ -406,8 +192,18 @@ fn malformed_unknown_missing_duplicate_out_of_order_and_restart() {
     assert_eq!(stat(&text, "occluded over"), 1, "{text}");
     assert!(text.contains("`wand` ×1"), "{text}");
     assert!(text.contains("the sender restarted"), "{text}");
-    for why in ["markers", "length 3", "expected value", "markers[0].q", "norm", "UTF-8"] {
-        assert!(text.contains(why), "no malformed message mentions `{why}`: {text}");
+    for why in [
+        "markers",
+        "length 3",
+        "expected value",
+        "markers[0].q",
+        "norm",
+        "UTF-8",
+    ] {
+        assert!(
+            text.contains(why),
+            "no malformed message mentions `{why}`: {text}"
+        );
     }
     let npz = NpzIn::open(&log).unwrap();
     let frames = npz.i64("frame", "").unwrap();
@@ -416,7 +212,10 @@ fn malformed_unknown_missing_duplicate_out_of_order_and_restart() {
     let valid = npz.bool("valid", "").unwrap();
     assert!(!valid[[12, 1]] && valid[[12, 0]] && valid[[11, 1]]);
     let r = Reconstruction::read_npz(&log).unwrap();
-    assert!(!r.frames[12].flagged, "nn+lm serves a frame with a marker missing");
+    assert!(
+        !r.frames[12].flagged,
+        "nn+lm serves a frame with a marker missing"
+    );
     assert!(r.frames.iter().all(|f| f.objective.is_finite()));
     // raw and filtered poses differ (the filter is on) but agree on the first frame
     let raw = npz.f64("raw_marker_position", "").unwrap();
@@ -434,7 +233,10 @@ fn replay_faults_drop_jitter_and_occlusion() {
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("live.npz");
-    let live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--idle-exit", "1"]);
+    let live = Live::start(
+        &f.model,
+        &["--log", log.to_str().unwrap(), "--idle-exit", "1"],
+    );
     let o = fastrod(&[
         "replay",
         f.recording.to_str().unwrap(),
@@ -456,14 +258,26 @@ fn replay_faults_drop_jitter_and_occlusion() {
     let (status, text) = live.wait();
     assert!(status.success(), "{text}");
     // "replay: sent 951 messages for 1000 frames … (49 dropped, 190 markers occluded …"
-    let sent: u64 = sent_text.split("sent ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+    let sent: u64 = sent_text
+        .split("sent ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
     let dropped = stat(&sent_text, "dropped,");
     assert!(dropped > 20 && dropped < 90, "{sent_text}");
     assert_eq!(sent + dropped, 1000);
     let served = stat(&text, "served,");
     let late = stat(&text, "out of order");
     assert!(late > 0, "a 4 ms jitter at 500 Hz reorders frames: {text}");
-    assert_eq!(served + late + stat(&text, "dropped (stale)"), sent, "{text}");
+    assert_eq!(
+        served + late + stat(&text, "dropped (stale)"),
+        sent,
+        "{text}"
+    );
     assert!(stat(&text, "skipped") >= dropped, "{text}");
     let npz = NpzIn::open(&log).unwrap();
     let time = npz.f64("time", "").unwrap();
@@ -474,7 +288,10 @@ fn replay_faults_drop_jitter_and_occlusion() {
         assert!(valid[[i, 0]] && valid[[i, 2]]);
     }
     let frames: Vec<i64> = npz.i64("frame", "").unwrap().iter().copied().collect();
-    assert!(frames.windows(2).all(|w| w[1] > w[0]), "frames are served in order");
+    assert!(
+        frames.windows(2).all(|w| w[1] > w[0]),
+        "frames are served in order"
+    );
 }
 
 /// JSON lines in on stdin, JSON lines out on stdout, through a pipe.
@@ -483,13 +300,31 @@ fn stdin_lines_in_json_lines_out() {
     let _g = serial();
     let f = fixture();
     let replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
-        .args(["replay", f.recording.to_str().unwrap(), "--to", "stdout", "--rate", "2000", "--quiet"])
+        .args([
+            "replay",
+            f.recording.to_str().unwrap(),
+            "--to",
+            "stdout",
+            "--rate",
+            "2000",
+            "--quiet",
+        ])
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
     let live = Command::new(env!("CARGO_BIN_EXE_fastrod"))
         // a pipe fills while the model loads: serve the frames that waited, too
-        .args(["live", "--model", f.model.to_str().unwrap(), "--input", "stdin", "--no-filter", "--quiet", "--max-lag-ms", "10000"])
+        .args([
+            "live",
+            "--model",
+            f.model.to_str().unwrap(),
+            "--input",
+            "stdin",
+            "--no-filter",
+            "--quiet",
+            "--max-lag-ms",
+            "10000",
+        ])
         .stdin(replay.stdout.unwrap())
         .output()
         .unwrap();
@@ -506,7 +341,10 @@ fn stdin_lines_in_json_lines_out() {
         for a in 0..3 {
             assert!((tip[a].as_f64().unwrap() - want[a]).abs() < 1e-12);
         }
-        assert_eq!(v["kappa"].as_array().unwrap().len(), offline.arm.elements() - 1);
+        assert_eq!(
+            v["kappa"].as_array().unwrap().len(),
+            offline.arm.elements() - 1
+        );
         assert!(v["latency_s"].as_f64().unwrap() > 0.0);
     }
 }
@@ -529,7 +367,15 @@ fn sigint_mid_stream_keeps_every_served_frame() {
     let log = dir.path().join("live.npz");
     let live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--no-filter"]);
     let mut replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
-        .args(["replay", f.recording.to_str().unwrap(), "--to", &live.url(), "--rate", "200", "--quiet"])
+        .args([
+            "replay",
+            f.recording.to_str().unwrap(),
+            "--to",
+            &live.url(),
+            "--rate",
+            "200",
+            "--quiet",
+        ])
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
@@ -561,7 +407,15 @@ fn a_crash_keeps_the_journal_and_recover_writes_the_log() {
     let log = dir.path().join("live.npz");
     let mut live = Live::start(&f.model, &["--log", log.to_str().unwrap(), "--no-filter"]);
     let mut replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
-        .args(["replay", f.recording.to_str().unwrap(), "--to", &live.url(), "--rate", "200", "--quiet"])
+        .args([
+            "replay",
+            f.recording.to_str().unwrap(),
+            "--to",
+            &live.url(),
+            "--rate",
+            "200",
+            "--quiet",
+        ])
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
@@ -574,11 +428,22 @@ fn a_crash_keeps_the_journal_and_recover_writes_the_log() {
     // a torn last write
     {
         use std::io::Write;
-        let mut j = std::fs::OpenOptions::new().append(true).open(&journal).unwrap();
+        let mut j = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&journal)
+            .unwrap();
         j.write_all(&[7u8; 1000]).unwrap();
     }
     // a new run refuses to overwrite the journal
-    let o = fastrod(&["live", "--model", f.model.to_str().unwrap(), "--log", log.to_str().unwrap(), "--input", "udp://127.0.0.1:0"]);
+    let o = fastrod(&[
+        "live",
+        "--model",
+        f.model.to_str().unwrap(),
+        "--log",
+        log.to_str().unwrap(),
+        "--input",
+        "udp://127.0.0.1:0",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--recover"), "{}", stderr(&o));
     let o = fastrod(&["live", "--recover", log.to_str().unwrap()]);
@@ -590,7 +455,10 @@ fn a_crash_keeps_the_journal_and_recover_writes_the_log() {
     let offline = Reconstruction::read_npz(&f.offline).unwrap();
     let frames = NpzIn::open(&log).unwrap().i64("frame", "").unwrap();
     for (i, k) in frames.iter().enumerate() {
-        assert_eq!(r.frames[i].coefficients.len(), offline.frames[0].coefficients.len());
+        assert_eq!(
+            r.frames[i].coefficients.len(),
+            offline.frames[0].coefficients.len()
+        );
         let d = (r.frames[i].posture.tip() - offline.frames[*k as usize].posture.tip()).norm();
         assert!(d < 1e-12, "frame {k}: {d:e}");
     }

@@ -5,9 +5,11 @@
 //! for one time window (PoseStamped stamps within [`AssemblyOptions::window`] of the
 //! frame's first). A whole-frame message (one JSON datagram or line) is a frame by
 //! itself, its missing markers occluded. Per-marker messages (one ROS 2 message per
-//! segment) are collected until every marker has reported, until a message of a later
-//! frame arrives, or until [`AssemblyOptions::timeout`] has passed; markers still missing
-//! then are occluded.
+//! segment) are collected until every marker has either reported or reported for a later
+//! frame (each topic keeps its order, so it will not report for this one any more: the
+//! marker is occluded), or until [`AssemblyOptions::timeout`] has passed (markers still
+//! missing then are occluded). Several frames are collected at once, since independent
+//! topics do not keep their order between them; frames are served in order.
 //!
 //! Frames go out in order: a frame number (time) equal to one already served is a
 //! *duplicate*, a smaller one is *out of order*, and both are dropped and counted — unless
@@ -33,11 +35,13 @@ use crate::message::Message;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AssemblyOptions {
     /// Per-marker messages without frame numbers belong to one frame when their stamps
-    /// lie within this of the frame's first \[s\]; set it below half the mocap period.
-    /// (default: `0.001`)
+    /// lie within this of the frame's first \[s\]; keep it below half the mocap period
+    /// (mocap drivers stamp a frame's markers alike; raise it when they stamp each on
+    /// receipt). (default: `0.0002`, for up to 2.5 kHz)
     pub window: f64,
     /// How long an incomplete frame of per-marker messages waits for its missing
-    /// markers before it is served with them occluded (wall clock). (default: 20 ms)
+    /// markers before it is served with them occluded (wall clock); only markers that
+    /// send nothing at all need it. (default: 5 ms)
     pub timeout: Duration,
     /// A frame number this many frames or more behind the last one served means the
     /// sender restarted. (default: `100`)
@@ -59,8 +63,8 @@ pub struct AssemblyOptions {
 impl Default for AssemblyOptions {
     fn default() -> AssemblyOptions {
         AssemblyOptions {
-            window: 0.001,
-            timeout: Duration::from_millis(20),
+            window: 0.0002,
+            timeout: Duration::from_millis(5),
             restart_frames: 100,
             restart_seconds: 1.0,
             restart_silence: Duration::from_millis(500),
@@ -171,20 +175,36 @@ fn compare(a: &Key, b: &Key) -> Option<std::cmp::Ordering> {
     }
 }
 
+/// Whether an open frame has a marker's message.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Seen {
+    /// Not yet.
+    No,
+    /// Yes.
+    Yes,
+    /// No, and a later frame's message of that marker has come: it will not.
+    Missing,
+}
+
 struct Pending {
     key: Key,
     first_received: Instant,
     frame: AssembledFrame,
-    seen: Vec<bool>,
+    seen: Vec<Seen>,
     seen_count: usize,
+    missing_count: usize,
 }
+
+/// Frames of per-marker messages collected at once at most (independent topics do not
+/// keep order between them, and a busy receiver delivers them in bursts).
+const OPEN_FRAMES: usize = 32;
 
 /// Turns messages into frames (see the [module documentation](self)).
 pub struct Assembler {
     options: AssemblyOptions,
     markers: usize,
-    pending: Option<Pending>,
-    spare: Option<Pending>,
+    open: Vec<Pending>,
+    spare: Vec<Pending>,
     ready: std::collections::VecDeque<AssembledFrame>,
     spare_frames: Vec<AssembledFrame>,
     last_served: Option<Key>,
@@ -200,8 +220,8 @@ impl Assembler {
         Assembler {
             options,
             markers,
-            pending: None,
-            spare: None,
+            open: Vec::with_capacity(OPEN_FRAMES),
+            spare: Vec::with_capacity(OPEN_FRAMES),
             ready: std::collections::VecDeque::with_capacity(options.max_ready + 1),
             spare_frames: Vec::with_capacity(options.max_ready + 2),
             last_served: None,
@@ -217,18 +237,18 @@ impl Assembler {
         self.counts
     }
 
-    /// When the pending incomplete frame times out, if there is one.
+    /// When the oldest incomplete frame times out, if there is one.
     #[must_use]
     pub fn deadline(&self) -> Option<Instant> {
-        self.pending
-            .as_ref()
+        self.open
+            .first()
             .map(|p| p.first_received + self.options.timeout)
     }
 
-    /// Serves the pending incomplete frame if it has waited past its timeout.
+    /// Serves the incomplete frames that have waited past their timeout.
     pub fn poll(&mut self, now: Instant) {
-        if self.deadline().is_some_and(|d| now >= d) {
-            self.flush_pending();
+        while self.deadline().is_some_and(|d| now >= d) {
+            self.flush_oldest();
         }
     }
 
@@ -305,9 +325,9 @@ impl Assembler {
             }
         }
         if message.whole_frame {
-            // a frame by itself: serve what was pending before it, then it
-            if self.pending.is_some() {
-                self.flush_pending();
+            // a frame by itself: serve what was open before it, then it
+            while !self.open.is_empty() {
+                self.flush_oldest();
             }
             let mut f = self.fresh_frame(received);
             f.frame = key.frame;
@@ -319,60 +339,85 @@ impl Assembler {
             self.serve(key, f);
             return;
         }
-        // one marker's part of a frame
-        if let Some(p) = &self.pending {
-            let same = match (key.frame, p.key.frame) {
-                (Some(a), Some(b)) => a == b,
-                _ => match (key.time, p.key.time) {
-                    (Some(a), Some(b)) => (a - b).abs() <= self.options.window,
-                    _ => false,
-                },
-            };
-            if !same {
-                let later = match (key.frame, p.key.frame) {
-                    (Some(a), Some(b)) => a > b,
-                    _ => match (key.time, p.key.time) {
-                        (Some(a), Some(b)) => a > b,
-                        _ => true,
-                    },
-                };
-                if !later {
-                    // a late part of a frame that a later one has overtaken
+        // one marker's part of a frame: join the open frame of its key, or open one
+        let same = |a: &Key, b: &Key| match (a.frame, b.frame) {
+            (Some(x), Some(y)) => x == y,
+            _ => match (a.time, b.time) {
+                (Some(x), Some(y)) => (x - y).abs() <= self.options.window,
+                _ => false,
+            },
+        };
+        let index = match self.open.iter().position(|p| same(&key, &p.key)) {
+            Some(i) => i,
+            None => {
+                if self
+                    .open
+                    .first()
+                    .is_some_and(|p| compare(&key, &p.key) == Some(std::cmp::Ordering::Less))
+                {
+                    // a late part of a frame that later ones have overtaken
                     self.counts.out_of_order += 1;
                     return;
                 }
-                self.flush_pending();
+                if self.open.len() == OPEN_FRAMES {
+                    self.flush_oldest();
+                }
+                let mut p = self.spare.pop().unwrap_or_else(|| Pending {
+                    key,
+                    first_received: received,
+                    frame: AssembledFrame::empty(self.markers, received),
+                    seen: vec![Seen::No; self.markers],
+                    seen_count: 0,
+                    missing_count: 0,
+                });
+                p.key = key;
+                p.first_received = received;
+                p.frame.frame = key.frame;
+                p.frame.time = key.time;
+                p.frame.stamp = message.stamp;
+                p.frame.poses.fill(None);
+                p.seen.fill(Seen::No);
+                p.seen_count = 0;
+                p.missing_count = 0;
+                // keep the open frames in order
+                let at = self
+                    .open
+                    .iter()
+                    .position(|q| compare(&key, &q.key) == Some(std::cmp::Ordering::Less))
+                    .unwrap_or(self.open.len());
+                self.open.insert(at, p);
+                at
             }
-        }
-        if self.pending.is_none() {
-            let mut p = self.spare.take().unwrap_or_else(|| Pending {
-                key,
-                first_received: received,
-                frame: AssembledFrame::empty(self.markers, received),
-                seen: vec![false; self.markers],
-                seen_count: 0,
-            });
-            p.key = key;
-            p.first_received = received;
-            p.frame.frame = key.frame;
-            p.frame.time = key.time;
-            p.frame.stamp = message.stamp;
-            p.frame.poses.fill(None);
-            p.seen.fill(false);
-            p.seen_count = 0;
-            self.pending = Some(p);
-        }
-        let p = self.pending.as_mut().expect("just made");
+        };
+        let p = &mut self.open[index];
         p.frame.received = received;
         for r in &message.readings {
             p.frame.poses[r.marker] = r.pose;
-            if !p.seen[r.marker] {
-                p.seen[r.marker] = true;
+            if p.seen[r.marker] != Seen::Yes {
+                if p.seen[r.marker] == Seen::Missing {
+                    p.missing_count -= 1;
+                }
+                p.seen[r.marker] = Seen::Yes;
                 p.seen_count += 1;
             }
         }
-        if p.seen_count == self.markers {
-            self.flush_pending();
+        // each topic keeps its order: older frames still without these markers will not
+        // get them
+        for older in &mut self.open[..index] {
+            for r in &message.readings {
+                if older.seen[r.marker] == Seen::No {
+                    older.seen[r.marker] = Seen::Missing;
+                    older.missing_count += 1;
+                }
+            }
+        }
+        // serve, in order, the frames whose every marker has come or is known missing
+        while self
+            .open
+            .first()
+            .is_some_and(|p| p.seen_count + p.missing_count == self.markers)
+        {
+            self.flush_oldest();
         }
     }
 
@@ -389,9 +434,7 @@ impl Assembler {
     fn restart(&mut self) {
         self.counts.restarts += 1;
         self.last_served = None;
-        if let Some(p) = self.pending.take() {
-            self.spare = Some(p);
-        }
+        self.spare.append(&mut self.open);
         self.restart_next = true;
     }
 
@@ -409,14 +452,15 @@ impl Assembler {
         f
     }
 
-    fn flush_pending(&mut self) {
-        let Some(mut p) = self.pending.take() else {
+    fn flush_oldest(&mut self) {
+        if self.open.is_empty() {
             return;
-        };
+        }
+        let mut p = self.open.remove(0);
         let mut f = self.fresh_frame(p.frame.received);
         std::mem::swap(&mut f, &mut p.frame);
         let key = p.key;
-        self.spare = Some(p);
+        self.spare.push(p);
         self.serve(key, f);
     }
 
@@ -588,28 +632,43 @@ mod tests {
         assert!(!a.has_ready());
         a.push(&part(Some(1), None, 1), t0);
         assert_eq!(take(&mut a).unwrap().poses.iter().flatten().count(), 3);
-        // marker 1 missing: served when frame 3 starts
+        // a marker of frame 2 that comes after frame 3 has begun is still taken
         a.push(&part(Some(2), None, 0), t0);
         a.push(&part(Some(2), None, 2), t0);
         a.push(&part(Some(3), None, 0), t0);
+        a.push(&part(Some(2), None, 1), t0);
         let f = take(&mut a).unwrap();
         assert_eq!(f.frame, Some(2));
-        assert!(f.poses[1].is_none());
-        // … or when its timeout passes
+        assert!(f.poses.iter().all(Option::is_some));
+        // marker 1 missing from frame 3: served as soon as marker 1 reports for frame 4 …
+        a.push(&part(Some(3), None, 2), t0);
+        a.push(&part(Some(4), None, 0), t0);
+        assert!(!a.has_ready());
+        a.push(&part(Some(4), None, 1), t0);
+        let f = take(&mut a).unwrap();
+        assert_eq!(f.frame, Some(3));
+        assert!(f.poses[1].is_none() && f.poses[2].is_some());
+        assert!(!a.has_ready());
+        // … or when its timeout passes (a marker that sends nothing)
+        a.push(&part(Some(5), None, 0), t0);
         assert!(a.deadline().is_some());
         a.poll(t0 + Duration::from_millis(100));
-        assert_eq!(take(&mut a).unwrap().frame, Some(3));
+        assert_eq!(take(&mut a).unwrap().frame, Some(4));
+        assert_eq!(take(&mut a).unwrap().frame, Some(5));
         // by time window
         let mut a = Assembler::new(3, AssemblyOptions::default());
         a.push(&part(None, Some(1.0), 0), t0);
-        a.push(&part(None, Some(1.0004), 1), t0);
+        a.push(&part(None, Some(1.0001), 1), t0);
         a.push(&part(None, Some(1.01), 2), t0);
+        // marker 2 reported for a later frame: the first is complete as it is
         let f = take(&mut a).unwrap();
         assert_eq!(f.time, Some(1.0));
         assert!(f.poses[2].is_none() && f.poses[1].is_some());
-        a.push(&part(None, Some(1.0101), 0), t0);
-        a.push(&part(None, Some(1.0102), 1), t0);
+        a.push(&part(None, Some(1.01005), 0), t0);
+        a.push(&part(None, Some(1.00015), 1), t0); // a straggler of the first frame
+        a.push(&part(None, Some(1.0101), 1), t0);
         assert_eq!(take(&mut a).unwrap().time, Some(1.01));
+        assert_eq!(a.counts().duplicates, 1);
         // a late part of a frame overtaken by a later one
         a.push(&part(None, Some(1.005), 2), t0);
         assert_eq!(a.counts().out_of_order, 1);

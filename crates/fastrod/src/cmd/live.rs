@@ -75,8 +75,8 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     calibrate_rest: usize,
     /// Per-marker messages without frame numbers (PoseStamped) belong to one frame when
-    /// their stamps lie within this [ms].
-    #[arg(long, default_value_t = 1.0)]
+    /// their stamps lie within this [ms]; keep it below half the mocap period.
+    #[arg(long, default_value_t = 0.2)]
     window_ms: f64,
     /// An incomplete frame of per-marker messages is served after this wait [ms].
     #[arg(long, default_value_t = 20.0)]

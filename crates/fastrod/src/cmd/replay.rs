@@ -108,23 +108,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (false, f) => bail!("--format {f} is for ROS 2 (--to ros2); UDP and stdout carry json"),
         (true, f) => bail!("--format {f} for ROS 2: use posestamped or vicon"),
     }
-    let mut node = None;
-    let mut sender: Box<dyn MocapSender> = match args.to.as_str() {
+    let node = if ros {
+        Some(args.ros.node("fastrod_replay")?)
+    } else {
+        None
+    };
+    let mut sender: Box<dyn MocapSender + '_> = match args.to.as_str() {
         "stdout" | "-" => Box::new(JsonLineSender::new(
             std::io::stdout(),
             names.clone(),
             "stdout",
         )),
         "ros2" => {
-            let n = args.ros.node("fastrod_replay")?;
-            let s = args.ros.sender(&n, &names)?;
+            let s = args
+                .ros
+                .sender(node.as_ref().expect("made for ros2"), &names)?;
             if !s.wait_for_subscribers(Duration::from_secs_f64(args.wait.max(0.0))) && !args.quiet {
                 eprintln!(
                     "replay: no subscriber after {} s; sending anyway",
                     args.wait
                 );
             }
-            node = Some(n);
             Box::new(s)
         }
         to if to.starts_with("udp://") => Box::new(
@@ -140,6 +144,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })
     .context("the replay stopped")?;
     drop(sender);
+    if node.is_some() {
+        // let reliable DDS delivery finish (repeats of lost samples) before leaving
+        std::thread::sleep(Duration::from_millis(500));
+    }
     drop(node);
     if !args.quiet {
         eprintln!(

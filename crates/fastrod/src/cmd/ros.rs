@@ -3,7 +3,6 @@
 
 use fastrod_core::Arm;
 use fastrod_live::MarkerNames;
-use fastrod_live::replay::MocapSender;
 use fastrod_live::transport::{Sink, Source};
 
 /// ROS 2 topics, message types and QoS.
@@ -109,7 +108,11 @@ mod with_ros {
         }
 
         /// Publishers of the marker topics (replay).
-        pub fn sender(&self, node: &Node, names: &MarkerNames) -> anyhow::Result<RosSender> {
+        pub fn sender<'n>(
+            &self,
+            node: &'n Node,
+            names: &MarkerNames,
+        ) -> anyhow::Result<RosSender<'n>> {
             RosSender::new(node, names, &self.input()?)
                 .context("cannot advertise the marker topics")
         }
@@ -128,7 +131,7 @@ mod without_ros {
     /// A stand-in with no topics.
     pub struct RosSender;
 
-    impl MocapSender for RosSender {
+    impl fastrod_live::replay::MocapSender for RosSender {
         fn per_marker(&self) -> bool {
             true
         }
