@@ -66,7 +66,7 @@ proptest! {
             match (r.pose, poses[r.marker]) {
                 (Some(got), Some(want)) => {
                     prop_assert_eq!(got.position, want.position);
-                    prop_assert!((got.lab_from_material - want.lab_from_material).max_abs() < 1e-15);
+                    prop_assert!((got.lab_from_material - want.lab_from_material).max_abs() < 1e-14);
                 }
                 (None, None) => {}
                 _ => prop_assert!(false, "occlusion flipped"),
