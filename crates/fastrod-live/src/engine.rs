@@ -241,6 +241,12 @@ impl<'a> LiveEngine<'a> {
         self.base_from_world
     }
 
+    /// The receipt → published time of the last served frame \[s\].
+    #[must_use]
+    pub fn last_latency(&self) -> f64 {
+        self.latencies.last().copied().unwrap_or(f64::NAN)
+    }
+
     /// The last served frame's reconstruction.
     #[must_use]
     pub fn last_result(&self) -> &ReconstructedFrame {
