@@ -465,3 +465,70 @@ fn a_crash_keeps_the_journal_and_recover_writes_the_log() {
     let live_json = NpzIn::open(&log).unwrap().string("live", "").unwrap();
     assert!(live_json.contains("recovered"), "{live_json}");
 }
+
+/// `fastrod demo --live` on a 10-element arm, one cycle replayed ten times faster.
+#[test]
+fn demo_live_on_a_small_arm() {
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = fastrod(&[
+        "demo",
+        "--elements",
+        "10",
+        "--runs",
+        "2",
+        "--samples",
+        "2000",
+        "--epochs",
+        "3",
+        "--seeds",
+        "1",
+        "--heldout-duration",
+        "0.5",
+        "--no-bench",
+        "--quiet",
+        "--live",
+        "--live-cycles",
+        "1",
+        "--live-speed",
+        "10",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        report.contains("Testbed II") && report.contains("801 served"),
+        "{report}"
+    );
+    assert!(report.contains("tip error e_t"), "{report}");
+    for f in [
+        "testbed2_recording.npz",
+        "live_log.npz",
+        "live_tip.png",
+        "live_tip.svg",
+        "live_tip_error.png",
+        "live_postures.png",
+        "live_postures.svg",
+    ] {
+        assert!(out.join(f).exists(), "the live demo did not write {f}");
+    }
+    let log = Reconstruction::read_npz(&out.join("live_log.npz")).unwrap();
+    assert_eq!(log.frames.len(), 801, "8 s at 100 Hz, t = 0 included");
+    // the live demo alone, with the model just trained
+    let o = fastrod(&[
+        "demo",
+        "--live",
+        "--model",
+        out.join("model.fastrod").to_str().unwrap(),
+        "--live-cycles",
+        "1",
+        "--live-speed",
+        "20",
+        "--out",
+        dir.path().join("again").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.path().join("again/live_postures.png").exists());
+}

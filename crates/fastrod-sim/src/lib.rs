@@ -50,6 +50,7 @@ mod schedule;
 mod setup;
 mod simd;
 mod stepper;
+mod testbed;
 
 pub use actuators::{
     Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, InternalStress, UniformInternalCouple,
@@ -70,3 +71,6 @@ pub use run::{
 pub use schedule::{Schedule, Signal};
 pub use setup::{ActuatorSpec, EndpointForceSpec, SETUP_PRESETS, SimulationSetup, SimulationSpec};
 pub use stepper::Stepper;
+pub use testbed::{
+    BR2_INFERENCE_CYCLE, BR2_INFERENCE_POSTURES, br2_inference_protocol, br2_inference_schedule,
+};

@@ -62,6 +62,9 @@ pub enum DemoError {
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] fastrod_io::plot::PlotError),
+    /// The live demo's loop failed.
+    #[error("live: {0}")]
+    Live(String),
     /// The report could not be written.
     #[error("cannot write `{path}`: {source}")]
     Report {
@@ -110,6 +113,9 @@ pub struct DemoOptions {
     pub bench: bool,
     /// Show progress bars. (default: `true`)
     pub progress: bool,
+    /// Then the live path as the publication's Testbed II (`--live`): the BR2 inference
+    /// motion replayed into the live loop, the Fig. 5 figures. (default: `None`)
+    pub live: Option<crate::live_demo::LiveDemoOptions>,
 }
 
 impl Default for DemoOptions {
@@ -129,6 +135,7 @@ impl Default for DemoOptions {
             seed: 0,
             bench: true,
             progress: true,
+            live: None,
         }
     }
 }
@@ -157,6 +164,8 @@ pub struct DemoReport {
     pub bench: Option<BenchReport>,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// The live demo, when it ran.
+    pub live: Option<crate::live_demo::LiveDemoReport>,
 }
 
 /// The held-out schedule: smooth, overlapping bending and counter-clockwise twisting with a
@@ -464,6 +473,18 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     )?);
     files.extend(figures::tip_trajectory(&out.join("tip"), &rec, &truth)?);
     files.extend(figures::error_over_time(&out.join("error"), &rec, &truth)?);
+    // 7. the live path (Testbed II), on request
+    let live = match &opts.live {
+        Some(lo) => {
+            let r = crate::live_demo::run(out, &setup, &model, &opts.noise, opts.seed, lo)?;
+            for line in &r.lines {
+                say(&mut text, line.clone());
+            }
+            files.extend(r.files.iter().cloned());
+            Some(r)
+        }
+        None => None,
+    };
     say(
         &mut text,
         format!("total      {:.1} s", started.elapsed().as_secs_f64()),
@@ -492,6 +513,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         median_latency: main.summary.latency.median,
         bench,
         files,
+        live,
     })
 }
 

@@ -6,6 +6,7 @@
 
 pub mod demo;
 pub mod figures;
+pub mod live_demo;
 pub mod progress;
 
 use fastrod_io::{StrainDataset, StrainFrame};

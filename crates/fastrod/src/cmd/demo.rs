@@ -53,6 +53,20 @@ pub struct Args {
     /// Skip the comparison of the solvers (nn, nn+lm, lm, lm-full, fb).
     #[arg(long)]
     no_bench: bool,
+    /// Then the live path as the publication's Testbed II: the BR2 inference motion
+    /// (bend, add twist, release, three times) simulated, replayed over loopback UDP into
+    /// the live loop at the mocap's rate (24 s), and the Fig. 5 figures from its log.
+    #[arg(long)]
+    live: bool,
+    /// With --live: use this trained model and skip the rest of the demo.
+    #[arg(long, requires = "live")]
+    model: Option<PathBuf>,
+    /// With --live: cycles of the motion.
+    #[arg(long, default_value_t = 3)]
+    live_cycles: usize,
+    /// With --live: replay this many times faster than real time.
+    #[arg(long, default_value_t = 1.0)]
+    live_speed: f64,
     /// No progress output.
     #[arg(long)]
     quiet: bool,
@@ -68,6 +82,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         noise.is_valid(),
         "--noise-position and --noise-angle must be finite and non-negative"
     );
+    let live = args.live.then(|| fastrod::live_demo::LiveDemoOptions {
+        cycles: args.live_cycles,
+        speed: args.live_speed,
+        ..fastrod::live_demo::LiveDemoOptions::default()
+    });
+    if let (Some(lo), Some(path)) = (&live, &args.model) {
+        // the live demo alone, with a model at hand
+        let model = fastrod_learn::Model::load(path)
+            .with_context(|| format!("cannot load the model `{}`", path.display()))?;
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("cannot create `{}`", args.out.display()))?;
+        let setup = fastrod::live_demo::br2_setup_for(model.arm())?;
+        let r = fastrod::live_demo::run(&args.out, &setup, &model, &noise, args.seed, lo)
+            .context("the live demo stopped")?;
+        for line in &r.lines {
+            println!("{line}");
+        }
+        println!("files and figures in {}", args.out.display());
+        return Ok(());
+    }
     let opts = DemoOptions {
         out: args.out,
         short_protocol: args.short_protocol,
@@ -83,6 +117,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         bench: !args.no_bench,
         progress: !args.quiet,
+        live,
     };
     let report = run_demo(&opts).context("the demo stopped")?;
     if args.quiet {
