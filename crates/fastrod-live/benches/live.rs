@@ -19,10 +19,8 @@ use fastrod_learn::synthetic::br2_like;
 use fastrod_learn::{BasisOptions, Model, SampleOptions, StrainBasis, TrainOptions, sample, train};
 use fastrod_live::json::encode_frame;
 use fastrod_live::transport::{Sink, UdpJsonSink, UdpSource};
-use fastrod_live::{
-    LiveEngine, LiveLog, LiveOptions, LogHeader, MarkerNames, Quantiles, RefinerReconstructor, Step,
-};
-use fastrod_solve::{Basis, LmOptions, SolverKind};
+use fastrod_live::{LiveEngine, LiveLog, LiveOptions, LogHeader, MarkerNames, Quantiles, Step};
+use fastrod_solve::{Reconstructor, ReconstructorOptions, SolverKind};
 
 struct Setup {
     model: Model,
@@ -88,6 +86,15 @@ fn setup() -> Setup {
     Setup { model, datagrams }
 }
 
+/// `nn+lm` with the defaults (2 Gauss–Newton steps), as `fastrod live` runs it.
+fn reconstructor(model: &Model) -> Reconstructor {
+    Reconstructor::with_guess(
+        Arc::new(model.clone()),
+        ReconstructorOptions::new(SolverKind::NnLm),
+    )
+    .unwrap()
+}
+
 /// A datagram with the frame number replaced, so that frames keep increasing.
 fn renumber(d: &[u8], frame: i64) -> Vec<u8> {
     let s = std::str::from_utf8(d).unwrap();
@@ -98,10 +105,7 @@ fn renumber(d: &[u8], frame: i64) -> Vec<u8> {
 fn bench(c: &mut Criterion) {
     let s = setup();
     let arm = s.model.arm().clone();
-    let basis = Basis::new(&arm, s.model.basis().map()).unwrap();
-    let mut rec =
-        RefinerReconstructor::new(&s.model, &basis, SolverKind::NnLm, LmOptions::refinement())
-            .unwrap();
+    let rec = reconstructor(&s.model);
     let names = MarkerNames::default_for(3);
     let mut source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names).unwrap();
     let to = source.local_addr();
@@ -110,7 +114,7 @@ fn bench(c: &mut Criterion) {
     let sinks: Vec<Box<dyn Sink>> = vec![Box::new(
         UdpJsonSink::new(out.local_addr().unwrap()).unwrap(),
     )];
-    let mut engine = LiveEngine::new(&mut rec, sinks, None, LiveOptions::default()).unwrap();
+    let mut engine = LiveEngine::new(rec, sinks, None, LiveOptions::default()).unwrap();
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut frame = 0i64;
     let mut events = |_e: fastrod_live::LiveEvent<'_>| {};
@@ -158,14 +162,12 @@ fn bench(c: &mut Criterion) {
         st.dropped
     );
     drop(engine);
-    sustained(&s, &arm, &basis);
+    sustained(&s, &arm);
 }
 
 /// A sender thread at 1 kHz for 5 s, the loop with its log on, on the other core.
-fn sustained(s: &Setup, arm: &Arm, basis: &Basis) {
-    let mut rec =
-        RefinerReconstructor::new(&s.model, basis, SolverKind::NnLm, LmOptions::refinement())
-            .unwrap();
+fn sustained(s: &Setup, arm: &Arm) {
+    let rec = reconstructor(&s.model);
     let names = MarkerNames::default_for(3);
     let mut source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names.clone()).unwrap();
     let to = source.local_addr();
@@ -177,7 +179,7 @@ fn sustained(s: &Setup, arm: &Arm, basis: &Basis) {
     let header = LogHeader {
         arm: arm.to_json_string(),
         solver: "nn+lm".into(),
-        parameters: basis.parameters(),
+        parameters: rec.parameters(),
         marker_names: names.names().to_vec(),
         settings: serde_json::json!({}),
     };
@@ -186,7 +188,7 @@ fn sustained(s: &Setup, arm: &Arm, basis: &Basis) {
         idle_exit: Some(Duration::from_millis(500)),
         ..LiveOptions::default()
     };
-    let mut engine = LiveEngine::new(&mut rec, sinks, Some(log), options).unwrap();
+    let mut engine = LiveEngine::new(rec, sinks, Some(log), options).unwrap();
     let frames = 5000usize;
     let datagrams: Vec<Vec<u8>> = (0..frames)
         .map(|k| renumber(&s.datagrams[k % s.datagrams.len()], k as i64))

@@ -12,15 +12,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use fastrod_core::{MarkerFrame, Pose};
-use fastrod_io::ReconstructedFrame;
-use fastrod_solve::SolveError;
+use fastrod_io::{MarkerMap, Registration};
+use fastrod_solve::{FrameResult, Reconstructor, SolveError};
 
 use crate::assembly::{AssembledFrame, Assembler, AssemblyOptions};
-use crate::calibrate::{Calibration, RestCalibration};
 use crate::filter::{FilterGains, PoseFilter};
 use crate::log::{LiveLog, LogError, LogRecord};
-use crate::message::{DecodeError, Message};
-use crate::reconstructor::{FrameReconstructor, blank_frame};
+use crate::message::{DecodeError, MarkerNames, Message};
 use crate::stats::{LiveStats, Quantiles};
 use crate::transport::{Published, Receipt, Sink, Source, TransportError, stamp_of};
 
@@ -47,11 +45,14 @@ pub struct LiveOptions {
     /// The per-marker filter (`None`: off, `--no-filter`). (default: the reference's gains
     /// 0.1)
     pub filter: Option<FilterGains>,
-    /// The pose of the mocap world in the arm's base frame, applied to every received
-    /// pose (`base_from_world`). (default: identity: poses arrive in the base frame)
-    pub base_from_world: Pose,
-    /// Calibrate `base_from_world` from this many frames of the arm at rest first (0:
-    /// off). (default: `0`)
+    /// The marker map (docs/markers.md): the stream's marker names, the registration
+    /// `base_from_world` (given, or from a tracked base body) and each marker's
+    /// calibration `body_from_material`. (default: `None`: the markers in the model's
+    /// order under `marker1` … `markerM`, in the arm's base frame)
+    pub map: Option<MarkerMap>,
+    /// Calibrate the map from this many frames of the arm at rest first (every marker
+    /// seen), with `MarkerMap::calibrate`: the registration when the map's `[world]` is
+    /// `"rest"` (or there is no map), and each marker's offset. `0`: off. (default: `0`)
     pub calibrate_rest: usize,
     /// Stop after this long without any message (once one came). (default: never)
     pub idle_exit: Option<Duration>,
@@ -66,7 +67,7 @@ impl Default for LiveOptions {
         LiveOptions {
             assembly: AssemblyOptions::default(),
             filter: Some(FilterGains::default()),
-            base_from_world: Pose::IDENTITY,
+            map: None,
             calibrate_rest: 0,
             idle_exit: None,
             max_frames: None,
@@ -85,15 +86,12 @@ impl LiveOptions {
         if let Some(g) = &self.filter {
             g.validate().map_err(LiveError::Option)?;
         }
-        if self
-            .base_from_world
-            .lab_from_material
-            .orthonormality_error()
-            > 1e-9
-            || !self.base_from_world.position.is_finite()
+        if let Some(map) = &self.map
+            && !map.is_registered()
+            && self.calibrate_rest == 0
         {
             return Err(LiveError::Option(
-                "the world → base transform must be a rigid pose (a unit quaternion and a finite position)".into(),
+                "the marker map's [world] is `rest`: calibrate the map first (`fastrod calibrate`), or from the stream's first frames at rest (--calibrate-rest N)".into(),
             ));
         }
         if self.poll.is_zero() {
@@ -119,8 +117,8 @@ pub enum LiveEvent<'a> {
     UnknownName(&'a str),
     /// The sender restarted: filter and warm start were reset.
     Restart,
-    /// The world → base transform was calibrated.
-    Calibrated(&'a Calibration),
+    /// The map was calibrated from the first frames at rest.
+    Calibrated(&'a MarkerMap),
     /// A frame the reconstructor refused.
     Refused(&'a SolveError),
     /// A publication failed (the first few, then every 1000th).
@@ -145,22 +143,38 @@ pub enum Step {
     Finished,
 }
 
+/// The names a stream must use for `map`: its markers in order, then, for a `rigid-body`
+/// registration, the base body.
+#[must_use]
+pub fn stream_names(map: &MarkerMap) -> MarkerNames {
+    let mut names = map.names();
+    if let Registration::RigidBody { name, .. } = &map.registration {
+        names.push(name.clone());
+    }
+    MarkerNames::new(names).expect("a map's names are unique and not empty")
+}
+
 /// The live loop's state (see the [module documentation](self)).
 pub struct LiveEngine<'a> {
-    reconstructor: &'a mut dyn FrameReconstructor,
+    reconstructor: Reconstructor,
     sinks: Vec<Box<dyn Sink + 'a>>,
     log: Option<LiveLog>,
     options: LiveOptions,
+    map: MarkerMap,
+    names: MarkerNames,
     assembler: Assembler,
     filters: Vec<PoseFilter>,
-    calibration: Option<RestCalibration>,
-    base_from_world: Pose,
+    /// Rest frames (world body poses) and base bodies, while calibrating.
+    calibration: Option<(Vec<MarkerFrame>, Vec<Option<Pose>>)>,
     message: Message,
     ready: AssembledFrame,
+    /// One frame of body poses in the mocap world.
+    world: MarkerFrame,
+    /// The frame registered into the base frame.
+    base: MarkerFrame,
     raw: Vec<Option<Pose>>,
     filtered: Vec<Option<Pose>>,
     frame: MarkerFrame,
-    result: ReconstructedFrame,
     stats: LiveStats,
     latencies: Vec<f64>,
     solve_latencies: Vec<f64>,
@@ -174,9 +188,9 @@ impl<'a> LiveEngine<'a> {
     /// A loop over `reconstructor`, publishing to `sinks` and logging to `log`.
     ///
     /// # Errors
-    /// [`LiveError::Option`] for settings out of range.
+    /// [`LiveError::Option`] for settings out of range or a map made for another arm.
     pub fn new(
-        reconstructor: &'a mut dyn FrameReconstructor,
+        reconstructor: Reconstructor,
         sinks: Vec<Box<dyn Sink + 'a>>,
         log: Option<LiveLog>,
         options: LiveOptions,
@@ -184,26 +198,37 @@ impl<'a> LiveEngine<'a> {
         options.validate()?;
         let arm = reconstructor.arm().clone();
         let m = arm.marker_count();
-        let p = reconstructor.parameters();
+        let map = match &options.map {
+            Some(map) => {
+                map.check_for(&arm, "the marker map")
+                    .map_err(|e| LiveError::Option(e.to_string()))?;
+                map.clone()
+            }
+            None => MarkerMap::for_arm(&arm, &MarkerMap::default_names(m), Pose::IDENTITY),
+        };
+        let names = stream_names(&map);
+        let streamed = names.len();
         let now = Instant::now();
         Ok(LiveEngine {
-            assembler: Assembler::new(m, options.assembly),
+            assembler: Assembler::new(streamed, options.assembly),
             filters: vec![PoseFilter::new(options.filter.unwrap_or_default()); m],
-            calibration: (options.calibrate_rest > 0).then(|| RestCalibration::new(&arm)),
-            base_from_world: options.base_from_world,
+            calibration: (options.calibrate_rest > 0).then(|| (Vec::new(), Vec::new())),
+            map,
+            names,
             message: Message::default(),
             ready: AssembledFrame {
                 frame: None,
                 time: None,
                 stamp: None,
                 received: now,
-                poses: vec![None; m],
+                poses: vec![None; streamed],
                 after_restart: false,
             },
+            world: MarkerFrame::empty(m),
+            base: MarkerFrame::empty(m),
             raw: vec![None; m],
             filtered: vec![None; m],
             frame: MarkerFrame::empty(m),
-            result: blank_frame(&arm, p),
             stats: LiveStats::default(),
             latencies: Vec::with_capacity(1 << 16),
             solve_latencies: Vec::with_capacity(1 << 16),
@@ -235,10 +260,16 @@ impl<'a> LiveEngine<'a> {
         s
     }
 
-    /// The calibrated (or given) world → base transform, as `base_from_world`.
+    /// The marker map in use (calibrated once the rest frames are in).
     #[must_use]
-    pub fn base_from_world(&self) -> Pose {
-        self.base_from_world
+    pub fn map(&self) -> &MarkerMap {
+        &self.map
+    }
+
+    /// The names the stream must use ([`stream_names`] of the map).
+    #[must_use]
+    pub fn names(&self) -> &MarkerNames {
+        &self.names
     }
 
     /// The receipt → published time of the last served frame \[s\].
@@ -249,8 +280,8 @@ impl<'a> LiveEngine<'a> {
 
     /// The last served frame's reconstruction.
     #[must_use]
-    pub fn last_result(&self) -> &ReconstructedFrame {
-        &self.result
+    pub fn last_result(&self) -> &FrameResult {
+        self.reconstructor.result()
     }
 
     /// Runs until `stop` is set, the input ends, an output closes or a limit is reached.
@@ -393,7 +424,7 @@ impl<'a> LiveEngine<'a> {
         }
     }
 
-    /// Filters, reconstructs, publishes and logs one frame; `false`: stop.
+    /// Registers, filters, reconstructs, publishes and logs one frame; `false`: stop.
     fn serve(
         &mut self,
         ready: &AssembledFrame,
@@ -406,21 +437,53 @@ impl<'a> LiveEngine<'a> {
             }
             events(LiveEvent::Restart);
         }
-        if let Some(c) = &mut self.calibration {
-            if c.add(&ready.poses) {
+        let m = self.raw.len();
+        for i in 0..m {
+            match &ready.poses[i] {
+                Some(p) => {
+                    self.world.position[i] = p.position;
+                    self.world.lab_from_material[i] = p.lab_from_material;
+                    self.world.valid[i] = true;
+                }
+                None => self.world.valid[i] = false,
+            }
+        }
+        let base_body = ready.poses.get(m).copied().flatten();
+        if let Some((frames, bodies)) = &mut self.calibration {
+            let needs_body = matches!(self.map.registration, Registration::RigidBody { .. });
+            if self.world.valid.iter().all(|v| *v) && (!needs_body || base_body.is_some()) {
+                frames.push(self.world.clone());
+                bodies.push(base_body);
                 self.stats.calibration_frames += 1;
             }
-            if c.frames() >= self.options.calibrate_rest {
-                let fit = c.fit().expect("frames were taken");
-                self.base_from_world = fit.world_from_base.inverse();
-                events(LiveEvent::Calibrated(&fit));
+            if frames.len() >= self.options.calibrate_rest {
+                let mut map = self.map.clone();
+                if self.options.map.is_none() {
+                    // no map: fit the registration too
+                    map.registration = Registration::Rest;
+                }
+                let source = format!("the first {} frames of the live stream", frames.len());
+                let calibrated = map
+                    .calibrate(
+                        self.reconstructor.arm(),
+                        frames,
+                        needs_body.then_some(&bodies[..]),
+                        &source,
+                    )
+                    .map_err(|e| LiveError::Option(format!("calibration from rest: {e}")))?;
+                self.map = calibrated;
                 self.calibration = None;
+                events(LiveEvent::Calibrated(&self.map));
             }
             return Ok(true);
         }
-        let m = self.raw.len();
+        self.map
+            .register_into(&self.world, base_body.as_ref(), &mut self.base);
         for i in 0..m {
-            self.raw[i] = ready.poses[i].map(|p| self.base_from_world.compose(&p));
+            self.raw[i] = self.base.valid[i].then(|| Pose {
+                lab_from_material: self.base.lab_from_material[i],
+                position: self.base.position[i],
+            });
             self.filtered[i] = match (&self.raw[i], &self.options.filter) {
                 (Some(p), Some(_)) => Some(self.filters[i].update(p)),
                 (p, _) => *p,
@@ -437,14 +500,14 @@ impl<'a> LiveEngine<'a> {
                 }
             }
         }
-        if let Err(e) = self
-            .reconstructor
-            .reconstruct(&self.frame, &mut self.result)
-        {
-            self.stats.failed += 1;
-            events(LiveEvent::Refused(&e));
-            return Ok(true);
-        }
+        let result = match self.reconstructor.reconstruct(&self.frame) {
+            Ok(r) => r,
+            Err(e) => {
+                self.stats.failed += 1;
+                events(LiveEvent::Refused(&e));
+                return Ok(true);
+            }
+        };
         let time = ready.time.unwrap_or_else(|| {
             ready
                 .received
@@ -459,8 +522,7 @@ impl<'a> LiveEngine<'a> {
             time,
             stamp: ready.stamp.unwrap_or_else(|| stamp_of(time)),
             received: ready.received,
-            arm: self.reconstructor.arm(),
-            result: &self.result,
+            result,
             markers: &self.frame,
             dropped_before,
         };
@@ -490,11 +552,11 @@ impl<'a> LiveEngine<'a> {
         }
         let latency = ready.received.elapsed().as_secs_f64();
         self.stats.served += 1;
-        if self.result.flagged {
+        if result.flagged() {
             self.stats.flagged += 1;
         }
         self.latencies.push(latency);
-        self.solve_latencies.push(self.result.latency_s);
+        self.solve_latencies.push(result.latency.as_secs_f64());
         if let Some(log) = &mut self.log {
             log.append(&LogRecord {
                 frame: ready.frame.unwrap_or(-1),
@@ -507,7 +569,7 @@ impl<'a> LiveEngine<'a> {
                 dropped_before,
                 raw: &self.raw,
                 filtered: &self.filtered,
-                result: &self.result,
+                result,
             })?;
         }
         if self
@@ -520,7 +582,8 @@ impl<'a> LiveEngine<'a> {
         Ok(go_on)
     }
 
-    /// Ends the run: writes the log (if any) with the statistics, and returns them.
+    /// Ends the run: writes the log (if any) with the statistics and the marker map in
+    /// use, and returns them.
     ///
     /// # Errors
     /// [`LiveError::Log`]; the journal then stays for `recover`.
@@ -529,10 +592,7 @@ impl<'a> LiveEngine<'a> {
         let log = match self.log.take() {
             Some(log) => {
                 let mut json = stats.to_json();
-                json["base_from_world"] = serde_json::json!({
-                    "position": self.base_from_world.position.0,
-                    "quaternion_xyzw": crate::quaternion::quaternion_from_rotation(&self.base_from_world.lab_from_material),
-                });
+                json["marker_map"] = serde_json::Value::String(self.map.to_toml_string());
                 Some(log.finish(&json)?)
             }
             None => None,

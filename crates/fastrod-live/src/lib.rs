@@ -7,11 +7,12 @@
 //! topics with the `ros2` feature) decodes each message into a [`Message`] of marker
 //! [`Reading`]s. The [`Assembler`] makes frames of them (by mocap frame number or time
 //! window; duplicates, out-of-order frames and sender restarts handled; missing markers
-//! occluded). The [`LiveEngine`] runs the real-time loop: it keeps only the newest ready
-//! frame (stale ones are dropped and counted), moves the poses from the mocap world to the
-//! arm's base frame (given, or calibrated from frames at rest by [`RestCalibration`]),
-//! filters each marker with the SE(3) complementary [`PoseFilter`], reconstructs with a
-//! [`FrameReconstructor`] (warm-started, one frame at a time), publishes to its
+//! occluded). The [`LiveEngine`] runs the real-time loop: frames that fell behind are
+//! dropped and counted (no backlog), the poses go from the mocap world to the arm's base
+//! frame through a `fastrod_io::MarkerMap` (given, from a tracked base body, or calibrated
+//! from the first frames at rest), each marker is filtered by the SE(3) complementary
+//! [`PoseFilter`], `fastrod_solve`'s warm-started one-frame `Reconstructor` reconstructs
+//! the frame, and the loop publishes to its
 //! [`Sink`](transport::Sink)s (JSON lines over UDP or stdout; ROS 2 `PoseArray`, `Path`,
 //! `MarkerArray`, `Float64MultiArray`), and appends the frame to a crash-safe
 //! [`LiveLog`] that becomes, once closed, a reconstruction file. [`replay`](replay::replay)
@@ -46,14 +47,12 @@
 #![deny(missing_docs)]
 
 mod assembly;
-mod calibrate;
 mod engine;
 mod filter;
 pub mod json;
 mod log;
 mod message;
 pub mod quaternion;
-mod reconstructor;
 pub mod replay;
 #[cfg(feature = "ros2")]
 pub mod ros2;
@@ -61,12 +60,10 @@ mod stats;
 pub mod transport;
 
 pub use assembly::{AssembledFrame, Assembler, AssemblyCounts, AssemblyOptions};
-pub use calibrate::{Calibration, RestCalibration, polar};
-pub use engine::{LiveEngine, LiveError, LiveEvent, LiveOptions, Step};
+pub use engine::{LiveEngine, LiveError, LiveEvent, LiveOptions, Step, stream_names};
 pub use filter::{FilterGains, PoseFilter};
 pub use log::{
     LiveLog, LogError, LogHeader, LogRecord, Recovered, finalize, journal_path, recover,
 };
 pub use message::{DecodeError, MarkerNames, Message, Reading};
-pub use reconstructor::{FrameReconstructor, RefinerReconstructor, blank_frame};
 pub use stats::{LiveStats, Quantiles};

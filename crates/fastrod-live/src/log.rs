@@ -27,8 +27,8 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use fastrod_core::{Arm, Mat3, Pose, Vec3};
-use fastrod_io::ReconstructedFrame;
 use fastrod_io::npz::NpzOut;
+use fastrod_solve::FrameResult;
 use serde::{Deserialize, Serialize};
 
 const MAGIC: &[u8; 8] = b"FRLIVEJ1";
@@ -114,8 +114,8 @@ pub struct LogRecord<'a> {
     pub raw: &'a [Option<Pose>],
     /// Marker poses given to the reconstructor (after the filter; `None` occluded).
     pub filtered: &'a [Option<Pose>],
-    /// The reconstruction (its `latency_s` is the solve time).
-    pub result: &'a ReconstructedFrame,
+    /// The reconstruction (its `latency` is the solve time).
+    pub result: &'a FrameResult,
 }
 
 /// The layout of a record: word offsets of each field (8-byte words).
@@ -276,13 +276,13 @@ impl LiveLog {
         f(b, r.time);
         f(b, r.receipt_s);
         f(b, r.latency_s);
-        f(b, r.result.latency_s);
+        f(b, r.result.latency.as_secs_f64());
         b.extend_from_slice(&r.dropped_before.to_le_bytes());
         b.extend_from_slice(&u64::from(r.result.iterations).to_le_bytes());
-        b.extend_from_slice(&u64::from(r.result.flagged).to_le_bytes());
-        f(b, r.result.objective);
-        f(b, r.result.error);
-        f(b, r.result.normalized_loss);
+        b.extend_from_slice(&u64::from(r.result.flagged()).to_le_bytes());
+        f(b, r.result.objective());
+        f(b, r.result.error());
+        f(b, r.result.normalized_loss());
         for m in 0..l.m {
             b.extend_from_slice(&u64::from(r.raw[m].is_some()).to_le_bytes());
         }

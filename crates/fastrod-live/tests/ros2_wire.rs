@@ -8,31 +8,54 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use fastrod_core::{Arm, MarkerFrame, Vec3, integrate};
+use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, StrainComponent, Vec3};
 use fastrod_live::ros2::{cdr, frame_messages, msgs};
 use fastrod_live::transport::Published;
+use fastrod_solve::{Basis, Reconstructor, ReconstructorOptions, SolverKind};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-/// A reconstructed BR2 frame with bend and twist, as the live loop publishes it.
+/// A reconstructed BR2 frame with bend and twist, as the live loop publishes it (LM in a
+/// small smooth basis, 9 coefficients, on the exact markers of a bent, twisted arm).
 fn published_messages() -> fastrod_live::ros2::FrameMessages {
     let arm = Arm::preset("br2").unwrap();
-    let mut result = fastrod_live::blank_frame(&arm, 9);
-    for (i, k) in result.strain.kappa.iter_mut().enumerate() {
+    let n = arm.elements();
+    let columns: Vec<_> = [
+        StrainComponent::Kappa1,
+        StrainComponent::Kappa2,
+        StrainComponent::Kappa3,
+    ]
+    .into_iter()
+    .flat_map(|c| {
+        (0..3).map(move |j| {
+            (
+                c,
+                (0..n - 1)
+                    .map(|i| (j as f64 * i as f64 / n as f64).cos())
+                    .collect(),
+            )
+        })
+    })
+    .collect();
+    let map =
+        LinearStrainMap::from_component_profiles(arm.rest_strain().clone(), &columns).unwrap();
+    let basis = Basis::new(&arm, &map).unwrap();
+    let mut strain = arm.rest_strain().clone();
+    for (i, k) in strain.kappa.iter_mut().enumerate() {
         *k = Vec3::new(0.3, 12.0 - 0.05 * i as f64, -7.5);
     }
-    result.posture = integrate(&arm, &result.strain);
-    result.coefficients = (0..9).map(|j| 0.37 * j as f64 - 1.1).collect();
-    result.flagged = false;
-    let mut markers = MarkerFrame::exact(&arm, &result.strain);
+    let mut markers = MarkerFrame::exact(&arm, &strain);
     markers.valid[1] = false;
+    let mut r =
+        Reconstructor::with_basis(basis, ReconstructorOptions::new(SolverKind::Lm)).unwrap();
+    let result = r.reconstruct(&markers).unwrap();
+    assert!(!result.flagged());
     let p = Published {
         frame: Some(42),
         time: 1_700_000_000.123_456_789,
         stamp: (1_700_000_000, 123_456_789),
         received: Instant::now(),
-        arm: &arm,
-        result: &result,
+        result,
         markers: &markers,
         dropped_before: 0,
     };
@@ -242,7 +265,16 @@ fn published_messages_carry_the_reconstruction() {
     assert_eq!(out.kappa.layout.dim[0].size, 3);
     assert_eq!(out.kappa.layout.dim[0].stride, 3 * 99);
     assert_eq!(out.kappa.layout.dim[1].stride, 99);
-    assert_eq!(out.kappa.data[99 + 5], 12.0 - 0.25);
+    assert!(
+        out.kappa.data[99 + 5] > 5.0,
+        "κ2 (row 1 of the component-major 3 × 99 array)"
+    );
+    assert!(out.kappa.data[2 * 99 + 5] < -3.0, "κ3 (row 2)");
     assert_eq!(out.nu.data.len(), 300);
+    // ν = e3: rows ν1, ν2 zero, ν3 one (component-major)
+    assert!(
+        out.nu.data[..200].iter().all(|v| *v == 0.0)
+            && out.nu.data[200..].iter().all(|v| *v == 1.0)
+    );
     assert_eq!(out.coefficients.data.len(), 9);
 }

@@ -17,14 +17,14 @@ use fastrod_io::{GroundTruth, MarkerRecording, Reconstruction};
 use fastrod_learn::Model;
 use fastrod_live::replay::{ReplayOptions, replay};
 use fastrod_live::transport::{UdpJsonSender, UdpSource};
-use fastrod_live::{
-    LiveEngine, LiveLog, LiveOptions, LiveStats, LogHeader, MarkerNames, RefinerReconstructor,
-};
+use fastrod_live::{LiveEngine, LiveLog, LiveOptions, LiveStats, LogHeader, MarkerNames};
 use fastrod_sim::{
     BR2_INFERENCE_CYCLE, BR2_INFERENCE_POSTURES, RunOptions, SimulationSetup,
     br2_inference_protocol, simulate_protocol,
 };
-use fastrod_solve::{Basis, LmOptions, SolverKind};
+use fastrod_solve::{Reconstructor, ReconstructorOptions, SolverKind};
+
+use crate::ReconstructorExt;
 
 use crate::demo::DemoError;
 
@@ -124,9 +124,8 @@ pub fn run(
 
     // 2. the live loop, fed over loopback UDP by a replay on another thread
     let arm = model.arm().clone();
-    let basis = Basis::new(&arm, model.basis().map())?;
-    let mut reconstructor =
-        RefinerReconstructor::new(model, &basis, SolverKind::NnLm, LmOptions::refinement())?;
+    let reconstructor =
+        Reconstructor::from_model(model.clone(), ReconstructorOptions::new(SolverKind::NnLm))?;
     let names = MarkerNames::default_for(arm.marker_count());
     let mut source =
         UdpSource::bind(([127, 0, 0, 1], 0).into(), names.clone()).map_err(live_error)?;
@@ -135,19 +134,14 @@ pub fn run(
     let header = LogHeader {
         arm: arm.to_json_string(),
         solver: SolverKind::NnLm.name().into(),
-        parameters: basis.parameters(),
+        parameters: reconstructor.parameters(),
         marker_names: names.names().to_vec(),
         settings: serde_json::json!({"demo": "testbed2", "fps": opts.fps, "speed": opts.speed, "filter": "0.1/0.1"}),
     };
     let _ = std::fs::remove_file(fastrod_live::journal_path(&log_path));
     let log = LiveLog::create(&log_path, &header).map_err(live_error)?;
-    let mut engine = LiveEngine::new(
-        &mut reconstructor,
-        Vec::new(),
-        Some(log),
-        LiveOptions::default(),
-    )
-    .map_err(live_error)?;
+    let mut engine = LiveEngine::new(reconstructor, Vec::new(), Some(log), LiveOptions::default())
+        .map_err(live_error)?;
     let stop = Arc::new(AtomicBool::new(false));
     let replayed = {
         let recording = recording.clone();

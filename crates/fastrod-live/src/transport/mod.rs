@@ -10,8 +10,8 @@ mod udp;
 
 use std::time::{Duration, Instant};
 
-use fastrod_core::{Arm, MarkerFrame};
-use fastrod_io::ReconstructedFrame;
+use fastrod_core::MarkerFrame;
+use fastrod_solve::FrameResult;
 
 use crate::message::{DecodeError, Message};
 
@@ -80,10 +80,8 @@ pub struct Published<'a> {
     pub stamp: (i32, u32),
     /// When the frame's newest message was received.
     pub received: Instant,
-    /// The arm.
-    pub arm: &'a Arm,
     /// The reconstruction.
-    pub result: &'a ReconstructedFrame,
+    pub result: &'a FrameResult,
     /// The marker poses it was fitted to (base frame, after the filter).
     pub markers: &'a MarkerFrame,
     /// Stale frames dropped since the previous published frame.

@@ -7,16 +7,18 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
+use fastrod::ReconstructorExt;
 use fastrod_core::Pose;
+use fastrod_io::{MarkerMap, Registration};
 use fastrod_learn::Model;
 use fastrod_live::transport::{
     JsonLineSink, LineSource, Sink, Source, UdpJsonSink, UdpSource, parse_udp_address,
 };
 use fastrod_live::{
     AssemblyOptions, FilterGains, LiveEngine, LiveEvent, LiveLog, LiveOptions, LogHeader,
-    MarkerNames, RefinerReconstructor,
+    stream_names,
 };
-use fastrod_solve::{Basis, LmOptions, SolverKind};
+use fastrod_solve::{LmOptions, Reconstructor, ReconstructorOptions, SolverKind};
 
 use super::ros::RosArgs;
 
@@ -62,18 +64,28 @@ pub struct Args {
     /// The filter's position gain k_p.
     #[arg(long, default_value_t = FilterGains::default().position)]
     filter_position_gain: f64,
-    /// The stream's marker names in the model's order, comma-separated (default:
-    /// `marker1,marker2,…`, the names `fastrod replay` sends).
+    /// The marker map (markers.toml, docs/markers.md): the stream's marker names, the
+    /// mocap world → arm base registration (given, or a tracked base body) and each
+    /// marker's calibration. Without one: `--names`, `--base-pose`.
+    #[arg(long, conflicts_with_all = ["names", "base_pose"])]
+    map: Option<PathBuf>,
+    /// Without a map: the stream's marker names in the model's order, comma-separated
+    /// (default: `marker1,marker2,…`, the names `fastrod replay` sends).
     #[arg(long, value_delimiter = ',')]
     names: Option<Vec<String>>,
-    /// The pose of the arm's base frame in the mocap world, `x,y,z,qx,qy,qz,qw`
-    /// (metres, unit quaternion). Default: poses arrive in the base frame.
+    /// Without a map: the pose of the arm's base frame in the mocap world,
+    /// `x,y,z,qx,qy,qz,qw` (metres, unit quaternion). Default: poses arrive in the base
+    /// frame.
     #[arg(long, allow_hyphen_values = true)]
     base_pose: Option<String>,
-    /// Calibrate the base pose from the first N frames (every marker seen) of the arm
-    /// hanging at rest, before serving.
+    /// Calibrate from the first N frames (every marker seen) of the arm hanging straight
+    /// at rest before serving: the world → base registration (without a map, or when the
+    /// map's `[world]` is `rest`) and each marker's offset (`fastrod calibrate`'s method).
     #[arg(long, default_value_t = 0)]
     calibrate_rest: usize,
+    /// Write the marker map in use (calibrated, with --calibrate-rest) to this file.
+    #[arg(long)]
+    write_map: Option<PathBuf>,
     /// Per-marker messages without frame numbers (PoseStamped) belong to one frame when
     /// their stamps lie within this [ms]; keep it below half the mocap period.
     #[arg(long, default_value_t = 0.2)]
@@ -162,27 +174,47 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot load the model `{}`", model_path.display()))?;
     let arm = model.arm().clone();
     let m = arm.marker_count();
-    let names = match &args.names {
-        Some(n) => {
-            if n.len() != m {
-                bail!(
+    let map = match &args.map {
+        Some(path) => {
+            let map = MarkerMap::read(path)
+                .with_context(|| format!("cannot read the marker map `{}`", path.display()))?;
+            map.check_for(&arm, &path.display().to_string())?;
+            Some(map)
+        }
+        None if args.names.is_some() || args.base_pose.is_some() => {
+            let names = match &args.names {
+                Some(n) if n.len() != m => bail!(
                     "--names gives {} names but the arm `{}` has {m} markers; name every marker, base to tip",
                     n.len(),
                     arm.name()
-                );
-            }
-            MarkerNames::new(n.clone()).map_err(|e| anyhow::anyhow!("--names: {e}"))?
+                ),
+                Some(n) => {
+                    fastrod_live::MarkerNames::new(n.clone())
+                        .map_err(|e| anyhow::anyhow!("--names: {e}"))?;
+                    n.clone()
+                }
+                None => MarkerMap::default_names(m),
+            };
+            let base_from_world = match &args.base_pose {
+                Some(s) => parse_pose(s, "--base-pose")?.inverse(),
+                None => Pose::IDENTITY,
+            };
+            Some(MarkerMap::for_arm(&arm, &names, base_from_world))
         }
-        None => MarkerNames::default_for(m),
+        None => None,
+    };
+    let names = match &map {
+        Some(map) => stream_names(map),
+        None => stream_names(&MarkerMap::for_arm(
+            &arm,
+            &MarkerMap::default_names(m),
+            Pose::IDENTITY,
+        )),
     };
     let filter = (!args.no_filter).then_some(FilterGains {
         rotation: args.filter_rotation_gain,
         position: args.filter_position_gain,
     });
-    let base_from_world = match &args.base_pose {
-        Some(s) => parse_pose(s, "--base-pose")?.inverse(),
-        None => Pose::IDENTITY,
-    };
     let options = LiveOptions {
         assembly: AssemblyOptions {
             window: seconds(args.window_ms, "--window-ms")?.as_secs_f64(),
@@ -193,7 +225,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ..AssemblyOptions::default()
         },
         filter,
-        base_from_world,
+        map,
         calibrate_rest: args.calibrate_rest,
         idle_exit: args
             .idle_exit
@@ -203,12 +235,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..LiveOptions::default()
     };
     options.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let basis = Basis::new(&arm, model.basis().map()).context("the model's basis is unusable")?;
-    let refine = LmOptions {
+    if !matches!(
+        args.solver,
+        SolverKind::Nn | SolverKind::NnLm | SolverKind::Lm
+    ) {
+        bail!(
+            "--solver {}: live reconstruction runs nn+lm, nn or lm (lm-full and fb take milliseconds to seconds per frame)",
+            args.solver
+        );
+    }
+    let reconstructor_options = ReconstructorOptions::new(args.solver).with_refine(LmOptions {
         max_iterations: args.refine_iterations,
         ..LmOptions::refinement()
-    };
-    let mut reconstructor = RefinerReconstructor::new(&model, &basis, args.solver, refine)
+    });
+    let parameters = model.basis().parameters();
+    let reconstructor = Reconstructor::from_model(model, reconstructor_options)
         .context("cannot set up the reconstruction")?;
 
     // the input
@@ -260,7 +301,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let header = LogHeader {
                 arm: arm.to_json_string(),
                 solver: args.solver.name().to_string(),
-                parameters: basis.parameters(),
+                parameters,
                 marker_names: names.names().to_vec(),
                 settings: serde_json::json!({
                     "model": model_path.display().to_string(),
@@ -268,6 +309,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "output": output,
                     "filter": filter.map(|g| serde_json::json!({"rotation": g.rotation, "position": g.position})),
                     "refine_iterations": args.refine_iterations,
+                    "map": args.map.as_ref().map(|p| p.display().to_string()),
                     "base_pose": args.base_pose,
                     "calibrate_rest": args.calibrate_rest,
                 }),
@@ -295,23 +337,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             LiveEvent::Restart => {
                 eprintln!("live: the sender restarted; filter and warm start reset")
             }
-            LiveEvent::Calibrated(c) => {
-                let q = fastrod_live::quaternion::quaternion_from_rotation(
-                    &c.world_from_base.lab_from_material,
-                );
-                let p = c.world_from_base.position;
-                eprintln!(
-                    "live: calibrated from {} frames at rest: --base-pose {},{},{},{},{},{},{} (rest posture fits to {:.2} mm RMS)",
-                    c.frames,
-                    p[0],
-                    p[1],
-                    p[2],
-                    q[0],
-                    q[1],
-                    q[2],
-                    q[3],
-                    c.position_rms * 1e3
-                );
+            LiveEvent::Calibrated(map) => {
+                if let Some(c) = &map.calibration {
+                    eprintln!(
+                        "live: calibrated from {} frames at rest{}: offsets spread {:.2} mm, {:.3} rad RMS; largest offset {:.1} mm",
+                        c.frames,
+                        if c.fitted_world {
+                            " (the world → base registration too)"
+                        } else {
+                            ""
+                        },
+                        c.position_rms_m * 1e3,
+                        c.angle_rms_rad,
+                        c.largest_offset_m * 1e3
+                    );
+                }
+                if let Registration::Given { base_from_world } = &map.registration {
+                    let w = base_from_world.inverse();
+                    let q =
+                        fastrod_live::quaternion::quaternion_from_rotation(&w.lab_from_material);
+                    let p = w.position;
+                    eprintln!(
+                        "live: the arm's base in the mocap world: --base-pose {},{},{},{},{},{},{}",
+                        p[0], p[1], p[2], q[0], q[1], q[2], q[3]
+                    );
+                }
             }
             LiveEvent::Refused(err) => eprintln!("live: frame refused: {err}"),
             LiveEvent::PublishFailed { sink, error } => {
@@ -341,10 +391,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .unwrap_or_default()
         );
     }
-    let mut engine = LiveEngine::new(&mut reconstructor, sinks, log, options)?;
+    let mut engine = LiveEngine::new(reconstructor, sinks, log, options)?;
     let outcome = engine.run(source.as_mut(), &stop, &mut events);
+    let final_map = engine.map().clone();
     // always close the log, also after an error of the transport
     let (stats, written) = engine.finish()?;
+    if let Some(path) = &args.write_map {
+        final_map
+            .write(path)
+            .with_context(|| format!("cannot write the marker map `{}`", path.display()))?;
+        eprintln!("wrote the marker map in use to {}", path.display());
+    }
     drop(source);
     drop(ros_node);
     eprintln!("{}", stats.report());
