@@ -532,3 +532,104 @@ fn demo_live_on_a_small_arm() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(dir.path().join("again/live_postures.png").exists());
 }
+
+/// A marker map whose world → base registration is calibrated from the stream's first
+/// frames at rest: the arm's markers arrive under their rig names in a mocap world where
+/// the base sits somewhere else, and the log reproduces the offline reconstruction of the
+/// base-frame recording.
+#[test]
+fn marker_map_calibrated_from_the_first_frames_at_rest() {
+    use fastrod_core::{Arm, MarkerFrame};
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let arm = Arm::preset("br2").unwrap();
+    let noisy = MarkerRecording::read_npz(&f.recording).unwrap();
+    // 60 frames hanging at rest, then 200 frames of motion
+    let mut rec = noisy.clone();
+    rec.truth = None;
+    rec.frames = vec![MarkerFrame::exact(&arm, arm.rest_strain()); 60];
+    rec.frames.extend(noisy.frames[..200].iter().cloned());
+    rec.time = (0..260).map(|k| k as f64 * 0.005).collect();
+    let stream = dir.path().join("stream.npz");
+    rec.write_npz(&stream).unwrap();
+    let mut motion = rec.clone();
+    motion.frames.drain(..60);
+    motion.time.drain(..60);
+    let motion_path = dir.path().join("motion.npz");
+    motion.write_npz(&motion_path).unwrap();
+    let offline = dir.path().join("offline.npz");
+    let o = fastrod(&[
+        "reconstruct",
+        motion_path.to_str().unwrap(),
+        "--model",
+        f.model.to_str().unwrap(),
+        "--out",
+        offline.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let map = dir.path().join("markers.toml");
+    std::fs::write(
+        &map,
+        "arm = \"br2\"\n\n[world]\nsource = \"rest\"\n\n[[marker]]\nname = \"ring1\"\ns = 0.096\n\n[[marker]]\nname = \"ring2\"\ns = 0.192\n\n[[marker]]\nname = \"tip\"\ns = 0.288\n",
+    )
+    .unwrap();
+    let log = dir.path().join("live.npz");
+    let written = dir.path().join("calibrated.toml");
+    let live = Live::start(
+        &f.model,
+        &[
+            "--map",
+            map.to_str().unwrap(),
+            "--calibrate-rest",
+            "50",
+            "--write-map",
+            written.to_str().unwrap(),
+            "--no-filter",
+            "--log",
+            log.to_str().unwrap(),
+            "--idle-exit",
+            "1",
+        ],
+    );
+    let base = "0.5,-1.25,2.0,0.2,-0.3,0.4,0.843_274_042_711_568".replace('_', "");
+    replay(
+        &stream,
+        &live.url(),
+        &[
+            "--rate",
+            "200",
+            "--names",
+            "ring1,ring2,tip",
+            "--base-pose",
+            &base,
+        ],
+    );
+    let (status, text) = live.wait();
+    assert!(status.success(), "{text}");
+    assert!(
+        text.contains("calibrated from 50 frames at rest (the world → base registration too)"),
+        "{text}"
+    );
+    assert!(text.contains("--base-pose 0.5"), "{text}");
+    assert_eq!(stat(&text, "served,"), 210, "{text}");
+    let calibrated = fastrod_io::MarkerMap::read(&written).unwrap();
+    assert!(calibrated.is_registered());
+    // the last 200 served frames are the motion
+    let a = NpzIn::open(&log).unwrap();
+    let b = NpzIn::open(&offline).unwrap();
+    for name in ["position", "kappa", "coefficients"] {
+        let x = a.f64(name, "").unwrap();
+        let y = b.f64(name, "").unwrap();
+        let scale = y.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        let per = y.len() / 200;
+        let d = x
+            .iter()
+            .skip(10 * per)
+            .zip(y.iter())
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f64::max)
+            / scale;
+        assert!(d < 1e-9, "`{name}` differs by {d:e} of its scale");
+    }
+}

@@ -181,6 +181,8 @@ pub struct LiveEngine<'a> {
     stale_published: u64,
     started: Instant,
     last_message: Option<Instant>,
+    /// The input has ended.
+    closed: bool,
     finished: bool,
 }
 
@@ -235,6 +237,7 @@ impl<'a> LiveEngine<'a> {
             stale_published: 0,
             started: now,
             last_message: None,
+            closed: false,
             finished: false,
             reconstructor,
             sinks,
@@ -326,23 +329,24 @@ impl<'a> LiveEngine<'a> {
             }
         };
         let mut outcome = Step::Idle;
-        let mut closed = false;
-        match source.receive(wait, &mut self.message)? {
-            Receipt::Timeout => {}
-            Receipt::Closed => closed = true,
-            r => {
-                self.take(r, events);
-                outcome = Step::Received;
+        if !self.closed {
+            match source.receive(wait, &mut self.message)? {
+                Receipt::Timeout => {}
+                Receipt::Closed => self.closed = true,
+                r => {
+                    self.take(r, events);
+                    outcome = Step::Received;
+                }
             }
         }
         // no backlog: read what is already waiting before serving, so that frames the loop
         // cannot catch up with are dropped
-        if !closed && (self.assembler.has_ready() || outcome == Step::Received) {
+        if !self.closed && (self.assembler.has_ready() || outcome == Step::Received) {
             for _ in 0..4096 {
                 match source.receive(Duration::ZERO, &mut self.message)? {
                     Receipt::Timeout => break,
                     Receipt::Closed => {
-                        closed = true;
+                        self.closed = true;
                         break;
                     }
                     r => self.take(r, events),
@@ -350,8 +354,8 @@ impl<'a> LiveEngine<'a> {
             }
         }
         let now = Instant::now();
-        if closed {
-            // serve what is pending, then stop
+        if self.closed {
+            // the input has ended: serve what is pending, then stop
             self.assembler.poll(now + Duration::from_secs(3600));
         } else {
             self.assembler.poll(now);
@@ -376,7 +380,7 @@ impl<'a> LiveEngine<'a> {
                 self.finished = true;
             }
         }
-        if closed {
+        if self.closed && !self.assembler.has_ready() {
             self.finished = true;
         }
         if let (Some(limit), Some(last)) = (self.options.idle_exit, self.last_message)
