@@ -299,7 +299,7 @@ fn replay_faults_drop_jitter_and_occlusion() {
 fn stdin_lines_in_json_lines_out() {
     let _g = serial();
     let f = fixture();
-    let replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
+    let mut replay = Command::new(env!("CARGO_BIN_EXE_fastrod"))
         .args([
             "replay",
             f.recording.to_str().unwrap(),
@@ -325,9 +325,10 @@ fn stdin_lines_in_json_lines_out() {
             "--max-lag-ms",
             "10000",
         ])
-        .stdin(replay.stdout.unwrap())
+        .stdin(replay.stdout.take().unwrap())
         .output()
         .unwrap();
+    replay.wait().unwrap();
     assert!(live.status.success(), "{}", stderr(&live));
     let out = String::from_utf8(live.stdout.clone()).unwrap();
     let lines: Vec<&str> = out.lines().collect();

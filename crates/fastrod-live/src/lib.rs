@@ -46,17 +46,17 @@
 //! ```
 #![deny(missing_docs)]
 
-mod assembly;
-mod engine;
-mod filter;
+pub mod assembly;
+pub mod engine;
+pub mod filter;
 pub mod json;
-mod log;
-mod message;
+pub mod log;
+pub mod message;
 pub mod quaternion;
 pub mod replay;
 #[cfg(feature = "ros2")]
 pub mod ros2;
-mod stats;
+pub mod stats;
 pub mod transport;
 
 pub use assembly::{AssembledFrame, Assembler, AssemblyCounts, AssemblyOptions};

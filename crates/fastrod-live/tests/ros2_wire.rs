@@ -52,7 +52,7 @@ fn published_messages() -> fastrod_live::ros2::FrameMessages {
     assert!(!result.flagged());
     let p = Published {
         frame: Some(42),
-        time: 1_700_000_000.123_456_789,
+        time: 1_700_000_000.123_456_7,
         stamp: (1_700_000_000, 123_456_789),
         received: Instant::now(),
         result,

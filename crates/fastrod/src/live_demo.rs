@@ -295,7 +295,7 @@ impl Fig5<'_> {
         let mut vs_marker = Vec::new();
         let mut vs_truth = Vec::new();
         let mut per_cycle = vec![(0.0, 0usize); cycles];
-        for c in 0..cycles {
+        for (c, sum) in per_cycle.iter_mut().enumerate() {
             let mut pm = Vec::new();
             let mut pt = Vec::new();
             for (t, time) in self.log.time.iter().enumerate() {
@@ -305,8 +305,8 @@ impl Fig5<'_> {
                 }
                 let phase = time - c as f64 * BR2_INFERENCE_CYCLE;
                 let e = (self.tip(t) - self.tip_marker[t]).norm() / l;
-                per_cycle[c].0 += e;
-                per_cycle[c].1 += 1;
+                sum.0 += e;
+                sum.1 += 1;
                 pm.push((phase, 100.0 * e));
                 if let Some(g) = self.truth.get(self.frame_of[t]) {
                     let s = *self.arm.marker_arc_lengths().last().expect("markers");

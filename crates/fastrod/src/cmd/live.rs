@@ -402,8 +402,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write the marker map `{}`", path.display()))?;
         eprintln!("wrote the marker map in use to {}", path.display());
     }
+    // the subscriptions go before their node (locals drop in reverse order)
     drop(source);
-    drop(ros_node);
     eprintln!("{}", stats.report());
     if let Some(w) = written {
         eprintln!("wrote {} frames to {}", w.frames, w.log.display());

@@ -148,7 +148,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // let reliable DDS delivery finish (repeats of lost samples) before leaving
         std::thread::sleep(Duration::from_millis(500));
     }
-    drop(node);
     if !args.quiet {
         eprintln!(
             "replay: sent {} messages for {} frames to {} in {:.2} s ({} dropped, {} markers occluded by the faults, {} sent late)",
