@@ -40,7 +40,7 @@ mod recording;
 pub mod rigid;
 pub mod tolerance;
 
-pub use dataset::{StrainDataset, StrainFrame};
+pub use dataset::{StrainDataset, StrainFrame, write_rod};
 pub use error::IoError;
 pub use marker_map::{CalibrationInfo, MapMarker, MarkerMap, Registration};
 pub use mocap::{MocapRecording, write_import};

@@ -58,6 +58,7 @@ mod schedule;
 mod setup;
 mod simd;
 mod stepper;
+mod testbed;
 
 pub use actuators::{
     Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, InternalStress, Muscle, MuscleGeometry,
@@ -91,3 +92,6 @@ pub use setup::{
     ActuatorSpec, DragSpec, EndpointForceSpec, SETUP_PRESETS, SimulationSetup, SimulationSpec,
 };
 pub use stepper::Stepper;
+pub use testbed::{
+    BR2_INFERENCE_CYCLE, BR2_INFERENCE_POSTURES, br2_inference_protocol, br2_inference_schedule,
+};

@@ -53,6 +53,7 @@ mod compose;
 pub mod demo;
 pub mod demo_octopus;
 pub mod figures;
+pub mod live_demo;
 pub mod progress;
 pub mod reach;
 

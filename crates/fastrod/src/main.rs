@@ -47,6 +47,12 @@ enum Command {
     Import(cmd::import::Args),
     /// Calibrate a marker map from a rest recording of the straight arm.
     Calibrate(cmd::calibrate::Args),
+    /// Reconstruct a live marker stream (UDP or stdin JSON frames, or ROS 2 topics) in
+    /// real time: publish the posture and strains, log every served frame.
+    Live(Box<cmd::live::Args>),
+    /// Publish a marker recording as a motion-capture system would (UDP, stdout, ROS 2),
+    /// with faults on request.
+    Replay(Box<cmd::replay::Args>),
     /// Benchmarks: `fastrod bench reconstruct` compares the solvers on a recording.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -130,6 +136,8 @@ fn main() -> ExitCode {
         Command::Reconstruct(a) => cmd::reconstruct::run(a),
         Command::Import(a) => cmd::import::run(a),
         Command::Calibrate(a) => cmd::calibrate::run(a),
+        Command::Live(a) => cmd::live::run(*a),
+        Command::Replay(a) => cmd::replay::run(*a),
         Command::Bench(c) => cmd::bench::run(c),
         Command::View(a) => cmd::view::run(a),
     };
