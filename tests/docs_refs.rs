@@ -57,7 +57,11 @@ fn sources() -> Vec<PathBuf> {
             let p = e.unwrap().path();
             let name = p.file_name().unwrap().to_string_lossy().into_owned();
             if p.is_dir() {
-                if name != "target" && !name.starts_with('.') && name != "data" {
+                if name != "target"
+                    && name != "node_modules"
+                    && !name.starts_with('.')
+                    && name != "data"
+                {
                     walk(&p, out);
                 }
             } else if name.ends_with(".rs") || name.ends_with(".md") || name.ends_with(".toml") {

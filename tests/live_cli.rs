@@ -30,6 +30,12 @@ fn udp_round(rate: &str, frames: usize) {
             log.to_str().unwrap(),
             "--idle-exit",
             "1",
+            // the default 2 ms lag bound is the real-time policy; a test machine busy with
+            // other test binaries can deschedule the loop for longer than that, so this
+            // test of reproduction allows 25 ms (the sustained 1 kHz rate with the default
+            // bound is measured by the live bench)
+            "--max-lag-ms",
+            "25",
         ],
     );
     replay(&f.recording, &live.url(), &["--rate", rate]);

@@ -52,6 +52,8 @@ fn write_files(dir: &Path, frames: usize, prefix: &str) {
                     latency_s: 1e-5,
                     iterations: 1,
                     flagged: false,
+                    converged: true,
+                    rejected: Vec::new(),
                 }
             })
             .collect(),

@@ -288,7 +288,7 @@ fn import_time(npz: &NpzIn, t: usize) -> Result<Vec<f64>, IoError> {
 }
 
 /// Writes the rod's constants: `rest_lengths`, `bend_matrix`, `shear_matrix`, `radius`, `arm`
-/// (the members every dataset and reconstruction file carries, conventions §6).
+/// (the members every dataset and reconstruction file carries, docs/conventions.md §6).
 ///
 /// # Errors
 /// [`IoError::Io`].

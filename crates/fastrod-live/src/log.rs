@@ -28,10 +28,10 @@ use std::time::Duration;
 
 use fastrod_core::{Arm, Mat3, Pose, Vec3};
 use fastrod_io::npz::NpzOut;
-use fastrod_solve::FrameResult;
+use fastrod_solve::{FrameResult, MarkerStatus};
 use serde::{Deserialize, Serialize};
 
-const MAGIC: &[u8; 8] = b"FRLIVEJ1";
+const MAGIC: &[u8; 8] = b"FRLIVEJ2";
 
 /// Why the log could not be written or recovered.
 #[derive(Debug, thiserror::Error)]
@@ -127,12 +127,15 @@ struct Layout {
 }
 
 impl Layout {
-    const SCALARS: usize = 11; // frame, time, receipt, latency, solve, dropped, iterations, flagged, J, error, loss
+    const SCALARS: usize = 12; // frame, time, receipt, latency, solve, dropped, iterations, flagged, J, error, loss, converged
     fn valid(&self) -> usize {
         Self::SCALARS
     }
-    fn raw(&self) -> usize {
+    fn rejected(&self) -> usize {
         self.valid() + self.m
+    }
+    fn raw(&self) -> usize {
+        self.rejected() + self.m
     }
     fn filtered(&self) -> usize {
         self.raw() + 12 * self.m
@@ -283,8 +286,13 @@ impl LiveLog {
         f(b, r.result.objective());
         f(b, r.result.error());
         f(b, r.result.normalized_loss());
+        b.extend_from_slice(&u64::from(r.result.converged).to_le_bytes());
         for m in 0..l.m {
             b.extend_from_slice(&u64::from(r.raw[m].is_some()).to_le_bytes());
+        }
+        for m in 0..l.m {
+            let rejected = r.result.markers.get(m) == Some(&MarkerStatus::Rejected);
+            b.extend_from_slice(&u64::from(rejected).to_le_bytes());
         }
         for poses in [r.raw, r.filtered] {
             for p in poses.iter().take(l.m) {
@@ -487,7 +495,7 @@ fn floats(words: Vec<u64>) -> Vec<f64> {
     words.into_iter().map(f64::from_bits).collect()
 }
 
-/// `(T, k, 3)` per-frame vectors → `(T, 3, k)` (component-major, conventions §6).
+/// `(T, k, 3)` per-frame vectors → `(T, 3, k)` (component-major, docs/conventions.md §6).
 fn component_major(v: &[f64], t: usize, k: usize) -> Vec<f64> {
     let mut out = vec![0.0; v.len()];
     for f in 0..t {
@@ -501,7 +509,7 @@ fn component_major(v: &[f64], t: usize, k: usize) -> Vec<f64> {
 }
 
 /// Row-major `R` per (frame, item) → the row form `director[f, i, a, item] = R[a][i]`
-/// (`(T, 3, 3, k)`, conventions §6) when `item_last`, else `(T, k, 3, 3)` with
+/// (`(T, 3, 3, k)`, docs/conventions.md §6) when `item_last`, else `(T, k, 3, 3)` with
 /// `[f, item, i, a] = R[a][i]` (the recording's marker layout).
 fn row_form(v: &[f64], t: usize, k: usize, item_last: bool) -> Vec<f64> {
     let mut out = vec![0.0; v.len()];
@@ -583,6 +591,16 @@ pub fn finalize(
             col(7, 1)?.into_iter().map(|w| w != 0).collect(),
         )?;
         out.f64("normalized_loss", &[t], floats(col(10, 1)?))?;
+        out.bool(
+            "converged",
+            &[t],
+            col(11, 1)?.into_iter().map(|w| w != 0).collect(),
+        )?;
+        out.bool(
+            "rejected",
+            &[t, m],
+            col(l.rejected(), m)?.into_iter().map(|w| w != 0).collect(),
+        )?;
         out.string("solver", &j.header.solver)?;
         fastrod_io::write_rod(&mut out, &j.arm)?;
         // the live extras

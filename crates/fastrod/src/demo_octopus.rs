@@ -439,6 +439,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
                     marker_s: recording.marker_s.clone(),
                     frames: recording.frames[range.clone()].to_vec(),
                     truth: Some(truth[range.clone()].to_vec()),
+                    input: Default::default(),
                 };
                 worst = Some((
                     e_t,

@@ -438,7 +438,7 @@ impl Fig5<'_> {
     }
 }
 
-/// The point at arc length `s` on the node polygon (conventions §3).
+/// The point at arc length `s` on the node polygon (docs/conventions.md §3).
 fn point_at(arm: &Arm, nodes: &[Vec3], s: f64) -> Vec3 {
     let sn = arm.node_arc_lengths();
     let j = sn.partition_point(|x| *x < s).clamp(1, sn.len() - 1);

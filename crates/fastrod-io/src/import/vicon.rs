@@ -21,7 +21,7 @@
 //! the components and their units (`mm` or `m`, `deg` or `rad`), then one row per frame
 //! until a blank line. A segment's `RX RY RZ` are Nexus's helical angles (a rotation
 //! vector) by default, or Euler angles `R = Rz·Ry·Rx` with
-//! [`ViconAngles::EulerXyz`](super::ViconAngles::EulerXyz). Other sections (`Joints`,
+//! [`ViconAngles::EulerXyz`]. Other sections (`Joints`,
 //! `Model Outputs`, `Devices`) are skipped. Frames are matched across sections by frame
 //! number; time is `(frame − first frame) / rate`. Blank fields are occluded.
 

@@ -69,6 +69,8 @@ pub fn trajectory(
                 latency_s: 1e-5,
                 iterations: 0,
                 flagged: false,
+                converged: true,
+                rejected: Vec::new(),
             }
         })
         .collect();
