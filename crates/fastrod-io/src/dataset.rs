@@ -1,4 +1,4 @@
-//! The strain dataset (conventions §6): the output of `simulate`, the input of `reduce`.
+//! The strain dataset (docs/conventions.md §6): the output of `simulate`, the input of `reduce`.
 
 use std::path::Path;
 
@@ -17,7 +17,7 @@ pub struct StrainFrame {
     pub time: f64,
     /// Which simulation run the frame came from.
     pub run: i64,
-    /// Strains of the posture (conventions §2 inverted).
+    /// Strains of the posture (docs/conventions.md §2 inverted).
     pub strain: Strain,
     /// Node positions and element frames.
     pub posture: Posture,
@@ -104,6 +104,20 @@ impl StrainDataset {
     /// # Errors
     /// [`IoError::Io`] when the file cannot be written.
     pub fn write_npz_with(&self, path: &Path, compress: bool) -> Result<(), IoError> {
+        self.write_npz_extra(path, compress, |_| Ok(()))
+    }
+
+    /// Writes the dataset and then the arrays `extra` adds (e.g. per-run metadata of a
+    /// simulated protocol), deflate-compressed when `compress`.
+    ///
+    /// # Errors
+    /// [`IoError::Io`] when the file cannot be written, or what `extra` returns.
+    pub fn write_npz_extra(
+        &self,
+        path: &Path,
+        compress: bool,
+        extra: impl FnOnce(&mut NpzOut) -> Result<(), IoError>,
+    ) -> Result<(), IoError> {
         let arm = &self.arm;
         let n = arm.elements();
         let t = self.frames.len();
@@ -131,6 +145,7 @@ impl StrainDataset {
         }
         out.f64("nu", &[t, 3, n], buf)?;
         write_rod(&mut out, arm)?;
+        extra(&mut out)?;
         out.finish()
     }
 
@@ -272,8 +287,12 @@ fn import_time(npz: &NpzIn, t: usize) -> Result<Vec<f64>, IoError> {
     Ok(time.iter().copied().collect())
 }
 
-/// Writes the rod's constants: `rest_lengths`, `bend_matrix`, `shear_matrix`, `radius`, `arm`.
-pub(crate) fn write_rod(out: &mut NpzOut, arm: &Arm) -> Result<(), IoError> {
+/// Writes the rod's constants: `rest_lengths`, `bend_matrix`, `shear_matrix`, `radius`, `arm`
+/// (the members every dataset and reconstruction file carries, docs/conventions.md §6).
+///
+/// # Errors
+/// [`IoError::Io`].
+pub fn write_rod(out: &mut NpzOut, arm: &Arm) -> Result<(), IoError> {
     let n = arm.elements();
     out.f64("rest_lengths", &[n], arm.rest_lengths().to_vec())?;
     let diag = |v: &[fastrod_core::Vec3]| {

@@ -1,5 +1,5 @@
 //! fastrod's files: strain datasets, marker recordings and reconstructions as NumPy `.npz`
-//! archives that a Python user opens with `numpy.load` (schemas in conventions §6).
+//! archives that a Python user opens with `numpy.load` (schemas in docs/conventions.md §6).
 //!
 //! # Brief overview
 //!
@@ -28,8 +28,11 @@
 pub mod atomic;
 mod dataset;
 mod error;
+pub mod import;
+pub mod kind;
 pub mod layout;
 mod marker_map;
+mod mocap;
 pub mod npz;
 pub mod plot;
 mod reconstruction;
@@ -37,8 +40,9 @@ mod recording;
 pub mod rigid;
 pub mod tolerance;
 
-pub use dataset::{StrainDataset, StrainFrame};
+pub use dataset::{StrainDataset, StrainFrame, write_rod};
 pub use error::IoError;
 pub use marker_map::{CalibrationInfo, MapMarker, MarkerMap, Registration};
+pub use mocap::{MocapRecording, write_import};
 pub use reconstruction::{ReconstructedFrame, Reconstruction};
 pub use recording::{GroundTruth, MarkerRecording};

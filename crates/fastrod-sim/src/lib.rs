@@ -9,7 +9,13 @@
 //! [`Forcing`]s ([`Gravity`], [`EndpointForces`], [`UniformTorques`]), [`Damping`]s and
 //! [`Actuator`]s, which add internal stresses (the BR2 arm's [`FreeChamber`]s). A
 //! [`Stepper`] advances the rod by PyElastica 1.0's position-Verlet step, operation by
-//! operation (`models.md` §3), so that its results agree with PyElastica's to round-off.
+//! operation (docs/models.md §3), so that its results agree with PyElastica's to round-off.
+//!
+//! The octopus arm of COOMM adds [`MuscleGroup`]s (11 muscles in 7 groups, internal
+//! stresses like the chambers', [`octopus_muscle_groups`]) and [`WaterDrag`]; its
+//! [`EnergyShapingController`] computes the static activations for a target, and
+//! [`simulate_reach`] / [`simulate_reaches`] run COOMM's reaching protocol (`reach27`,
+//! `reach64`, or any [`ReachSpec`]).
 //!
 //! On top of that: a [`Schedule`] gives the actuator inputs as functions of time, a
 //! [`Protocol`] is a list of runs (the built-in `br2` protocol reproduces the published BR2
@@ -35,6 +41,7 @@
 
 pub mod actuators;
 mod boundary;
+pub mod controller;
 mod damping;
 mod error;
 mod fast;
@@ -43,6 +50,7 @@ pub mod internal_forces;
 mod model;
 pub mod operators;
 mod protocol;
+mod reach;
 mod rod;
 pub mod rotations;
 mod run;
@@ -50,17 +58,29 @@ mod schedule;
 mod setup;
 mod simd;
 mod stepper;
+mod testbed;
 
 pub use actuators::{
-    Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, InternalStress, UniformInternalCouple,
-    br2_chambers,
+    Actuator, BR2_MAX_PRESSURE_PSI, FreeChamber, InternalStress, Muscle, MuscleGeometry,
+    MuscleGroup, MuscleKind, OCTOPUS_MUSCLE_GROUPS, UniformInternalCouple, br2_chambers,
+    force_length_weight, octopus_muscle_groups,
 };
 pub use boundary::OneEndFixed;
+pub use controller::{
+    ControllerOptions, ControllerResult, CoommQuirks, EnergyShapingController, StaticRod,
+    TargetPose,
+};
 pub use damping::{Damping, PerElement};
 pub use error::{SetupError, SimError};
-pub use forcing::{EndpointForces, ExternalLoads, Forcing, Gravity, UniformTorques};
+pub use forcing::{
+    EndpointForces, ExternalLoads, Forcing, Gravity, SEA_WATER_DENSITY, UniformTorques, WaterDrag,
+};
 pub use model::Model;
 pub use protocol::{PROTOCOLS, Protocol, RunSpec};
+pub use reach::{
+    REACH_PROTOCOLS, REACH27_INDICES, ReachOptions, ReachOutcome, ReachResult, ReachSpec,
+    grid_target, out_of_reach, simulate_reach, simulate_reaches, target_pose,
+};
 pub use rod::{Rod, RodFields};
 pub use rotations::Fidelity;
 pub use run::{
@@ -68,5 +88,10 @@ pub use run::{
     simulate_protocol, simulate_run,
 };
 pub use schedule::{Schedule, Signal};
-pub use setup::{ActuatorSpec, EndpointForceSpec, SETUP_PRESETS, SimulationSetup, SimulationSpec};
+pub use setup::{
+    ActuatorSpec, DragSpec, EndpointForceSpec, SETUP_PRESETS, SimulationSetup, SimulationSpec,
+};
 pub use stepper::Stepper;
+pub use testbed::{
+    BR2_INFERENCE_CYCLE, BR2_INFERENCE_POSTURES, br2_inference_protocol, br2_inference_schedule,
+};

@@ -103,7 +103,7 @@ impl RunOptions {
     }
 }
 
-/// One recorded frame: the pose and its exact strains (conventions §2 inverted, not the
+/// One recorded frame: the pose and its exact strains (docs/conventions.md §2 inverted, not the
 /// half-step-old strains of the last force evaluation).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
@@ -220,7 +220,7 @@ pub enum ProgressEvent {
 /// A progress callback (called from worker threads).
 pub type Progress<'a> = &'a (dyn Fn(ProgressEvent) + Sync);
 
-fn unstable_check(rod: &crate::rod::Rod, options: &RunOptions) -> Option<String> {
+pub(crate) fn unstable_check(rod: &crate::rod::Rod, options: &RunOptions) -> Option<String> {
     if !rod.pose_is_finite() {
         return Some("the pose holds NaN or infinity".into());
     }

@@ -617,6 +617,9 @@ pub(crate) struct MapEngine {
     filled: MarkerFrame,
     previous: Vec<Pose>,
     has_previous: bool,
+    /// The memory saved by [`save_memory`](Self::save_memory).
+    saved: Vec<Pose>,
+    saved_has_previous: bool,
     rest: Vec<Pose>,
     network: Vec<f64>,
 }
@@ -661,6 +664,8 @@ impl MapEngine {
             filled: MarkerFrame::empty(arm.marker_count()),
             previous: rest.clone(),
             has_previous: false,
+            saved: rest.clone(),
+            saved_has_previous: false,
             rest,
             network: vec![0.0; p],
         })
@@ -670,6 +675,26 @@ impl MapEngine {
         self.has_previous = false;
         if let Some(f) = &mut self.filter {
             f.reset();
+        }
+    }
+
+    /// Saves the memory of the frames before (the previous answer, and the filter's
+    /// state and clock), allocation-free, so that a frame solved twice (the outlier test's
+    /// second solve) starts from the frame before it and updates the filter once.
+    pub(crate) fn save_memory(&mut self) {
+        self.saved.copy_from_slice(&self.previous);
+        self.saved_has_previous = self.has_previous;
+        if let Some(f) = &mut self.filter {
+            f.save();
+        }
+    }
+
+    /// Restores the memory of [`save_memory`](Self::save_memory).
+    pub(crate) fn restore_memory(&mut self) {
+        self.previous.copy_from_slice(&self.saved);
+        self.has_previous = self.saved_has_previous;
+        if let Some(f) = &mut self.filter {
+            f.restore();
         }
     }
 

@@ -65,7 +65,7 @@ impl ReconstructOptions {
 /// A reconstructed recording with its summary.
 #[derive(Clone, Debug)]
 pub struct ReconstructionOutput {
-    /// The frames (conventions §6 schema with [`Reconstruction::write_npz`]).
+    /// The frames (docs/conventions.md §6 schema with [`Reconstruction::write_npz`]).
     pub reconstruction: Reconstruction,
     /// Statistics (and errors against ground truth when the recording has it).
     pub summary: Summary,
@@ -90,20 +90,9 @@ pub fn check_recording(arm: &Arm, recording: &MarkerRecording) -> Result<(), Sol
         arm: arm.name().to_string(),
         difference,
     };
-    let ours = arm.marker_arc_lengths();
-    if recording.marker_s.len() != ours.len() {
-        return Err(mismatch(format!(
-            "it has {} markers, the arm {}",
-            recording.marker_s.len(),
-            ours.len()
-        )));
-    }
-    if let Some(m) = (0..ours.len()).find(|&m| (recording.marker_s[m] - ours[m]).abs() > 1e-9) {
-        return Err(mismatch(format!(
-            "marker {m} sits at s = {} m in the recording but at {} m on the arm",
-            recording.marker_s[m], ours[m]
-        )));
-    }
+    // the one tolerance of fastrod-io (arc lengths to the precision the file was in)
+    fastrod_io::tolerance::check_marker_layout(arm, &recording.marker_s, recording.input.precision)
+        .map_err(mismatch)?;
     if let Some(a) = &recording.arm
         && let Some(d) = arm.difference(a)
     {
@@ -155,6 +144,21 @@ pub fn reconstruct(
     recording: &MarkerRecording,
     options: &ReconstructOptions,
 ) -> Result<ReconstructionOutput, SolveError> {
+    reconstruct_with_progress(inputs, recording, options, &|_| {})
+}
+
+/// [`reconstruct`], calling `progress(k)` as each `k` more frames are done (from the
+/// worker threads when frames run in parallel), e.g. for a progress bar of the slow FB
+/// baseline.
+///
+/// # Errors
+/// As [`reconstruct`].
+pub fn reconstruct_with_progress(
+    inputs: &Inputs,
+    recording: &MarkerRecording,
+    options: &ReconstructOptions,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ReconstructionOutput, SolveError> {
     options.validate()?;
     check_recording(&inputs.arm, recording)?;
     if options.frame.temporal == Temporal::Smoother {
@@ -166,7 +170,7 @@ pub fn reconstruct(
         return crate::temporal::smooth_recording(&reconstructor, recording);
     }
     let reconstructor = Reconstructor::new(inputs.clone(), options.frame.clone())?;
-    reconstructor.reconstruct_recording(recording, &options.recording)
+    reconstructor.reconstruct_recording_with_progress(recording, &options.recording, progress)
 }
 
 impl Reconstructor {
@@ -192,6 +196,20 @@ impl Reconstructor {
         recording: &MarkerRecording,
         options: &RecordingOptions,
     ) -> Result<ReconstructionOutput, SolveError> {
+        self.reconstruct_recording_with_progress(recording, options, &|_| {})
+    }
+
+    /// [`reconstruct_recording`](Self::reconstruct_recording), calling `progress(k)` as
+    /// each `k` more frames are done.
+    ///
+    /// # Errors
+    /// As [`reconstruct_recording`](Self::reconstruct_recording).
+    pub fn reconstruct_recording_with_progress(
+        &self,
+        recording: &MarkerRecording,
+        options: &RecordingOptions,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<ReconstructionOutput, SolveError> {
         let arm = self.arm();
         check_recording(arm, recording)?;
         let t = recording.len();
@@ -215,6 +233,7 @@ impl Reconstructor {
                 .reconstruct_at(frame, recording.time[i])
                 .map_err(|e| at_frame(e, i))?;
             write_frame(result, out, cov);
+            progress(1);
             Ok::<(), SolveError>(())
         };
         let inputs = &recording.frames;
@@ -257,6 +276,12 @@ impl Reconstructor {
                     |r, (i, ((out, cov), frame))| solve(r, i, frame, out, cov),
                 )?;
         }
+        if self.solver() == SolverKind::NnLm {
+            // the refinement takes its few steps by design: reaching them is no cap to report
+            for f in &mut frames {
+                f.converged = !f.flagged;
+            }
+        }
         let reconstruction = Reconstruction {
             arm: arm.clone(),
             time: recording.time.clone(),
@@ -298,6 +323,8 @@ pub(crate) fn blank_frame(n: usize, p: usize) -> ReconstructedFrame {
         normalized_loss: f64::NAN,
         latency_s: 0.0,
         iterations: 0,
+        converged: false,
+        rejected: Vec::new(),
         flagged: false,
     }
 }
@@ -318,6 +345,14 @@ pub(crate) fn write_frame(
     out.normalized_loss = result.terms.normalized_loss();
     out.latency_s = result.latency.as_secs_f64();
     out.iterations = result.iterations;
+    out.converged = result.converged && !result.flagged();
+    out.rejected.clear();
+    out.rejected.extend(
+        result
+            .markers
+            .iter()
+            .map(|s| *s == crate::MarkerStatus::Rejected),
+    );
     out.flagged = result.flagged();
     let source = result.covariance().or(result.strain_variance());
     if let Some(v) = source

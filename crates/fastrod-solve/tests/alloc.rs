@@ -238,6 +238,23 @@ fn per_frame_solves_do_not_allocate() {
             assert!(r.result().covariance().is_some() && r.result().information().is_some());
         }
     }
+    // a wild marker: the outlier test rejects it and solves the frame again (saved and
+    // restored warm state, the filter's too), still without allocating
+    let mut wild = rec.frames[3].clone();
+    wild.position[5] += fastrod_core::Vec3::new(1.0, 0.0, 0.0);
+    for r in &mut reconstructors {
+        let solver = r.solver();
+        assert_eq!(
+            count(|| {
+                r.reconstruct(&wild).unwrap();
+            }),
+            0,
+            "{solver} with a wild marker"
+        );
+        if matches!(solver, SolverKind::NnLm | SolverKind::NnMap) {
+            assert_eq!(r.result().rejected(), 1, "{solver}");
+        }
+    }
     let full = &reconstructors[4];
     assert_eq!(full.solver(), SolverKind::LmFull);
     assert!(full.result().strain_variance().is_some());

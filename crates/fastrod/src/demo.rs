@@ -62,6 +62,12 @@ pub enum DemoError {
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] fastrod_io::plot::PlotError),
+    /// The 3-D view could not be written.
+    #[error(transparent)]
+    View(#[from] fastrod_view::ViewError),
+    /// The live demo's loop failed.
+    #[error("live: {0}")]
+    Live(String),
     /// The report could not be written.
     #[error("cannot write `{path}`: {source}")]
     Report {
@@ -110,6 +116,9 @@ pub struct DemoOptions {
     pub bench: bool,
     /// Show progress bars. (default: `true`)
     pub progress: bool,
+    /// Then the live path as the publication's Testbed II (`--live`): the BR2 inference
+    /// motion replayed into the live loop, the Fig. 5 figures. (default: `None`)
+    pub live: Option<crate::live_demo::LiveDemoOptions>,
 }
 
 impl Default for DemoOptions {
@@ -129,9 +138,33 @@ impl Default for DemoOptions {
             seed: 0,
             bench: true,
             progress: true,
+            live: None,
         }
     }
 }
+
+/// What the terms of `report.txt` mean (appended to it).
+pub const GLOSSARY: &str = "
+terms:
+  L            the arm's rest length (BR2: 0.288 m); errors are also given in % of L
+  J            the reconstruction objective J = U + η/2·Φ (docs/conventions.md §4)
+  U            the elastic energy of the strains' departure from the rest strains, ½∫(ε−ε°)ᵀK(ε−ε°)ds
+  Φ            the marker mismatch Σ_m |x(s_m)−x_m|²/L² + ‖R(s_m)−R_m‖²_F/8 over the seen markers
+  η            the weight of the mismatch (1e4 by default)
+  N_m          the number of markers seen in a frame
+  J/(η·N_m)    the normalised loss: comparable across arms and marker counts
+  e = Φ/N_m    the marker error per frame
+  noise floor  the mean normalised loss of the validation samples at their true coefficients
+               (against their noisy markers): what a perfect network would score; ratio = loss / floor
+  centreline error  mean distance of the reconstructed nodes from the true ones, per frame
+  tip          distance of the reconstructed tip from the true tip
+  κ RMS        root-mean-square error of the curvatures κ₁ κ₂ κ₃ over the grid [1/m]
+  nn           the network alone; nn+lm the network refined by 1–3 Levenberg–Marquardt steps;
+  lm           Levenberg–Marquardt in the basis; lm-full on the full strain field;
+  fb           the forward–backward gradient baseline of the prior work (Kim et al., ICRA 2022)
+  per frame    wall time of one frame on one core (median over the frames)
+  iterations   solver steps per frame (0 for nn)
+";
 
 /// What the demo measured (also written to `report.txt`).
 #[derive(Clone, Debug)]
@@ -157,6 +190,8 @@ pub struct DemoReport {
     pub bench: Option<BenchReport>,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// The live demo, when it ran.
+    pub live: Option<crate::live_demo::LiveDemoReport>,
 }
 
 /// The held-out schedule: smooth, overlapping bending and counter-clockwise twisting with a
@@ -466,6 +501,33 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     )?);
     files.extend(figures::tip_trajectory(&out.join("tip"), &rec, &truth)?);
     files.extend(figures::error_over_time(&out.join("error"), &rec, &truth)?);
+    let view = fastrod_view::write_reconstruction_view(
+        &out.join("view.html"),
+        "BR2 demo: held-out trajectory, nn+lm reconstruction",
+        ("heldout_recording.npz", &recording),
+        ("reconstruction.npz", &rec),
+    )?;
+    say(
+        &mut text,
+        format!(
+            "view       {} ({:.2} MB; open it in a browser)",
+            view.path.display(),
+            view.bytes as f64 / 1e6
+        ),
+    );
+    files.push(view.path);
+    // 7. the live path (Testbed II), on request
+    let live = match &opts.live {
+        Some(lo) => {
+            let r = crate::live_demo::run(out, &setup, &model, &opts.noise, opts.seed, lo)?;
+            for line in &r.lines {
+                say(&mut text, line.clone());
+            }
+            files.extend(r.files.iter().cloned());
+            Some(r)
+        }
+        None => None,
+    };
     say(
         &mut text,
         format!("total      {:.1} s", started.elapsed().as_secs_f64()),
@@ -473,6 +535,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
 
     let path = out.join("report.txt");
     let mut body = text.clone();
+    body.push_str(GLOSSARY);
     let _ = writeln!(body, "\nfiles:");
     for f in &files {
         let _ = writeln!(body, "  {}", f.display());
@@ -494,6 +557,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         median_latency: main.summary.latency.median,
         bench,
         files,
+        live,
     })
 }
 

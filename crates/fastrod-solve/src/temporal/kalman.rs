@@ -43,6 +43,11 @@ pub struct KalmanFilter {
     fresh: bool,
     /// `Δt` of the last prediction (0 for the first frame).
     last_interval: f64,
+    // the state saved by `save`
+    saved_state: Vec<f64>,
+    saved_covariance: Vec<f64>,
+    saved_fresh: bool,
+    saved_last_interval: f64,
     // scratch
     cc: Vec<f64>,
     gain: Vec<f64>,
@@ -139,6 +144,10 @@ impl KalmanFilter {
             q_a,
             state: initial_state.clone(),
             covariance: initial_covariance.clone(),
+            saved_state: initial_state.clone(),
+            saved_covariance: initial_covariance.clone(),
+            saved_fresh: true,
+            saved_last_interval: 0.0,
             predicted_state: initial_state.clone(),
             predicted_covariance: initial_covariance.clone(),
             initial_state,
@@ -170,6 +179,24 @@ impl KalmanFilter {
     #[must_use]
     pub fn motion(&self) -> MotionModel {
         self.motion
+    }
+
+    /// Saves the state after the last update (allocation-free), for
+    /// [`restore`](Self::restore).
+    pub(crate) fn save(&mut self) {
+        self.saved_state.copy_from_slice(&self.state);
+        self.saved_covariance.copy_from_slice(&self.covariance);
+        self.saved_fresh = self.fresh;
+        self.saved_last_interval = self.last_interval;
+    }
+
+    /// Back to the state of [`save`](Self::save): a frame solved again (the outlier
+    /// test's second solve) predicts and updates from there, once.
+    pub(crate) fn restore(&mut self) {
+        self.state.copy_from_slice(&self.saved_state);
+        self.covariance.copy_from_slice(&self.saved_covariance);
+        self.fresh = self.saved_fresh;
+        self.last_interval = self.saved_last_interval;
     }
 
     /// Back to the prior: the next [`predict`](Self::predict) keeps it.

@@ -69,6 +69,7 @@ pub(crate) struct FrameFilter {
     kalman: KalmanFilter,
     frame_interval: f64,
     last_time: Option<f64>,
+    saved_last_time: Option<f64>,
     prior_covariance: Vec<f64>,
     prior_precision: Vec<f64>,
     factor: Vec<f64>,
@@ -93,6 +94,7 @@ impl FrameFilter {
             kalman,
             frame_interval: options.frame_interval.unwrap_or(process.frame_interval()),
             last_time: None,
+            saved_last_time: None,
             prior_covariance: vec![0.0; p * p],
             prior_precision: vec![0.0; p * p],
             factor: vec![0.0; p * p],
@@ -104,6 +106,18 @@ impl FrameFilter {
     pub(crate) fn reset(&mut self) {
         self.kalman.reset();
         self.last_time = None;
+    }
+
+    /// Saves the state after the last update and the clock (allocation-free).
+    pub(crate) fn save(&mut self) {
+        self.kalman.save();
+        self.saved_last_time = self.last_time;
+    }
+
+    /// Restores them from [`save`](Self::save): the next frame predicts from there again.
+    pub(crate) fn restore(&mut self) {
+        self.kalman.restore();
+        self.last_time = self.saved_last_time;
     }
 
     pub(crate) fn kalman(&self) -> &KalmanFilter {

@@ -103,6 +103,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Reconstruct(args) => args,
         BenchCommand::Accuracy(args) => return accuracy(args),
     };
+    super::expect_kind(&args.recording, fastrod_io::kind::FileKind::MarkerRecording)?;
     let recording = MarkerRecording::read_npz(&args.recording)
         .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
     let loaded = load(&args.inputs, &recording)?;

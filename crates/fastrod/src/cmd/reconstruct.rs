@@ -6,12 +6,14 @@ use std::sync::Arc;
 
 use anyhow::{Context, bail};
 use fastrod_core::{Arm, MarkerNoise};
-use fastrod_io::MarkerRecording;
 use fastrod_io::npz::NpzOut;
+use fastrod_io::tolerance::Precision;
+use fastrod_io::{MarkerMap, MarkerRecording, MocapRecording};
 use fastrod_learn::{Model, StrainBasis};
 use fastrod_solve::{
-    Basis, FbOptions, FilterOptions, FullLm, Inputs, LmOptions, MotionModel, ReconstructOptions,
-    ReconstructorOptions, RecordingOptions, SolverKind, Temporal, reconstruct,
+    Basis, FbOptions, FilterOptions, FullLm, Inputs, LmOptions, MotionModel, OutlierTest,
+    ReconstructOptions, ReconstructorOptions, RecordingOptions, SolverKind, Temporal,
+    reconstruct_with_progress,
 };
 
 /// Where the solvers' model, basis and arm come from (`nn` and `nn+lm` need a model,
@@ -70,12 +72,12 @@ pub struct SolverArgs {
     /// FB: make the base strain a variable too (the prior work holds it fixed).
     #[arg(long)]
     pub fb_free_base: bool,
-    /// `nn+map` and the filter: the stated marker position noise σ_p as a fraction of L
-    /// (default: the model's training noise).
+    /// `nn+map`, the filter and the outlier test: the stated marker position noise σ_p as
+    /// a fraction of L (default: the model's training noise).
     #[arg(long)]
     pub noise_position: Option<f64>,
-    /// `nn+map` and the filter: the stated marker orientation noise σ_a in rad (default:
-    /// the model's training noise).
+    /// `nn+map`, the filter and the outlier test: the stated marker orientation noise σ_a
+    /// in rad (default: the model's training noise).
     #[arg(long)]
     pub noise_angle: Option<f64>,
     /// The filter's motion model: random-walk or constant-velocity (default: random-walk
@@ -86,9 +88,46 @@ pub struct SolverArgs {
     /// follows faster motion, below 1 it smooths more.
     #[arg(long, default_value_t = 1.0)]
     pub process_scale: f64,
+    /// The outlier test: a marker whose residual after the fit lies beyond this many noise
+    /// levels is rejected and the frame solved again without it (docs/conventions.md §4).
+    #[arg(long, default_value_t = OutlierTest::default().threshold)]
+    pub outlier_threshold: f64,
+    /// Turn the outlier test off.
+    #[arg(long)]
+    pub no_outlier_test: bool,
+    /// The outlier test's marker noise, position σ_p as a fraction of L per coordinate
+    /// (default: --noise-position, else the model's training noise, else 0.02).
+    #[arg(long)]
+    pub outlier_noise_position: Option<f64>,
+    /// The outlier test's marker noise, angle σ_a in rad per rotation-vector component
+    /// (default: --noise-angle, else the model's training noise, else 0.02).
+    #[arg(long)]
+    pub outlier_noise_angle: Option<f64>,
 }
 
 impl SolverArgs {
+    /// The outlier test (`None` when turned off). Its noise level, unless
+    /// `--outlier-noise-*` gives one: the stated noise `stated` (`--noise-position` /
+    /// `--noise-angle`, the MAP refinement's), else the training noise of `model`, else
+    /// the reference 0.02.
+    pub fn outliers(
+        &self,
+        model: Option<&Model>,
+        stated: Option<MarkerNoise>,
+    ) -> Option<OutlierTest> {
+        if self.no_outlier_test {
+            return None;
+        }
+        let base = stated
+            .or(model.map(Model::noise))
+            .unwrap_or(OutlierTest::default().noise);
+        let noise = MarkerNoise {
+            position: self.outlier_noise_position.unwrap_or(base.position),
+            angle: self.outlier_noise_angle.unwrap_or(base.angle),
+        };
+        Some(OutlierTest::new(self.outlier_threshold, noise))
+    }
+
     /// The LM, refinement and FB options.
     pub fn options(&self) -> (LmOptions, LmOptions, FbOptions) {
         let lm = LmOptions {
@@ -160,7 +199,7 @@ impl SolverArgs {
 pub struct Args {
     /// The marker recording (.npz).
     recording: PathBuf,
-    /// Output reconstruction (.npz, conventions §6).
+    /// Output reconstruction (.npz, docs/conventions.md §6).
     #[arg(long, default_value = "reconstruction.npz")]
     out: PathBuf,
     /// The solver: nn, nn+lm, nn+map, lm, lm-full or fb (default: nn+map with a model
@@ -189,6 +228,11 @@ pub struct Args {
     /// Worker threads for frames run in parallel (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// A marker map (TOML, docs/markers.md): register the raw motion-capture poses that
+    /// `fastrod import` kept in the recording with it (e.g. after `fastrod calibrate`),
+    /// instead of using the recording's own marker poses.
+    #[arg(long)]
+    map: Option<PathBuf>,
     /// Also write the posterior uncertainty per frame to this .npz, with `time (T)`: for
     /// `lm` and `nn+lm` the covariance of the coefficients (`covariance (T, P, P)`), for
     /// `lm-full` the variance of each free strain (`strain_variance (T, N)`, the
@@ -226,6 +270,13 @@ impl Loaded {
 /// Loads the model, basis and arm named by `args` (the arm from the recording when
 /// nothing else names one).
 pub fn load(args: &InputArgs, recording: &MarkerRecording) -> anyhow::Result<Loaded> {
+    use fastrod_io::kind::FileKind;
+    if let Some(p) = &args.model {
+        super::expect_kind(p, FileKind::Model)?;
+    }
+    if let Some(p) = &args.basis {
+        super::expect_kind(p, FileKind::Basis)?;
+    }
     let model = args
         .model
         .as_deref()
@@ -300,8 +351,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.temporal
         );
     }
-    let recording = MarkerRecording::read_npz(&args.recording)
-        .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?;
+    let mut inputs: Vec<&std::path::Path> = vec![&args.recording];
+    inputs.extend(args.inputs.model.as_deref());
+    inputs.extend(args.inputs.basis.as_deref());
+    inputs.extend(args.map.as_deref());
+    super::distinct(&args.out, &inputs)?;
+    if let Some(c) = &args.covariance {
+        super::distinct(c, &inputs)?;
+        if super::same_file(c, &args.out) {
+            bail!("--covariance and --out name the same file; give them different names");
+        }
+    }
+    super::expect_kind(&args.recording, fastrod_io::kind::FileKind::MarkerRecording)?;
+    let recording = match &args.map {
+        None => MarkerRecording::read_npz(&args.recording)
+            .with_context(|| format!("cannot read the recording `{}`", args.recording.display()))?,
+        Some(map_path) => {
+            let map = MarkerMap::read(map_path).context("cannot read the marker map")?;
+            let mocap = MocapRecording::read_npz(&args.recording).with_context(|| {
+                format!(
+                    "cannot read raw motion-capture poses from `{}` (--map registers files written by `fastrod import`)",
+                    args.recording.display()
+                )
+            })?;
+            let shown = map_path.display().to_string();
+            let arm = super::import::arm_of(None, &map, &shown)?;
+            mocap.register(&map, &shown, arm.as_ref())?
+        }
+    };
+    if !recording.input.is_clean() || recording.input.precision != Precision::F64 {
+        eprintln!(
+            "read `{}`: {}",
+            args.recording.display(),
+            recording.input.describe()
+        );
+    }
     let loaded = load(&args.inputs, &recording)?;
     // the library's choice when none is given: nn+map with a model that stores its prior
     // (or with a temporal model), nn+lm with an older model, lm with a basis, lm-full
@@ -324,6 +408,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let (lm, mut refine, fb) = args.settings.options();
     refine.covariance = args.covariance.is_some();
+    let stated = args.settings.noise(loaded.model.as_deref())?;
     let mut frame = ReconstructorOptions::new(solver)
         .with_lm(LmOptions {
             covariance: args.covariance.is_some(),
@@ -332,9 +417,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_refine(refine)
         .with_fb(fb)
         .with_warm_start(!args.cold)
-        .with_noise(args.settings.noise(loaded.model.as_deref())?)
+        .with_noise(stated)
         .with_temporal(args.temporal)
-        .with_filter(args.settings.filter());
+        .with_filter(args.settings.filter())
+        .with_outliers(args.settings.outliers(loaded.model.as_deref(), stated));
     if let Some(model) = &loaded.model {
         frame = fastrod::with_model_statistics(model, frame)
             .context("the model's estimation statistics are unusable")?;
@@ -346,8 +432,22 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             parallel: true,
         },
     };
-    let out = reconstruct(&loaded.inputs(), &recording, &options)
+    let frames = recording.len() as u64;
+    fastrod::progress::stage(
+        true,
+        format!(
+            "reconstruct: {frames} frames of `{}` with {} …",
+            args.recording.display(),
+            solver
+        ),
+    );
+    // a bar for the slow solvers (the FB baseline takes a fraction of a second per frame)
+    let slow = matches!(solver, SolverKind::Fb | SolverKind::LmFull);
+    let bar = fastrod::progress::frames_bar(slow, frames, solver.name());
+    let progress = |k: u64| bar.inc(k);
+    let out = reconstruct_with_progress(&loaded.inputs(), &recording, &options, &progress)
         .with_context(|| format!("cannot reconstruct `{}`", args.recording.display()))?;
+    bar.finish_and_clear();
     out.reconstruction
         .write_npz(&args.out)
         .with_context(|| format!("cannot write `{}`", args.out.display()))?;

@@ -53,6 +53,7 @@ pub struct Args {
 
 /// Runs `fastrod reduce`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    super::distinct(&args.out, &[&args.dataset])?;
     let dataset = super::read_dataset(&args.dataset, args.arm.as_deref())?;
     if args.every == 0 {
         bail!("--every must be at least 1");
