@@ -80,6 +80,8 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
     let offline = dir.path().join("offline.npz");
     let o = fastrod(&[
         "reconstruct",
+        "--solver",
+        "nn+lm",
         short.to_str().unwrap(),
         "--model",
         f.model.to_str().unwrap(),
@@ -568,6 +570,8 @@ fn marker_map_calibrated_from_the_first_frames_at_rest() {
     let offline = dir.path().join("offline.npz");
     let o = fastrod(&[
         "reconstruct",
+        "--solver",
+        "nn+lm",
         motion_path.to_str().unwrap(),
         "--model",
         f.model.to_str().unwrap(),

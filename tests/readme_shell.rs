@@ -95,7 +95,7 @@ fn the_readme_runs_as_written() {
         "training.npz",
         "model.fastrod",
         "recording.npz",
-        "nn-lm.npz",
+        "nn-map.npz",
         "nn.npz",
         "lm.npz",
         "lm-full.npz",
@@ -109,7 +109,7 @@ fn the_readme_runs_as_written() {
             "README.md's commands did not write {f}"
         );
     }
-    let solvers: Vec<String> = ["nn-lm", "nn", "lm", "lm-full", "fb"]
+    let solvers: Vec<String> = ["nn-map", "nn", "lm", "lm-full", "fb"]
         .iter()
         .map(|f| {
             fastrod_io::Reconstruction::read_npz(&dir.path().join(format!("{f}.npz")))
@@ -117,5 +117,5 @@ fn the_readme_runs_as_written() {
                 .solver
         })
         .collect();
-    assert_eq!(solvers, ["nn+lm", "nn", "lm", "lm-full", "fb"]);
+    assert_eq!(solvers, ["nn+map", "nn", "lm", "lm-full", "fb"]);
 }

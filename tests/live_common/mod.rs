@@ -74,6 +74,8 @@ pub fn fixture() -> &'static Fixture {
         let offline = dir.path().join("offline.npz");
         let o = fastrod(&[
             "reconstruct",
+            "--solver",
+            "nn+lm",
             recording.to_str().unwrap(),
             "--model",
             model_path.to_str().unwrap(),

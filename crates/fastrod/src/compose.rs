@@ -85,6 +85,15 @@ pub fn with_model_statistics(
     model: &Model,
     mut options: ReconstructorOptions,
 ) -> Result<ReconstructorOptions, SolveError> {
+    // a solver that uses none of them (nn, nn+lm, lm, … without a temporal model) does not
+    // depend on them: a model whose stored prior is degenerate still serves it
+    let unused = options
+        .solver
+        .is_some_and(|s| s != fastrod_solve::SolverKind::NnMap)
+        && options.temporal == fastrod_solve::Temporal::None;
+    if unused {
+        return Ok(options);
+    }
     if options.map.noise.is_none() {
         options.map.noise = Some(model.noise());
     }
