@@ -13,6 +13,13 @@
 //!
 //! Frames, grid, kinematics and files follow `conventions.md` of the project exactly.
 //!
+//! # Layer
+//! The bottom layer: it depends on no other fastrod crate, and every other one builds on
+//! it. It also holds the seam between the learned reconstruction and the solvers, the
+//! [`InitialGuess`] trait, so that `fastrod-learn` (which implements it) and
+//! `fastrod-solve` (which consumes it) need not know each other. The small dense linear
+//! algebra the layers above share is in [`linalg`].
+//!
 //! ```
 //! use fastrod_core::{Arm, Strain, integrate};
 //!

@@ -11,6 +11,11 @@
 //! `f64` is named; every schema violation is an [`IoError`] that names the array, the
 //! expected shape, and the frame.
 //!
+//! # Layer
+//! Above `fastrod-core` only: the algorithm crates (`fastrod-sim`, `fastrod-learn`,
+//! `fastrod-solve`) read and write their files through it, and the figures are drawn with
+//! its [`plot`] module by the `fastrod` crate, above them.
+//!
 //! ```no_run
 //! use fastrod_core::Arm;
 //! use fastrod_io::StrainDataset;

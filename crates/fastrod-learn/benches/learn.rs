@@ -47,12 +47,11 @@ fn bench(c: &mut Criterion) {
                 .unwrap();
             let mut t = Trainer::with_setup(&setup, &opts, 0, threads).unwrap();
             let mut losses = Vec::new();
-            let bar = indicatif::ProgressBar::hidden();
             g.bench_function(format!("threads_{threads}"), |b| {
                 b.iter(|| {
                     pool.install(|| {
                         losses.clear();
-                        t.epoch(1, &mut losses, &bar).unwrap();
+                        t.epoch(1, &mut losses, None).unwrap();
                         black_box(losses.len())
                     })
                 })

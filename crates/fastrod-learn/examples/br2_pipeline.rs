@@ -5,7 +5,10 @@ use std::time::Instant;
 
 use fastrod_core::Arm;
 use fastrod_learn::synthetic::br2_like;
-use fastrod_learn::{BasisOptions, SampleOptions, StrainBasis, TrainOptions, sample, train};
+use fastrod_learn::{
+    BasisOptions, ProgressEvent, SampleOptions, StrainBasis, TrainOptions, sample,
+    train_with_progress,
+};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let arg = |i: usize, d: usize| {
@@ -36,14 +39,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     )?;
     println!("sample {count}: {:.2} s", t.elapsed().as_secs_f64());
     let t = Instant::now();
-    let out = train(
+    // progress as events: here one line per network and epoch
+    let progress = |e: ProgressEvent| {
+        if let ProgressEvent::Epoch {
+            seed,
+            epoch,
+            validation_loss,
+            noise_floor,
+            ..
+        } = e
+        {
+            eprintln!(
+                "seed {seed} epoch {epoch}: validation/floor {:.4}",
+                validation_loss / noise_floor
+            );
+        }
+    };
+    let out = train_with_progress(
         &set,
         &TrainOptions {
             epochs,
             seeds,
-            progress: true,
             ..TrainOptions::default()
         },
+        Some(&progress),
     )?;
     let h = out.history();
     println!(

@@ -40,14 +40,13 @@ fn main() {
         .build()
         .expect("pool");
     let mut t = Trainer::with_setup(&setup, &opts, 0, threads).expect("trainer");
-    let bar = indicatif::ProgressBar::hidden();
     let mut losses = Vec::new();
     pool.install(|| {
         for e in 1..=epochs {
             losses.clear();
             let start = Instant::now();
             let cpu0 = cpu_seconds();
-            t.epoch(e, &mut losses, &bar).expect("epoch");
+            t.epoch(e, &mut losses, None).expect("epoch");
             let dt = start.elapsed().as_secs_f64();
             let cpu = cpu_seconds() - cpu0;
             let mean = losses.iter().sum::<f64>() / losses.len() as f64;

@@ -40,7 +40,8 @@ pub enum LearnError {
     /// An option is out of its range.
     #[error("option `{option}` {problem}")]
     Option {
-        /// The option, as spelled on the command line.
+        /// The setting, in library terms (`TrainOptions::epochs`; a command line maps it
+        /// to its flag).
         option: &'static str,
         /// What is wrong and the accepted range.
         problem: String,
@@ -100,7 +101,7 @@ pub enum LearnError {
     },
     /// Training produced NaN or infinity.
     #[error(
-        "training diverged at epoch {epoch} (loss {loss}); lower the learning rate (--lr) or check the training set"
+        "training diverged at epoch {epoch} (loss {loss}); lower the learning rate (`TrainOptions::learning_rate`) or check the training set"
     )]
     Diverged {
         /// The epoch.
@@ -108,7 +109,4 @@ pub enum LearnError {
         /// The last loss.
         loss: f64,
     },
-    /// A figure could not be drawn.
-    #[error(transparent)]
-    Plot(#[from] fastrod_io::plot::PlotError),
 }

@@ -15,6 +15,14 @@
 //! safetensors file ([`Model::save`], [`Model::load`]); [`Model::coefficients_into`] runs it
 //! allocation-free.
 //!
+//! # Layer
+//! Above `fastrod-core` and `fastrod-io` only, beside `fastrod-sim` and `fastrod-solve`. It
+//! knows no solver: a [`Model`] implements `fastrod-core`'s
+//! [`InitialGuess`](fastrod_core::InitialGuess), through which `fastrod-solve` refines its
+//! answers, and the `fastrod` crate composes the two. Long stages report progress as
+//! [`ProgressEvent`]s to a callback ([`train_with_progress`], [`sample_with_progress`]);
+//! figures of a training run are drawn by the `fastrod` crate.
+//!
 //! ```
 //! use fastrod_core::{Arm, MarkerFrame, Vec3};
 //! use fastrod_learn::{BasisOptions, Model, StrainBasis};
@@ -49,6 +57,7 @@ pub mod features;
 mod lockstep;
 pub mod model;
 pub mod network;
+pub mod progress;
 pub mod sample;
 pub mod synthetic;
 pub mod train;
@@ -57,5 +66,9 @@ pub use basis::{BasisOptions, ComponentBasis, ComponentCount, StrainBasis};
 pub use error::LearnError;
 pub use model::{Model, Scratch, TrainingSummary};
 pub use network::{Adam, Mlp};
-pub use sample::{Covariance, SampleOptions, TrainingSet, sample};
-pub use train::{LrSchedule, Setup, TrainHistory, TrainOptions, TrainOutcome, Trainer, train};
+pub use progress::{Progress, ProgressEvent, Stage};
+pub use sample::{Covariance, SampleOptions, TrainingSet, sample, sample_with_progress};
+pub use train::{
+    LrSchedule, Setup, TrainHistory, TrainOptions, TrainOutcome, Trainer, train,
+    train_with_progress,
+};

@@ -172,13 +172,13 @@ impl Model {
             .unwrap_or_else(|| arm.spec().reconstruction.hidden_layers.clone());
         if hidden.contains(&0) {
             return Err(LearnError::Option {
-                option: "--hidden",
+                option: "TrainOptions::hidden",
                 problem: format!("{hidden:?} has a zero width; give positive layer widths"),
             });
         }
         if basis.parameters() == 0 {
             return Err(LearnError::Option {
-                option: "--components",
+                option: "BasisOptions::components",
                 problem: "leaves the basis without coefficients; keep at least one function".into(),
             });
         }

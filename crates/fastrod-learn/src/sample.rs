@@ -21,7 +21,6 @@ use std::path::Path;
 use fastrod_core::kinematics::marker_poses_into;
 use fastrod_core::{MarkerFrame, MarkerNoise, Mat3, Pose, Posture, Strain, Vec3, integrate_into};
 use fastrod_io::npz::{NpzIn, NpzOut};
-use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::{DMatrix, SymmetricEigen};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -31,6 +30,7 @@ use rayon::prelude::*;
 use crate::LearnError;
 use crate::basis::StrainBasis;
 use crate::features::{FEATURES_PER_MARKER, frame_features_into};
+use crate::progress::{Progress, ProgressEvent, Stage, report};
 
 /// The `format` tag of a training-set file.
 pub const TRAINING_SET_FORMAT: &str = "fastrod-training-set 1";
@@ -66,8 +66,6 @@ pub struct SampleOptions {
     pub noise: MarkerNoise,
     /// The coefficient distribution. (default: [`Covariance::Diagonal`])
     pub covariance: Covariance,
-    /// Show a progress bar on stderr. (default: `false`)
-    pub progress: bool,
 }
 
 impl Default for SampleOptions {
@@ -77,7 +75,6 @@ impl Default for SampleOptions {
             seed: 0,
             noise: MarkerNoise::REFERENCE,
             covariance: Covariance::Diagonal,
-            progress: false,
         }
     }
 }
@@ -263,16 +260,32 @@ const CHUNK: usize = 512;
 /// # Errors
 /// [`LearnError::Option`] for a zero count or invalid noise.
 pub fn sample(basis: &StrainBasis, opts: &SampleOptions) -> Result<TrainingSet, LearnError> {
+    sample_with_progress(basis, opts, None)
+}
+
+/// [`sample`], reporting its progress to `progress` ([`Stage::Sampling`]; one unit per
+/// sample).
+///
+/// # Errors
+/// As [`sample`].
+pub fn sample_with_progress(
+    basis: &StrainBasis,
+    opts: &SampleOptions,
+    progress: Option<Progress<'_>>,
+) -> Result<TrainingSet, LearnError> {
     if opts.count == 0 {
         return Err(LearnError::Option {
-            option: "--count",
+            option: "SampleOptions::count",
             problem: "is 0; draw at least one sample".into(),
         });
     }
     if !opts.noise.is_valid() {
         return Err(LearnError::Option {
-            option: "--noise-position/--noise-angle",
-            problem: format!("{:?} must be finite and non-negative", opts.noise),
+            option: "SampleOptions::noise",
+            problem: format!(
+                "has position {} (fraction of L) and angle {} rad; both must be finite and ≥ 0",
+                opts.noise.position, opts.noise.angle
+            ),
         });
     }
     let arm = basis.arm();
@@ -305,7 +318,13 @@ pub fn sample(basis: &StrainBasis, opts: &SampleOptions) -> Result<TrainingSet, 
             l
         }
     };
-    let bar = progress_bar(opts.progress, opts.count as u64, "sampling");
+    report(
+        progress,
+        ProgressEvent::Start {
+            stage: Stage::Sampling,
+            total: opts.count as u64,
+        },
+    );
     let chunks: Vec<(Vec<f64>, Vec<MarkerFrame>, Vec<f64>)> = (0..opts.count.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
@@ -342,11 +361,11 @@ pub fn sample(basis: &StrainBasis, opts: &SampleOptions) -> Result<TrainingSet, 
                 coeffs.extend_from_slice(&alpha);
                 frames.push(frame);
             }
-            bar.inc((hi - lo) as u64);
+            report(progress, ProgressEvent::Advance((hi - lo) as u64));
             (coeffs, frames, feats)
         })
         .collect();
-    bar.finish_and_clear();
+    report(progress, ProgressEvent::Finish);
     let mut set = TrainingSet {
         basis: basis.clone(),
         noise: opts.noise,
@@ -362,20 +381,4 @@ pub fn sample(basis: &StrainBasis, opts: &SampleOptions) -> Result<TrainingSet, 
         set.features.extend(x);
     }
     Ok(set)
-}
-
-/// A progress bar on stderr, hidden when `show` is false.
-pub(crate) fn progress_bar(show: bool, len: u64, what: &str) -> ProgressBar {
-    if !show {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(len);
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "{what:>9} [{{bar:30}}] {{pos}}/{{len}} {{elapsed_precise}} ETA {{eta}} {{msg}}"
-        ))
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    bar
 }

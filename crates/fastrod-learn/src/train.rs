@@ -21,15 +21,13 @@
 //!   12-number records);
 //! - the samples of a batch are split over threads kept in lock step for the whole epoch
 //!   (one gradient buffer per thread, added in thread order in Adam's pass);
-//!   `--seeds K` trains K networks in parallel instead and keeps the best by validation
-//!   loss.
+//!   `TrainOptions::seeds = K` trains K networks in parallel instead and keeps the best by
+//!   validation loss.
 
-use std::path::{Path, PathBuf};
 use std::sync::{Mutex, RwLock};
 
 use fastrod_core::Objective;
 use fastrod_core::objective::batched::{BatchedObjective, BatchedScratch, F32x8, F64x4, Lanes};
-use fastrod_io::plot::{LineChart, Series};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -39,7 +37,8 @@ use crate::LearnError;
 use crate::lockstep::{Claims, Lockstep};
 use crate::model::{Model, TrainingSummary};
 use crate::network::{Adam, BatchScratch, InferenceNet, Mlp, Real};
-use crate::sample::{TrainingSet, progress_bar};
+use crate::progress::{Progress, ProgressEvent, Stage, report};
+use crate::sample::TrainingSet;
 
 /// Options of [`train`].
 #[derive(Clone, Debug, PartialEq)]
@@ -63,8 +62,6 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Networks to train (in parallel); the best by validation loss is kept. (default: `1`)
     pub seeds: usize,
-    /// Show a progress bar with the current losses on stderr. (default: `false`)
-    pub progress: bool,
 }
 
 impl Default for TrainOptions {
@@ -79,7 +76,6 @@ impl Default for TrainOptions {
             eta: None,
             seed: 0,
             seeds: 1,
-            progress: false,
         }
     }
 }
@@ -178,67 +174,6 @@ impl TrainOutcome {
     #[must_use]
     pub fn history(&self) -> &TrainHistory {
         &self.runs[self.kept]
-    }
-
-    /// Draws the loss curves (training steps, validation per epoch, noise floor; log
-    /// scale) into `<stem>.png` and `<stem>.svg`.
-    ///
-    /// # Errors
-    /// [`LearnError::Plot`].
-    pub fn plot(&self, stem: &Path) -> Result<[PathBuf; 2], LearnError> {
-        let mut series = Vec::new();
-        for (k, h) in self.runs.iter().enumerate() {
-            let tag = if self.runs.len() > 1 {
-                format!(" (seed {})", h.seed)
-            } else {
-                String::new()
-            };
-            // the step losses, averaged into at most 1000 points
-            let steps = h.train_loss.len().max(1);
-            let bin = steps.div_ceil(1000).max(1);
-            let pts: Vec<(f64, f64)> = h
-                .train_loss
-                .chunks(bin)
-                .enumerate()
-                .map(|(i, c)| {
-                    let x = ((i * bin) as f64 + c.len() as f64 / 2.0) / h.steps_per_epoch as f64;
-                    (x, c.iter().sum::<f64>() / c.len() as f64)
-                })
-                .collect();
-            if k == self.kept || self.runs.len() <= 4 {
-                series.push(Series::line(format!("train{tag}"), pts));
-            }
-            let val: Vec<(f64, f64)> = h
-                .validation_loss
-                .iter()
-                .enumerate()
-                .map(|(e, v)| (e as f64, *v))
-                .collect();
-            series.push(Series::line(format!("validation{tag}"), val));
-        }
-        let epochs = self
-            .history()
-            .validation_loss
-            .len()
-            .saturating_sub(1)
-            .max(1) as f64;
-        series.push(Series::line(
-            "noise floor: J at the true coefficients",
-            vec![(0.0, self.noise_floor), (epochs, self.noise_floor)],
-        ));
-        let chart = LineChart {
-            title: format!(
-                "Training on the objective J ({}): best validation J/(ηN_m) = {:.4e} at epoch {}",
-                self.model.arm().name(),
-                self.history().best_validation_loss(),
-                self.history().best_epoch
-            ),
-            x_label: "epoch".into(),
-            y_label: "J / (η N_m)".into(),
-            log_y: true,
-            series,
-        };
-        Ok(chart.save(stem)?)
     }
 }
 
@@ -515,21 +450,40 @@ impl<T: Physics> Chunk<T> {
 /// [`LearnError::Option`] for out-of-range options or a set too small to split,
 /// [`LearnError::Diverged`] when a loss becomes NaN or infinite.
 pub fn train(set: &TrainingSet, opts: &TrainOptions) -> Result<TrainOutcome, LearnError> {
+    train_with_progress(set, opts, None)
+}
+
+/// [`train`], reporting its progress to `progress` ([`Stage::Training`]: one unit per Adam
+/// step of any network, and each network's losses after every epoch).
+///
+/// # Errors
+/// As [`train`].
+pub fn train_with_progress(
+    set: &TrainingSet,
+    opts: &TrainOptions,
+    progress: Option<Progress<'_>>,
+) -> Result<TrainOutcome, LearnError> {
     let setup = Setup::new(set, opts)?;
     let noise_floor = noise_floor(&setup.ctx, &setup.val_idx);
     let steps_per_epoch = setup.train_idx.len().div_ceil(opts.batch_size);
     let total_steps = (opts.seeds * opts.epochs * steps_per_epoch) as u64;
-    let bar = progress_bar(opts.progress, total_steps, "training");
+    report(
+        progress,
+        ProgressEvent::Start {
+            stage: Stage::Training,
+            total: total_steps,
+        },
+    );
     let run = |k: usize, threads: usize| -> Result<(Mlp<f32>, TrainHistory), LearnError> {
         let mut t = Trainer::with_setup(&setup, opts, k, threads)?;
-        t.run(opts.epochs, noise_floor, &bar)
+        t.run(opts.epochs, noise_floor, progress)
     };
     let results: Vec<Result<(Mlp<f32>, TrainHistory), LearnError>> = if opts.seeds == 1 {
         vec![run(0, rayon::current_num_threads().max(1))]
     } else {
         (0..opts.seeds).into_par_iter().map(|k| run(k, 1)).collect()
     };
-    bar.finish_and_clear();
+    report(progress, ProgressEvent::Finish);
     let mut nets = Vec::new();
     let mut runs = Vec::new();
     for r in results {
@@ -701,7 +655,8 @@ impl<'s, 'a> Trainer<'s, 'a> {
     }
 
     /// One pass over the (reshuffled) training split: one Adam step per batch. Appends
-    /// each step's mean loss to `losses`.
+    /// each step's mean loss to `losses`, and reports each step to `progress`
+    /// ([`ProgressEvent::Advance`]).
     ///
     /// # Errors
     /// [`LearnError::Diverged`] when a loss is not finite.
@@ -709,11 +664,11 @@ impl<'s, 'a> Trainer<'s, 'a> {
         &mut self,
         epoch: usize,
         losses: &mut Vec<f64>,
-        bar: &indicatif::ProgressBar,
+        progress: Option<Progress<'_>>,
     ) -> Result<(), LearnError> {
         self.order.shuffle(&mut self.rng);
         if self.threads > 1 {
-            return self.epoch_in_lockstep(epoch, losses, bar);
+            return self.epoch_in_lockstep(epoch, losses, progress);
         }
         let ctx = &self.setup.ctx;
         for batch in self.order.chunks(self.batch_size) {
@@ -726,7 +681,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
             self.adam.step(self.net.params_mut(), &self.chunks[0].grad);
             self.fast.refresh(&self.net);
             losses.push(loss);
-            bar.inc(1);
+            report(progress, ProgressEvent::Advance(1));
         }
         Ok(())
     }
@@ -745,7 +700,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
         &mut self,
         epoch: usize,
         losses: &mut Vec<f64>,
-        bar: &indicatif::ProgressBar,
+        progress: Option<Progress<'_>>,
     ) -> Result<(), LearnError> {
         let Trainer {
             setup,
@@ -831,7 +786,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
                 drop(parts);
                 drop(slots);
                 losses.push(loss);
-                bar.inc(1);
+                report(progress, ProgressEvent::Advance(1));
             }
             Ok(())
         })
@@ -852,7 +807,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
         &mut self,
         epochs: usize,
         noise_floor: f64,
-        bar: &indicatif::ProgressBar,
+        progress: Option<Progress<'_>>,
     ) -> Result<(Mlp<f32>, TrainHistory), LearnError> {
         let steps_per_epoch = self.setup.train_idx.len().div_ceil(self.batch_size);
         let mut history = TrainHistory {
@@ -866,7 +821,7 @@ impl<'s, 'a> Trainer<'s, 'a> {
         for epoch in 1..=epochs {
             self.adam.lr = self.lr_schedule.rate(self.peak_lr, epoch, epochs);
             let before = history.train_loss.len();
-            self.epoch(epoch, &mut history.train_loss, bar)?;
+            self.epoch(epoch, &mut history.train_loss, progress)?;
             let val = self.validation_loss();
             if !val.is_finite() {
                 return Err(LearnError::Diverged { epoch, loss: val });
@@ -877,10 +832,16 @@ impl<'s, 'a> Trainer<'s, 'a> {
                 best.params_mut().copy_from_slice(self.net.params());
             }
             let steps = &history.train_loss[before..];
-            let mean = steps.iter().sum::<f64>() / steps.len().max(1) as f64;
-            bar.set_message(format!(
-                "epoch {epoch}: train {mean:.3e}  val {val:.3e}  floor {noise_floor:.3e}"
-            ));
+            report(
+                progress,
+                ProgressEvent::Epoch {
+                    seed: self.seed,
+                    epoch,
+                    train_loss: steps.iter().sum::<f64>() / steps.len().max(1) as f64,
+                    validation_loss: val,
+                    noise_floor,
+                },
+            );
         }
         Ok((best, history))
     }
@@ -890,7 +851,7 @@ fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnErro
     let opt = |option: &'static str, problem: String| Err(LearnError::Option { option, problem });
     if set.len() < 2 {
         return opt(
-            "--count",
+            "SampleOptions::count",
             format!(
                 "gave {} samples; training needs at least 2 (a training and a validation sample)",
                 set.len()
@@ -898,17 +859,23 @@ fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnErro
         );
     }
     if opts.epochs == 0 {
-        return opt("--epochs", "is 0; train for at least one epoch".into());
+        return opt(
+            "TrainOptions::epochs",
+            "is 0; train for at least one epoch".into(),
+        );
     }
     if opts.batch_size == 0 {
-        return opt("--batch-size", "is 0; use e.g. 128".into());
+        return opt("TrainOptions::batch_size", "is 0; use e.g. 128".into());
     }
     if opts.seeds == 0 {
-        return opt("--seeds", "is 0; train at least one network".into());
+        return opt(
+            "TrainOptions::seeds",
+            "is 0; train at least one network".into(),
+        );
     }
     if !(opts.learning_rate.is_finite() && opts.learning_rate > 0.0) {
         return opt(
-            "--lr",
+            "TrainOptions::learning_rate",
             format!(
                 "is {}; give a positive learning rate, e.g. 1e-3",
                 opts.learning_rate
@@ -917,7 +884,7 @@ fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnErro
     }
     if !(opts.validation_fraction > 0.0 && opts.validation_fraction < 1.0) {
         return opt(
-            "--validation",
+            "TrainOptions::validation_fraction",
             format!(
                 "is {}; give a fraction in (0, 1), e.g. 0.2",
                 opts.validation_fraction
@@ -928,7 +895,7 @@ fn check_options(set: &TrainingSet, opts: &TrainOptions) -> Result<(), LearnErro
         && !(eta.is_finite() && eta > 0.0)
     {
         return opt(
-            "--eta",
+            "TrainOptions::eta",
             format!("is {eta}; give a positive weight, e.g. 1e4"),
         );
     }

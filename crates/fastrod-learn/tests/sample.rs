@@ -188,7 +188,7 @@ fn training_set_file_round_trips_and_bad_options_are_refused() {
     assert!(matches!(
         err,
         LearnError::Option {
-            option: "--count",
+            option: "SampleOptions::count",
             ..
         }
     ));

@@ -1,10 +1,11 @@
 //! Training on the objective: the noise floor criterion on BR2 and octopus, seeds, the
-//! summary in the model file, bad options.
+//! summary in the model file, progress events, bad options.
 
 use fastrod_core::Arm;
 use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
 use fastrod_learn::{
-    BasisOptions, LearnError, Model, SampleOptions, StrainBasis, TrainOptions, sample, train,
+    BasisOptions, LearnError, Model, ProgressEvent, SampleOptions, Stage, StrainBasis,
+    TrainOptions, sample, train, train_with_progress,
 };
 
 fn br2_set(count: usize) -> fastrod_learn::TrainingSet {
@@ -95,7 +96,10 @@ fn octopus_training_reaches_the_noise_floor() {
 #[test]
 fn several_seeds_keep_the_best_and_the_model_records_it() {
     let set = br2_set(1_500);
-    let out = train(
+    // progress as events: the steps of all networks, each network's epochs
+    let events = std::sync::Mutex::new(Vec::new());
+    let record = |e: ProgressEvent| events.lock().unwrap().push(e);
+    let out = train_with_progress(
         &set,
         &TrainOptions {
             epochs: 3,
@@ -103,8 +107,32 @@ fn several_seeds_keep_the_best_and_the_model_records_it() {
             seed: 10,
             ..TrainOptions::default()
         },
+        Some(&record),
     )
     .unwrap();
+    let events = events.into_inner().unwrap();
+    let steps_per_epoch = out.history().steps_per_epoch as u64;
+    assert_eq!(
+        events[0],
+        ProgressEvent::Start {
+            stage: Stage::Training,
+            total: 3 * 3 * steps_per_epoch
+        }
+    );
+    let advanced: u64 = events
+        .iter()
+        .map(|e| match e {
+            ProgressEvent::Advance(n) => *n,
+            _ => 0,
+        })
+        .sum();
+    assert_eq!(advanced, 3 * 3 * steps_per_epoch);
+    let epochs = events
+        .iter()
+        .filter(|e| matches!(e, ProgressEvent::Epoch { .. }))
+        .count();
+    assert_eq!(epochs, 9);
+    assert_eq!(events.last(), Some(&ProgressEvent::Finish));
     assert_eq!(out.runs.len(), 3);
     let best = out
         .runs
@@ -119,8 +147,6 @@ fn several_seeds_keep_the_best_and_the_model_records_it() {
     out.model.save(&path).unwrap();
     let back = Model::load(&path).unwrap();
     assert_eq!(back.training(), out.model.training());
-    let [png, svg] = out.plot(&dir.path().join("losses")).unwrap();
-    assert!(png.exists() && svg.exists());
     // the same seed trains the same network
     let again = train(
         &set,
@@ -147,42 +173,42 @@ fn bad_training_options_are_refused() {
                 epochs: 0,
                 ..TrainOptions::default()
             },
-            "--epochs",
+            "TrainOptions::epochs",
         ),
         (
             TrainOptions {
                 batch_size: 0,
                 ..TrainOptions::default()
             },
-            "--batch-size",
+            "TrainOptions::batch_size",
         ),
         (
             TrainOptions {
                 learning_rate: -1.0,
                 ..TrainOptions::default()
             },
-            "--lr",
+            "TrainOptions::learning_rate",
         ),
         (
             TrainOptions {
                 validation_fraction: 1.0,
                 ..TrainOptions::default()
             },
-            "--validation",
+            "TrainOptions::validation_fraction",
         ),
         (
             TrainOptions {
                 seeds: 0,
                 ..TrainOptions::default()
             },
-            "--seeds",
+            "TrainOptions::seeds",
         ),
         (
             TrainOptions {
                 hidden: Some(vec![8, 0]),
                 ..TrainOptions::default()
             },
-            "--hidden",
+            "TrainOptions::hidden",
         ),
     ] {
         let err = train(&set, &opts).unwrap_err();

@@ -17,6 +17,9 @@
 //! frames (posture and its exact strains) at a fixed rate. A [`SimulationSetup`] (a preset
 //! or a TOML file) builds the rod and model for an arm.
 //!
+//! Layer: above `fastrod-core` only (no file format, no other algorithm crate); progress
+//! goes to a callback ([`ProgressEvent`]).
+//!
 //! ```
 //! use fastrod_sim::{Protocol, RunOptions, Schedule, SimulationSetup, simulate_protocol};
 //!

@@ -7,15 +7,13 @@
 //! solved and discarded), so the times are one core's.
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 
 use fastrod_core::MarkerFrame;
-use fastrod_io::plot::{BoxPlot, Figure, Panel};
 use fastrod_io::{GroundTruth, MarkerRecording, ReconstructedFrame, Reconstruction};
 
 use crate::error::{SolveError, check_option};
-use crate::fb::FbOptions;
-use crate::lm::LmOptions;
+use crate::fb::{FbOptions, fb_names};
+use crate::lm::{LmOptions, lm_names};
 use crate::pipeline::{blank_frame, check_recording, write_frame};
 use crate::reconstructor::{Inputs, Reconstructor, ReconstructorOptions, SolverKind, at_frame};
 use crate::stats::{Summary, format_seconds};
@@ -182,21 +180,26 @@ pub fn bench_reconstruct(
     recording: &MarkerRecording,
     options: &BenchOptions,
 ) -> Result<BenchReport, SolveError> {
+    options.lm.validate_named(&lm_names!("BenchOptions::lm."))?;
+    options
+        .refine
+        .validate_named(&lm_names!("BenchOptions::refine."))?;
+    options.fb.validate_named(&fb_names!("BenchOptions::fb."))?;
     check_option(
         options.fb_cold_frames >= 1,
-        "BenchOptions::fb_cold_frames (--fb-cold-frames)",
+        "BenchOptions::fb_cold_frames",
         options.fb_cold_frames,
         "at least 1",
     )?;
     check_option(
         options.fb_warm_frames >= 1,
-        "BenchOptions::fb_warm_frames (--fb-warm-frames)",
+        "BenchOptions::fb_warm_frames",
         options.fb_warm_frames,
         "at least 1",
     )?;
     check_option(
         options.max_frames != Some(0),
-        "BenchOptions::max_frames (--frames)",
+        "BenchOptions::max_frames",
         0,
         "at least 1 (leave it out for every frame)",
     )?;
@@ -423,120 +426,5 @@ impl BenchReport {
             );
         }
         s
-    }
-
-    /// The table as CSV (one row per solver; times in seconds, errors in metres).
-    #[must_use]
-    pub fn csv(&self) -> String {
-        let mut s = String::from(
-            "solver,frames,flagged,time_median_s,time_p99_s,time_mean_s,iterations_median,time_per_iteration_s,loss_median,loss_p5,loss_p25,loss_p75,loss_p95,error_median,centreline_mean_m,centreline_mean_pct_L,tip_mean_m,kappa_rms,nu_rms\n",
-        );
-        for r in &self.rows {
-            let m = &r.summary;
-            let (c, cp, tip, k, nu) =
-                m.truth
-                    .as_ref()
-                    .map_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN), |t| {
-                        (
-                            t.centreline.mean,
-                            100.0 * t.centreline.mean / t.length,
-                            t.tip.mean,
-                            t.kappa_rms,
-                            t.nu_rms,
-                        )
-                    });
-            let _ = writeln!(
-                s,
-                "{},{},{},{:e},{:e},{:e},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-                r.solver.label(),
-                m.frames,
-                m.flagged,
-                m.latency.median,
-                m.latency.p99,
-                m.latency.mean,
-                m.iterations.median,
-                m.time_per_iteration.unwrap_or(f64::NAN),
-                m.normalized_loss.median,
-                m.normalized_loss.p5,
-                m.normalized_loss.p25,
-                m.normalized_loss.p75,
-                m.normalized_loss.p95,
-                m.error.median,
-                c,
-                cp,
-                tip,
-                k,
-                nu
-            );
-        }
-        s
-    }
-
-    /// Writes [`csv`](Self::csv) to `path`.
-    ///
-    /// # Errors
-    /// [`SolveError::Io`].
-    pub fn write_csv(&self, path: &Path) -> Result<(), SolveError> {
-        std::fs::write(path, self.csv()).map_err(|source| SolveError::Io {
-            path: path.display().to_string(),
-            source,
-        })
-    }
-
-    /// The figure: time per frame on a log axis and the normalised loss, one box per
-    /// solver; with ground truth also the centreline error (a lower `J` is not a better
-    /// posture when a solver fits the markers' noise).
-    #[must_use]
-    pub fn figure(&self) -> Figure {
-        let times = BoxPlot {
-            title: format!("time per frame ({}, one core)", self.arm),
-            y_label: "time per frame [s]".into(),
-            log_y: true,
-            groups: self
-                .rows
-                .iter()
-                .map(|r| (r.solver.label().to_string(), r.latency.clone()))
-                .collect(),
-        };
-        let losses = BoxPlot {
-            title: "normalised loss J/(η·N_m)".into(),
-            y_label: "J/(η·N_m)".into(),
-            log_y: true,
-            groups: self
-                .rows
-                .iter()
-                .map(|r| (r.solver.label().to_string(), r.normalized_loss.clone()))
-                .collect(),
-        };
-        let mut panels = vec![Panel::Boxes(times), Panel::Boxes(losses)];
-        if self.rows.iter().any(|r| !r.centreline.is_empty()) {
-            panels.push(Panel::Boxes(BoxPlot {
-                title: "centreline error against ground truth".into(),
-                y_label: "mean node error [mm]".into(),
-                log_y: true,
-                groups: self
-                    .rows
-                    .iter()
-                    .map(|r| {
-                        let mm = r.centreline.iter().map(|e| e * 1e3).collect();
-                        (r.solver.label().to_string(), mm)
-                    })
-                    .collect(),
-            }));
-        }
-        let columns = panels.len();
-        Figure {
-            panels,
-            columns,
-            panel_size: (760, 520),
-        }
-    }
-
-    /// Draws [`figure`](Self::figure) into `<stem>.png` and `<stem>.svg`.
-    ///
-    /// # Errors
-    /// [`SolveError::Plot`].
-    pub fn write_figure(&self, stem: &Path) -> Result<[PathBuf; 2], SolveError> {
-        Ok(self.figure().save(stem)?)
     }
 }

@@ -8,9 +8,10 @@ use thiserror::Error;
 #[non_exhaustive]
 pub enum SolveError {
     /// A solver setting is out of range.
-    #[error("{option} = {value} is out of range: {expected}")]
+    #[error("`{option}` = {value} is out of range: {expected}")]
     InvalidOption {
-        /// The setting, with its command-line flag (`LmOptions::max_iterations (--lm-iterations)`).
+        /// The setting, in library terms (`ReconstructorOptions::lm.max_iterations`; a
+        /// command line maps it to its flag).
         option: &'static str,
         /// The value given.
         value: String,
@@ -63,12 +64,12 @@ pub enum SolveError {
         /// Entries given.
         got: usize,
     },
-    /// The solver is not available with the inputs given (e.g. `nn` without a model).
+    /// The solver is not available with the inputs given (e.g. `nn` without a network).
     #[error("the solver `{solver}` needs {needs}")]
     MissingInput {
         /// The solver.
         solver: &'static str,
-        /// What it needs, and how to give it.
+        /// What it needs, and where it goes (a field of [`Inputs`](crate::Inputs)).
         needs: &'static str,
     },
     /// The iteration cap stopped the solver before its convergence test passed (only
@@ -104,20 +105,6 @@ pub enum SolveError {
         /// What to change.
         advice: &'static str,
     },
-    /// A file could not be written.
-    #[error("cannot write `{path}`: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// What the file system said.
-        source: std::io::Error,
-    },
-    /// A file of fastrod's formats could not be written.
-    #[error(transparent)]
-    File(#[from] fastrod_io::IoError),
-    /// A figure could not be drawn.
-    #[error(transparent)]
-    Plot(#[from] fastrod_io::plot::PlotError),
 }
 
 /// `Err(InvalidOption)` unless `ok`.

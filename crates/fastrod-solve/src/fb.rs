@@ -49,6 +49,26 @@ use fastrod_core::{
 use crate::error::{SolveError, check_option};
 use crate::input::{check_fit_frame, check_strain, diverged_at_start, hold_fixed_at_rest};
 
+/// The names of [`FbOptions`]' settings in error messages.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct FbNames {
+    pub step: &'static str,
+    pub tolerance: &'static str,
+    pub max_iterations: &'static str,
+}
+
+/// [`FbNames`] under a prefix: `fb_names!("ReconstructorOptions::fb.")`.
+macro_rules! fb_names {
+    ($prefix:literal) => {
+        $crate::fb::FbNames {
+            step: concat!($prefix, "step"),
+            tolerance: concat!($prefix, "tolerance"),
+            max_iterations: concat!($prefix, "max_iterations"),
+        }
+    };
+}
+pub(crate) use fb_names;
+
 /// Settings of the FB baseline.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FbOptions {
@@ -85,23 +105,28 @@ impl FbOptions {
     /// Checks every setting.
     ///
     /// # Errors
-    /// [`SolveError::InvalidOption`] naming the setting.
+    /// [`SolveError::InvalidOption`] naming the setting (`FbOptions::step`, …).
     pub fn validate(&self) -> Result<(), SolveError> {
+        self.validate_named(&fb_names!("FbOptions::"))
+    }
+
+    /// [`validate`](Self::validate) with the settings named as `names` says.
+    pub(crate) fn validate_named(&self, names: &FbNames) -> Result<(), SolveError> {
         check_option(
             self.step.is_finite() && self.step > 0.0,
-            "FbOptions::step (--fb-step)",
+            names.step,
             self.step,
             "a positive normalised step: guaranteed stable below 2 (default 1)",
         )?;
         check_option(
             self.tolerance.is_finite() && self.tolerance >= 0.0 && self.tolerance < 1.0,
-            "FbOptions::tolerance (--fb-tolerance)",
+            names.tolerance,
             self.tolerance,
             "a relative change in [0, 1), e.g. 1e-5",
         )?;
         check_option(
             self.max_iterations >= 1,
-            "FbOptions::max_iterations (--fb-iterations)",
+            names.max_iterations,
             self.max_iterations,
             "at least 1",
         )
@@ -200,7 +225,7 @@ impl ForwardBackward {
     /// # Errors
     /// [`SolveError::Frame`], [`SolveError::NoValidMarkers`], [`SolveError::Size`],
     /// [`SolveError::Diverged`] when `J` rises above its starting value or turns NaN
-    /// (lower `--fb-step`), and [`SolveError::NotConverged`] when convergence is required.
+    /// (lower [`FbOptions::step`]), and [`SolveError::NotConverged`] when convergence is required.
     pub fn solve(
         &mut self,
         frame: &MarkerFrame,
@@ -245,7 +270,7 @@ impl ForwardBackward {
                     iteration: iterations,
                     objective: j,
                     start,
-                    advice: "lower the step (--fb-step, stable below 2)",
+                    advice: "lower the step (`FbOptions::step`; stable below 2)",
                 });
             }
             if (previous - j).abs() < opts.tolerance * j {

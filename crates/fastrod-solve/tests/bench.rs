@@ -1,5 +1,5 @@
-//! The benchmark command's library: every solver on a short recording, the table, the
-//! CSV file and the figure.
+//! The benchmark command's library: every solver on a short recording and its table (the
+//! CSV file and the figure are the `fastrod` crate's: `tests/figures.rs`).
 
 mod common;
 
@@ -51,15 +51,6 @@ fn bench_compares_every_solver_and_writes_its_files() {
     let ratios = report.ratios();
     assert_eq!(ratios.len(), 6);
     assert!(ratios.iter().all(|r| r.value.is_finite() && r.value > 0.0));
-    let dir = tempfile::tempdir().unwrap();
-    let csv = dir.path().join("bench.csv");
-    report.write_csv(&csv).unwrap();
-    let text = std::fs::read_to_string(&csv).unwrap();
-    assert_eq!(text.lines().count(), 7);
-    assert!(text.starts_with("solver,frames,flagged,time_median_s"));
-    let [png, svg] = report.write_figure(&dir.path().join("bench")).unwrap();
-    assert!(std::fs::metadata(png).unwrap().len() > 1000);
-    assert!(std::fs::read_to_string(svg).unwrap().contains("fb (cold)"));
 
     // without a model only the solvers it can run; asking for nn fails clearly
     let no_model = Inputs {
@@ -88,7 +79,10 @@ fn bench_compares_every_solver_and_writes_its_files() {
         },
     )
     .unwrap_err();
-    assert!(e.to_string().contains("--fb-cold-frames"), "{e}");
+    assert!(
+        e.to_string().contains("`BenchOptions::fb_cold_frames`"),
+        "{e}"
+    );
     assert_eq!(BenchSolver::parse("fb-warm").unwrap(), BenchSolver::FbWarm);
     assert!(BenchSolver::parse("fb").unwrap_err().contains("fb-cold"));
 }

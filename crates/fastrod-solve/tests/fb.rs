@@ -151,35 +151,35 @@ fn bad_settings_and_inputs_are_refused() {
                 step: -1.0,
                 ..FbOptions::default()
             },
-            "--fb-step",
+            "`FbOptions::step`",
         ),
         (
             FbOptions {
                 step: f64::INFINITY,
                 ..FbOptions::default()
             },
-            "--fb-step",
+            "`FbOptions::step`",
         ),
         (
             FbOptions {
                 step: 0.0,
                 ..FbOptions::default()
             },
-            "--fb-step",
+            "`FbOptions::step`",
         ),
         (
             FbOptions {
                 tolerance: f64::NAN,
                 ..FbOptions::default()
             },
-            "--fb-tolerance",
+            "`FbOptions::tolerance`",
         ),
         (
             FbOptions {
                 max_iterations: 0,
                 ..FbOptions::default()
             },
-            "--fb-iterations",
+            "`FbOptions::max_iterations`",
         ),
     ] {
         let e = ForwardBackward::new(&arm, o).unwrap_err();
@@ -217,7 +217,7 @@ fn bad_settings_and_inputs_are_refused() {
     let mut z = arm.rest_strain().clone();
     let e = wild.solve(&frame, &mut z).unwrap_err();
     assert!(
-        matches!(e, SolveError::Diverged { .. }) && e.to_string().contains("--fb-step"),
+        matches!(e, SolveError::Diverged { .. }) && e.to_string().contains("`FbOptions::step`"),
         "{e}"
     );
 }

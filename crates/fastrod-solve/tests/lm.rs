@@ -517,35 +517,35 @@ fn bad_settings_and_inputs_are_refused_with_the_option_named() {
                 max_iterations: 0,
                 ..LmOptions::default()
             },
-            "--lm-iterations",
+            "`LmOptions::max_iterations`",
         ),
         (
             LmOptions {
                 tolerance: -1.0,
                 ..LmOptions::default()
             },
-            "--lm-tolerance",
+            "`LmOptions::tolerance`",
         ),
         (
             LmOptions {
                 damping: 0.0,
                 ..LmOptions::default()
             },
-            "--lm-damping",
+            "`LmOptions::damping`",
         ),
         (
             LmOptions {
                 huber: Some(f64::NAN),
                 ..LmOptions::default()
             },
-            "--huber",
+            "`LmOptions::huber`",
         ),
         (
             LmOptions {
                 step_tolerance: f64::INFINITY,
                 ..LmOptions::default()
             },
-            "--lm-step-tolerance",
+            "`LmOptions::step_tolerance`",
         ),
     ] {
         let e = BasisLm::new(&basis, opts).unwrap_err();

@@ -169,15 +169,15 @@ fn bad_input_is_refused_with_a_clear_error() {
     for (o, needle) in [
         (
             options(SolverKind::Lm, |o| o.frame.lm.max_iterations = 0),
-            "--lm-iterations",
+            "`ReconstructorOptions::lm.max_iterations`",
         ),
         (
             options(SolverKind::Lm, |o| o.frame.refine.tolerance = 2.0),
-            "--lm-tolerance",
+            "`ReconstructorOptions::refine.tolerance`",
         ),
         (
             options(SolverKind::Lm, |o| o.frame.fb.step = -0.5),
-            "--fb-step",
+            "`ReconstructorOptions::fb.step`",
         ),
     ] {
         let e = reconstruct(&inputs, rec, &o).unwrap_err();
@@ -197,7 +197,7 @@ fn bad_input_is_refused_with_a_clear_error() {
     )
     .unwrap_err();
     assert!(
-        matches!(e, SolveError::MissingInput { .. }) && e.to_string().contains("--basis"),
+        matches!(e, SolveError::MissingInput { .. }) && e.to_string().contains("`Inputs::basis`"),
         "{e}"
     );
     // a basis made for another arm
@@ -253,7 +253,7 @@ fn bad_input_is_refused_with_a_clear_error() {
     // FB diverging on a frame is reported with its frame
     let wild = options(SolverKind::Fb, |o| o.frame.fb.step = 64.0);
     let e = reconstruct(&inputs, rec, &wild).unwrap_err();
-    assert!(e.to_string().contains("--fb-step"), "{e}");
+    assert!(e.to_string().contains("`FbOptions::step`"), "{e}");
     // the solver names parse and refuse
     assert_eq!("nn+lm".parse::<SolverKind>().unwrap(), SolverKind::NnLm);
     assert!(

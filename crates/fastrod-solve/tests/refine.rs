@@ -163,7 +163,7 @@ fn occluded_markers_are_served_by_the_refinement_and_flagged_otherwise() {
     )
     .unwrap_err();
     assert!(
-        matches!(e, SolveError::MissingInput { .. }) && e.to_string().contains("--model"),
+        matches!(e, SolveError::MissingInput { .. }) && e.to_string().contains("`Inputs::guess`"),
         "{e}"
     );
 }

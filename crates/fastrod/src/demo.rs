@@ -304,15 +304,16 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
 
     // 3. sample
     let t = Instant::now();
-    let set = fastrod_learn::sample(
+    let bar = crate::progress::LearnBar::new(opts.progress);
+    let set = fastrod_learn::sample_with_progress(
         &basis,
         &SampleOptions {
             count: opts.samples,
             seed: opts.seed,
             noise: opts.noise,
-            progress: opts.progress,
             ..SampleOptions::default()
         },
+        Some(&|e| bar.event(e)),
     )?;
     let path = out.join("training.npz");
     set.write_npz(&path)?;
@@ -330,7 +331,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
 
     // 4. train
     let t = Instant::now();
-    let trained = fastrod_learn::train(
+    let trained = fastrod_learn::train_with_progress(
         &set,
         &TrainOptions {
             epochs: opts.epochs,
@@ -338,16 +339,16 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             seed: opts.seed,
             learning_rate: opts.learning_rate,
             lr_schedule: opts.lr_schedule,
-            progress: opts.progress,
             ..TrainOptions::default()
         },
+        Some(&|e| bar.event(e)),
     )?;
     let train_wall = t.elapsed().as_secs_f64();
     let model = trained.model.clone();
     let path = out.join("model.fastrod");
     model.save(&path)?;
     files.push(path);
-    files.extend(trained.plot(&out.join("loss"))?);
+    files.extend(figures::training_losses(&trained, &out.join("loss"))?);
     let h = trained.history();
     say(
         &mut text,
@@ -444,9 +445,12 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             },
         )?;
         let path = out.join("bench.csv");
-        b.write_csv(&path)?;
+        crate::tables::write_bench_csv(&b, &path).map_err(|source| DemoError::Report {
+            path: path.display().to_string(),
+            source,
+        })?;
         files.push(path);
-        files.extend(b.write_figure(&out.join("bench"))?);
+        files.extend(figures::write_bench_figure(&b, &out.join("bench"))?);
         for line in b.table().lines() {
             say(&mut text, format!("  {line}"));
         }

@@ -1,11 +1,16 @@
-//! Figures comparing a reconstruction with the ground truth of a simulated recording:
-//! strain profiles at a few instants, the tip trajectory, and the error over time.
+//! The figures fastrod draws (PNG and SVG through `fastrod-io`'s plotting): a reconstruction
+//! against the ground truth of a simulated recording (strain profiles at a few instants,
+//! the tip trajectory, the error over time), the solver comparison of `fastrod bench`, and
+//! the loss curves of a training run. They live here, above the algorithm crates, which
+//! return numbers only.
 
 use std::path::{Path, PathBuf};
 
 use fastrod_core::{Arm, StrainComponent};
-use fastrod_io::plot::{Figure, LineChart, Panel, PlotError, Series};
+use fastrod_io::plot::{BoxPlot, Figure, LineChart, Panel, PlotError, Series};
 use fastrod_io::{GroundTruth, Reconstruction};
+use fastrod_learn::TrainOutcome;
+use fastrod_solve::BenchReport;
 
 /// Per-frame distance of the reconstructed centreline to the true one.
 #[derive(Clone, Debug, PartialEq)]
@@ -181,6 +186,124 @@ pub fn error_over_time(
         panel_size: (640, 440),
     }
     .save(stem)
+}
+
+/// The solver comparison of `fastrod bench reconstruct` (the reference publication's Fig. 3a):
+/// time per frame on a log axis and the normalised loss, one box per solver; with ground truth also the centreline error (a lower `J` is not a better
+/// posture when a solver fits the markers' noise).
+#[must_use]
+pub fn bench_figure(report: &BenchReport) -> Figure {
+    let times = BoxPlot {
+        title: format!("time per frame ({}, one core)", report.arm),
+        y_label: "time per frame [s]".into(),
+        log_y: true,
+        groups: report
+            .rows
+            .iter()
+            .map(|r| (r.solver.label().to_string(), r.latency.clone()))
+            .collect(),
+    };
+    let losses = BoxPlot {
+        title: "normalised loss J/(η·N_m)".into(),
+        y_label: "J/(η·N_m)".into(),
+        log_y: true,
+        groups: report
+            .rows
+            .iter()
+            .map(|r| (r.solver.label().to_string(), r.normalized_loss.clone()))
+            .collect(),
+    };
+    let mut panels = vec![Panel::Boxes(times), Panel::Boxes(losses)];
+    if report.rows.iter().any(|r| !r.centreline.is_empty()) {
+        panels.push(Panel::Boxes(BoxPlot {
+            title: "centreline error against ground truth".into(),
+            y_label: "mean node error [mm]".into(),
+            log_y: true,
+            groups: report
+                .rows
+                .iter()
+                .map(|r| {
+                    let mm = r.centreline.iter().map(|e| e * 1e3).collect();
+                    (r.solver.label().to_string(), mm)
+                })
+                .collect(),
+        }));
+    }
+    let columns = panels.len();
+    Figure {
+        panels,
+        columns,
+        panel_size: (760, 520),
+    }
+}
+
+/// Draws [`bench_figure`] into `<stem>.png` and `<stem>.svg`.
+///
+/// # Errors
+/// [`PlotError`] when the files cannot be written.
+pub fn write_bench_figure(report: &BenchReport, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    bench_figure(report).save(stem)
+}
+
+/// Draws the loss curves (training steps, validation per epoch, noise floor; log
+/// scale) into `<stem>.png` and `<stem>.svg`.
+///
+/// # Errors
+/// [`PlotError`] when the files cannot be written.
+pub fn training_losses(outcome: &TrainOutcome, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    let mut series = Vec::new();
+    for (k, h) in outcome.runs.iter().enumerate() {
+        let tag = if outcome.runs.len() > 1 {
+            format!(" (seed {})", h.seed)
+        } else {
+            String::new()
+        };
+        // the step losses, averaged into at most 1000 points
+        let steps = h.train_loss.len().max(1);
+        let bin = steps.div_ceil(1000).max(1);
+        let pts: Vec<(f64, f64)> = h
+            .train_loss
+            .chunks(bin)
+            .enumerate()
+            .map(|(i, c)| {
+                let x = ((i * bin) as f64 + c.len() as f64 / 2.0) / h.steps_per_epoch as f64;
+                (x, c.iter().sum::<f64>() / c.len() as f64)
+            })
+            .collect();
+        if k == outcome.kept || outcome.runs.len() <= 4 {
+            series.push(Series::line(format!("train{tag}"), pts));
+        }
+        let val: Vec<(f64, f64)> = h
+            .validation_loss
+            .iter()
+            .enumerate()
+            .map(|(e, v)| (e as f64, *v))
+            .collect();
+        series.push(Series::line(format!("validation{tag}"), val));
+    }
+    let epochs = outcome
+        .history()
+        .validation_loss
+        .len()
+        .saturating_sub(1)
+        .max(1) as f64;
+    series.push(Series::line(
+        "noise floor: J at the true coefficients",
+        vec![(0.0, outcome.noise_floor), (epochs, outcome.noise_floor)],
+    ));
+    let chart = LineChart {
+        title: format!(
+            "Training on the objective J ({}): best validation J/(ηN_m) = {:.4e} at epoch {}",
+            outcome.model.arm().name(),
+            outcome.history().best_validation_loss(),
+            outcome.history().best_epoch
+        ),
+        x_label: "epoch".into(),
+        y_label: "J / (η N_m)".into(),
+        log_y: true,
+        series,
+    };
+    chart.save(stem)
 }
 
 #[cfg(test)]

@@ -24,35 +24,38 @@
 //! ```
 //!
 //! # Layers
-//! Each crate depends only on the crates below it:
+//! Each crate depends only on the crates below it (the test `tests/layers.rs` checks it on
+//! `cargo metadata`):
 //!
 //! ```text
-//!                          fastrod  (facade + CLI: composes Model with Reconstructor)
-//!                /         |          |           \
-//!      fastrod-sim   fastrod-learn   fastrod-solve   (algorithms: side by side, unaware
-//!            |             |    \     /    |           of each other)
-//!            |             |   fastrod-io   |        (files: .npz schemas, figures, CSV)
-//!             \            |     /          |
-//!                      fastrod-core           (SO(3)/SE(3), arm, kinematics, objective,
-//!                                              exact gradient, the guess trait)
+//! layer  crate          depends on      holds
+//!   3    fastrod        every crate     the facade, the CLI, Model + Reconstructor, figures, CSV
+//!   2    fastrod-sim    core            the Cosserat rod simulator
+//!   2    fastrod-learn  core, io        basis, training set, network, model file
+//!   2    fastrod-solve  core, io        the Reconstructor, the solvers, the recording loop
+//!   1    fastrod-io     core            the .npz schemas, plotting
+//!   0    fastrod-core   –               kinematics, objective, gradients, InitialGuess
 //! ```
 //!
 //! - `fastrod-core`: the mathematics, and the seam [`InitialGuess`] between a network and
 //!   the solvers.
-//! - `fastrod-io`: the files between stages and their figures.
+//! - `fastrod-io`: the files between stages, and the plotting the figures are drawn with.
 //! - `fastrod-sim`: the Cosserat rod simulator (`core` only).
 //! - `fastrod-learn`: basis, training set, network, model file; `Model` implements
 //!   [`InitialGuess`].
 //! - `fastrod-solve`: the [`Reconstructor`] and the solvers under it; it knows networks
 //!   only as [`InitialGuess`].
 //! - `fastrod` (this crate): [`ReconstructorExt`] and the recording loops over a model
-//!   ([`reconstruct_with_model`]), the demo, the figures, the CLI.
+//!   ([`reconstruct_with_model`]), the demo, the [`figures`] and [`tables`] (CSV) of the
+//!   reports, the [`progress`] bars over the libraries' progress callbacks, and the CLI,
+//!   which maps the settings the libraries' errors name to its flags.
 #![deny(missing_docs)]
 
 mod compose;
 pub mod demo;
 pub mod figures;
 pub mod progress;
+pub mod tables;
 
 use fastrod_io::{StrainDataset, StrainFrame};
 use thiserror::Error;

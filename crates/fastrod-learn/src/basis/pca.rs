@@ -139,7 +139,7 @@ impl StrainBasis {
         let free: Vec<StrainComponent> = arm.free_strains().components().collect();
         if free.is_empty() {
             return Err(LearnError::Option {
-                option: "--arm",
+                option: "the arm",
                 problem: format!(
                     "`{}` has no free strain components; set `free_strains` in the arm description",
                     arm.name()
@@ -200,7 +200,7 @@ impl StrainBasis {
     ) -> Result<StrainBasis, LearnError> {
         if opts.frame_stride == 0 {
             return Err(LearnError::Option {
-                option: "--every",
+                option: "BasisOptions::frame_stride",
                 problem: "is 0; keep every frame with 1, every 2nd with 2".into(),
             });
         }
@@ -397,7 +397,7 @@ fn requested_counts(
         ComponentCount::ExplainedVariance(f) => {
             if !(f.is_finite() && *f > 0.0 && *f <= 1.0) {
                 return Err(LearnError::Option {
-                    option: "--variance",
+                    option: "BasisOptions::components",
                     problem: format!("is {f}; give a fraction in (0, 1], e.g. 0.99"),
                 });
             }

@@ -46,6 +46,32 @@ pub struct LmOptions {
     pub require_convergence: bool,
 }
 
+/// The names of [`LmOptions`]' settings in error messages.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct LmNames {
+    pub max_iterations: &'static str,
+    pub tolerance: &'static str,
+    pub gradient_tolerance: &'static str,
+    pub step_tolerance: &'static str,
+    pub damping: &'static str,
+    pub huber: &'static str,
+}
+
+/// [`LmNames`] under a prefix: `lm_names!("ReconstructorOptions::lm.")`.
+macro_rules! lm_names {
+    ($prefix:literal) => {
+        $crate::lm::LmNames {
+            max_iterations: concat!($prefix, "max_iterations"),
+            tolerance: concat!($prefix, "tolerance"),
+            gradient_tolerance: concat!($prefix, "gradient_tolerance"),
+            step_tolerance: concat!($prefix, "step_tolerance"),
+            damping: concat!($prefix, "damping"),
+            huber: concat!($prefix, "huber"),
+        }
+    };
+}
+pub(crate) use lm_names;
+
 impl Default for LmOptions {
     fn default() -> LmOptions {
         LmOptions {
@@ -82,42 +108,48 @@ impl LmOptions {
     /// Checks every setting.
     ///
     /// # Errors
-    /// [`SolveError::InvalidOption`] naming the setting.
+    /// [`SolveError::InvalidOption`] naming the setting (`LmOptions::max_iterations`, …).
     pub fn validate(&self) -> Result<(), SolveError> {
+        self.validate_named(&lm_names!("LmOptions::"))
+    }
+
+    /// [`validate`](Self::validate) with the settings named as `names` says (as the `lm`
+    /// or `refine` settings of a reconstructor, say).
+    pub(crate) fn validate_named(&self, names: &LmNames) -> Result<(), SolveError> {
         check_option(
             self.max_iterations >= 1,
-            "LmOptions::max_iterations (--lm-iterations / --refine-iterations)",
+            names.max_iterations,
             self.max_iterations,
             "at least 1",
         )?;
         check_option(
             self.tolerance.is_finite() && self.tolerance >= 0.0 && self.tolerance < 1.0,
-            "LmOptions::tolerance (--lm-tolerance)",
+            names.tolerance,
             self.tolerance,
             "a relative decrease in [0, 1), e.g. 1e-9",
         )?;
         check_option(
             self.gradient_tolerance.is_finite() && self.gradient_tolerance >= 0.0,
-            "LmOptions::gradient_tolerance (--lm-gradient-tolerance)",
+            names.gradient_tolerance,
             self.gradient_tolerance,
             "finite and ≥ 0, e.g. 1e-9",
         )?;
         check_option(
             self.step_tolerance.is_finite() && self.step_tolerance >= 0.0,
-            "LmOptions::step_tolerance (--lm-step-tolerance)",
+            names.step_tolerance,
             self.step_tolerance,
             "finite and ≥ 0, e.g. 1e-12",
         )?;
         check_option(
             self.damping.is_finite() && self.damping > 0.0,
-            "LmOptions::damping (--lm-damping)",
+            names.damping,
             self.damping,
             "finite and > 0, e.g. 1e-3",
         )?;
         if let Some(h) = self.huber {
             check_option(
                 h.is_finite() && h > 0.0,
-                "LmOptions::huber (--huber)",
+                names.huber,
                 h,
                 "a positive misfit threshold √Φ_m, e.g. 0.02 (2 % of L); leave it out for plain least squares",
             )?;

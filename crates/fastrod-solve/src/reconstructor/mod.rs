@@ -54,7 +54,7 @@ impl Setup {
         if solver.needs_model() && guess.is_none() {
             return Err(SolveError::MissingInput {
                 solver: solver.name(),
-                needs: "a trained model (--model model.fastrod)",
+                needs: "a trained network (`Inputs::guess`)",
             });
         }
         if let Some(g) = &guess
@@ -86,7 +86,7 @@ impl Setup {
         } else {
             return Err(SolveError::MissingInput {
                 solver: solver.name(),
-                needs: "a basis (--basis basis.npz, or a model with --model)",
+                needs: "a basis (`Inputs::basis`, or a network's through `Inputs::guess`)",
             });
         };
         let rest_posture = fastrod_core::integrate(&arm, arm.rest_strain());

@@ -7,8 +7,8 @@ use std::sync::Arc;
 use fastrod_core::{Arm, InitialGuess};
 
 use crate::error::{SolveError, check_option};
-use crate::fb::FbOptions;
-use crate::lm::{Basis, LmOptions};
+use crate::fb::{FbOptions, fb_names};
+use crate::lm::{Basis, LmOptions, lm_names};
 
 /// Which solver reconstructs the frames.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -220,11 +220,15 @@ impl ReconstructorOptions {
     /// Checks every setting.
     ///
     /// # Errors
-    /// [`SolveError::InvalidOption`] naming the setting.
+    /// [`SolveError::InvalidOption`] naming the setting (`ReconstructorOptions::lm.tolerance`,
+    /// …).
     pub fn validate(&self) -> Result<(), SolveError> {
-        self.lm.validate()?;
-        self.refine.validate()?;
-        self.fb.validate()?;
+        self.lm
+            .validate_named(&lm_names!("ReconstructorOptions::lm."))?;
+        self.refine
+            .validate_named(&lm_names!("ReconstructorOptions::refine."))?;
+        self.fb
+            .validate_named(&fb_names!("ReconstructorOptions::fb."))?;
         if let Some(eta) = self.eta {
             check_option(
                 eta.is_finite() && eta > 0.0,

@@ -69,8 +69,10 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         .with_context(|| format!("cannot benchmark on `{}`", args.recording.display()))?;
     print!("{}", report.table());
     let csv = args.out.with_extension("csv");
-    report.write_csv(&csv)?;
-    let [png, svg] = report.write_figure(&args.out)?;
+    fastrod::tables::write_bench_csv(&report, &csv)
+        .with_context(|| format!("cannot write `{}`", csv.display()))?;
+    let [png, svg] = fastrod::figures::write_bench_figure(&report, &args.out)
+        .context("cannot draw the comparison")?;
     eprintln!(
         "wrote {}, {} and {}",
         csv.display(),

@@ -3,6 +3,7 @@
 pub mod arm;
 pub mod bench;
 pub mod demo;
+pub mod flags;
 pub mod markers;
 pub mod reconstruct;
 pub mod reduce;

@@ -4,8 +4,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
+use fastrod::progress::LearnBar;
 use fastrod_core::MarkerNoise;
-use fastrod_learn::{Covariance, SampleOptions, StrainBasis, sample};
+use fastrod_learn::{Covariance, SampleOptions, StrainBasis, sample_with_progress};
 
 /// Draw coefficients from the dataset's coefficient distribution, integrate them and read
 /// noisy marker poses.
@@ -52,10 +53,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else {
             Covariance::Diagonal
         },
-        progress: !args.quiet,
     };
     let start = Instant::now();
-    let set = sample(&basis, &opts).context("cannot sample the training set")?;
+    let bar = LearnBar::new(!args.quiet);
+    let set = sample_with_progress(&basis, &opts, Some(&|e| bar.event(e)))
+        .context("cannot sample the training set")?;
     let took = start.elapsed();
     set.write_npz(&args.out)
         .with_context(|| format!("cannot write the training set `{}`", args.out.display()))?;

@@ -4,7 +4,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use fastrod_learn::{LrSchedule, TrainOptions, TrainingSet, train};
+use fastrod::progress::LearnBar;
+use fastrod_learn::{LrSchedule, TrainOptions, TrainingSet, train_with_progress};
 
 /// Train the network on the objective J itself (no labels) and write the model.
 #[derive(clap::Args)]
@@ -64,10 +65,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eta: args.eta,
         seed: args.seed,
         seeds: args.seeds,
-        progress: !args.quiet,
     };
     let start = Instant::now();
-    let outcome = train(&set, &opts).context("training failed")?;
+    let bar = LearnBar::new(!args.quiet);
+    let outcome =
+        train_with_progress(&set, &opts, Some(&|e| bar.event(e))).context("training failed")?;
     let took = start.elapsed();
     outcome
         .model
@@ -81,7 +83,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .unwrap_or_else(|| "model".into());
         args.out.with_file_name(format!("{name}-losses"))
     });
-    let [png, svg] = outcome.plot(&stem).context("cannot draw the loss curves")?;
+    let [png, svg] = fastrod::figures::training_losses(&outcome, &stem)
+        .context("cannot draw the loss curves")?;
     let t = outcome.model.training();
     println!(
         "validation J/(η·N_m) = {:.4e} at epoch {} (noise floor {:.4e}, ratio {:.3}); last epoch's training loss {:.4e}",
