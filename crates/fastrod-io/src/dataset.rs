@@ -33,7 +33,7 @@ pub struct StrainDataset {
 }
 
 const ARM_HINT: &str =
-    "; the file does not say which arm it is for: pass the arm (--arm <preset|file>)";
+    "; the file does not say which arm it is for: pass the arm (`StrainDataset::read_npz(arm)`)";
 
 impl StrainDataset {
     /// An empty dataset for `arm`.

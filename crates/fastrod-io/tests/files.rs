@@ -65,7 +65,10 @@ fn numpy_written_strain_only_dataset_is_read_with_an_arm() {
     let path = data("numpy_strains_only.npz");
     // without an arm the reader cannot know the rod
     let err = StrainDataset::read_npz(&path, None).unwrap_err();
-    assert!(err.to_string().contains("--arm"), "{err}");
+    assert!(
+        err.to_string().contains("`StrainDataset::read_npz(arm)`"),
+        "{err}"
+    );
     let arm = Arm::preset("br2").unwrap();
     let ds = StrainDataset::read_npz(&path, Some(&arm)).unwrap();
     assert_eq!(ds.len(), 5);
