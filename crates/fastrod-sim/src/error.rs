@@ -10,7 +10,8 @@ pub enum SetupError {
     /// A setting holds a value that cannot work.
     #[error("`{field}` {problem}")]
     Invalid {
-        /// The setting, as written in the file or on the command line.
+        /// The setting, as written in the file or in the API (`RunOptions::fps`; a command
+        /// line maps it to its flag).
         field: String,
         /// What is wrong and how to fix it.
         problem: String,
@@ -76,7 +77,7 @@ impl SetupError {
 pub enum SimError {
     /// The state stopped being finite or its velocities exploded.
     #[error(
-        "run {run} (`{name}`) went unstable by t = {time:.5} s ({what}); dt too large? (dt = {dt:e} s: try a smaller --dt)"
+        "run {run} (`{name}`) went unstable by t = {time:.5} s ({what}); dt too large? (dt = {dt:e} s: try a smaller `RunOptions::dt`)"
     )]
     Unstable {
         /// Index of the run in its protocol.

@@ -231,7 +231,7 @@ impl Protocol {
                     None if schedule.end_time() > 0.0 => schedule.end_time(),
                     None => {
                         return Err(SetupError::invalid(
-                            "--duration",
+                            "Protocol::from_path(duration)",
                             format!("is needed: the table `{shown}` ends at t = 0"),
                         ));
                     }
@@ -239,12 +239,12 @@ impl Protocol {
                 Ok(Protocol::single(
                     &stem,
                     schedule,
-                    check_duration("--duration", d)?,
+                    check_duration("Protocol::from_path(duration)", d)?,
                 ))
             }
             Some("toml") => Protocol::from_toml_str(&text, &shown, &stem, duration),
             _ => Err(SetupError::invalid(
-                "--schedule",
+                "Protocol::from_path(path)",
                 format!("`{shown}` must be a .csv table or a .toml file"),
             )),
         }
@@ -276,7 +276,9 @@ impl Protocol {
             let d = duration.or(file.duration).ok_or_else(|| {
                 SetupError::invalid(
                     "duration",
-                    format!("is missing in `{source}`; give `duration = <s>` or --duration"),
+                    format!(
+                        "is missing in `{source}`; give `duration = <s>` or `Protocol::from_path(duration)`"
+                    ),
                 )
             })?;
             runs.push(RunSpec {
@@ -297,7 +299,7 @@ impl Protocol {
                 let d = duration.or(r.duration).or(file.duration).ok_or_else(|| {
                     SetupError::invalid(
                         format!("run[{i}].duration"),
-                        "is missing; give `duration = <s>` for the run or the file, or --duration",
+                        "is missing; give `duration = <s>` for the run or the file, or `Protocol::from_path(duration)`",
                     )
                 })?;
                 runs.push(RunSpec {

@@ -51,7 +51,7 @@ impl RunOptions {
     pub fn validate(&self) -> Result<(), SetupError> {
         if !self.dt.is_finite() || self.dt <= 0.0 {
             return Err(SetupError::invalid(
-                "dt",
+                "RunOptions::dt",
                 format!(
                     "must be a positive time step in seconds (e.g. 1e-5), got {}",
                     self.dt
@@ -60,23 +60,23 @@ impl RunOptions {
         }
         if !self.fps.is_finite() || self.fps <= 0.0 {
             return Err(SetupError::invalid(
-                "fps",
+                "RunOptions::fps",
                 format!("must be a positive recording rate in Hz, got {}", self.fps),
             ));
         }
         if self.fps * self.dt > 1.0 + 1e-9 {
             return Err(SetupError::invalid(
-                "fps",
+                "RunOptions::fps",
                 format!(
-                    "= {} Hz is faster than one frame per step (1/dt = {} Hz); lower --fps or --dt",
+                    "= {} Hz is faster than one frame per step (1/dt = {} Hz); lower `RunOptions::fps` or `RunOptions::dt`",
                     self.fps,
                     1.0 / self.dt
                 ),
             ));
         }
         for (field, v) in [
-            ("max_speed", self.max_speed),
-            ("max_angular_speed", self.max_angular_speed),
+            ("RunOptions::max_speed", self.max_speed),
+            ("RunOptions::max_angular_speed", self.max_angular_speed),
         ] {
             if v.is_nan() || v <= 0.0 {
                 return Err(SetupError::invalid(

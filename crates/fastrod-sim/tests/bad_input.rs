@@ -27,7 +27,7 @@ fn non_positive_dt_and_fps_are_refused() {
         let e = simulate_protocol(&br2(), &short(Schedule::idle()), &options, None)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("`dt`") && e.contains("positive"), "{e}");
+        assert!(e.contains("`RunOptions::dt`") && e.contains("positive"), "{e}");
     }
     let options = RunOptions {
         fps: 0.0,
@@ -36,7 +36,7 @@ fn non_positive_dt_and_fps_are_refused() {
     let e = simulate_protocol(&br2(), &short(Schedule::idle()), &options, None)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("`fps`"), "{e}");
+    assert!(e.contains("`RunOptions::fps`"), "{e}");
     let options = RunOptions {
         fps: 1e6,
         ..RunOptions::default()
