@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use fastrod_io::IoError;
 use fastrod_solve::BenchReport;
 
 /// The solver comparison of `fastrod bench reconstruct` as CSV: one row per solver, times in
@@ -54,10 +55,10 @@ pub fn bench_csv(report: &BenchReport) -> String {
     s
 }
 
-/// Writes [`bench_csv`] to `path`.
+/// Writes [`bench_csv`] to `path` (atomically: the whole file or none).
 ///
 /// # Errors
-/// The file system's error.
-pub fn write_bench_csv(report: &BenchReport, path: &Path) -> std::io::Result<()> {
-    std::fs::write(path, bench_csv(report))
+/// [`IoError::Io`] naming the file.
+pub fn write_bench_csv(report: &BenchReport, path: &Path) -> Result<(), IoError> {
+    fastrod_io::atomic::write_bytes(path, bench_csv(report).as_bytes())
 }
