@@ -32,6 +32,7 @@
 #![deny(missing_docs)]
 
 pub mod arm;
+pub mod cpu;
 pub mod guess;
 pub mod kinematics;
 pub mod linalg;

@@ -542,8 +542,8 @@ pub mod fused {
     }
 }
 
-/// Runs `$body::<true>(args)` inside an `avx2,fma` function when the CPU has them, else
-/// `$body::<false>(args)`. The detection is cached by the standard library.
+/// Runs `$body::<true>(args)` inside an `avx2,fma` function when the CPU has them
+/// ([`cpu::has_avx2_fma`](crate::cpu::has_avx2_fma)), else `$body::<false>(args)`.
 #[macro_export]
 #[doc(hidden)]
 macro_rules! dispatch_fma {
@@ -556,7 +556,7 @@ macro_rules! dispatch_fma {
                 unsafe fn fused($($arg: $ty),*) -> $ret {
                     $body::<true>($($arg),*)
                 }
-                if std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2") {
+                if $crate::cpu::has_avx2_fma() {
                     // SAFETY: the CPU has the features `fused` is compiled for.
                     return unsafe { fused($($arg),*) };
                 }

@@ -645,7 +645,7 @@ mod tests {
         unsafe fn run() {
             round_trip::<Avx, 4>();
         }
-        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        if fastrod_core::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features.
             unsafe { run() }
         }
@@ -658,7 +658,7 @@ mod tests {
         unsafe fn run() {
             round_trip::<Avx512, 8>();
         }
-        if std::is_x86_feature_detected!("avx512f") {
+        if fastrod_core::cpu::has_avx512f() {
             // SAFETY: the CPU has the features.
             unsafe { run() }
         }

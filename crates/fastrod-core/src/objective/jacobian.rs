@@ -493,7 +493,7 @@ fn assemble_body<const F: bool>(input: &Assembly<'_>, ws: &Workspace, out: &mut 
     }
     // H += GᵀG block by block over the upper triangle (the rotation rows only where both
     // columns rotate), then mirror
-    let fma = F && has_fma();
+    let fma = F && crate::cpu::has_avx2_fma();
     let g = &out.rows;
     let position_rows = 0..3 * used;
     let all_rows = 0..nrows;
@@ -607,7 +607,7 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
     } else {
         [rotating, stretching]
     };
-    let fma = has_fma();
+    let fma = crate::cpu::has_avx2_fma();
     let ws = &*ws;
     for seg in segments {
         let mut j0 = seg.start;
@@ -647,17 +647,6 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
     }
 }
 
-/// Whether the CPU has AVX2 and FMA (cached by the standard library).
-fn has_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// [`sweep_chunk`] compiled for AVX2 + FMA when `fma`, each chunk width in its own function
 /// (the vectoriser handles one width at a time well).

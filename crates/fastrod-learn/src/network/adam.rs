@@ -73,7 +73,7 @@ impl<T: Real> Adam<T> {
             eps: T::from_f64(self.eps),
         };
         #[cfg(target_arch = "x86_64")]
-        if crate::network::mlp::has_fma() {
+        if fastrod_core::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for.
             unsafe { step_avx(&k, params, parts, &mut self.m, &mut self.v) };
             return;

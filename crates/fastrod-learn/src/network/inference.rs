@@ -68,7 +68,7 @@ impl<T: Real> InferenceNet<T> {
         assert_eq!(x.len(), self.sizes[0], "network input size");
         assert_eq!(out.len(), *self.sizes.last().expect("sizes"), "output size");
         #[cfg(target_arch = "x86_64")]
-        if crate::network::mlp::has_fma() {
+        if fastrod_core::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for.
             unsafe { forward_fma(self, x, buffers, out) };
             return;
@@ -85,7 +85,7 @@ impl<T: Real> InferenceNet<T> {
     pub fn forward_batch(&self, s: &mut BatchScratch<T>, batch: usize) {
         assert!(batch <= s.capacity(), "batch larger than the scratch");
         #[cfg(target_arch = "x86_64")]
-        if crate::network::mlp::has_fma() {
+        if fastrod_core::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for.
             unsafe { forward_batch_fma(self, s, batch) };
             return;

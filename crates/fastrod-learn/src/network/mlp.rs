@@ -276,7 +276,7 @@ impl<T: Real> Mlp<T> {
         assert_eq!(s.sizes, self.sizes, "scratch made for another network");
         assert_eq!(grad.len(), self.params.len(), "one gradient per parameter");
         #[cfg(target_arch = "x86_64")]
-        if has_fma() {
+        if fastrod_core::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for.
             unsafe { backward_batch_fma(self, s, batch, grad) };
             return;
@@ -285,10 +285,6 @@ impl<T: Real> Mlp<T> {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn has_fma() -> bool {
-    std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
-}
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]

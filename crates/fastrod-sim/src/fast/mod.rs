@@ -80,9 +80,8 @@ fn isa() -> Isa {
         let wanted = std::env::var("FASTROD_SIM_SIMD").unwrap_or_default();
         #[cfg(target_arch = "x86_64")]
         {
-            let avx2 =
-                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
-            let avx512 = avx2 && std::is_x86_feature_detected!("avx512f");
+            let avx2 = fastrod_core::cpu::has_avx2_fma();
+            let avx512 = fastrod_core::cpu::has_avx512f();
             match wanted.as_str() {
                 "portable" => Isa::Portable,
                 "avx2" if avx2 => Isa::Avx2,

@@ -388,13 +388,6 @@ impl<V: Lanes> BatchedScratch<V> {
     }
 }
 
-/// Whether the CPU runs the `avx2,fma` build (cached by the standard library).
-#[cfg(target_arch = "x86_64")]
-#[inline]
-fn has_fma() -> bool {
-    std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
-}
-
 macro_rules! dispatch {
     ($store:ident, $avx:ident, $fused:ident) => {
         impl Sealed for $store {
@@ -405,7 +398,7 @@ macro_rules! dispatch {
                 portable: bool,
             ) -> BatchedTerms<$store> {
                 #[cfg(target_arch = "x86_64")]
-                if !portable && has_fma() {
+                if !portable && crate::cpu::has_avx2_fma() {
                     // SAFETY: the CPU has the features `$fused` is compiled for.
                     return unsafe { $fused::<GRAD>(o, s) };
                 }

@@ -160,7 +160,7 @@ impl LinearPosture {
             "scratch of another map"
         );
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2") {
+        if crate::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features `integrate_avx` is compiled for.
             unsafe { integrate_avx(self, c, strain, posture, scratch) };
             return;
