@@ -33,6 +33,7 @@
 
 pub mod arm;
 pub mod cpu;
+pub mod dense;
 pub mod guess;
 pub mod kinematics;
 pub mod linalg;

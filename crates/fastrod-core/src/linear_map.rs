@@ -4,6 +4,7 @@
 use thiserror::Error;
 
 use crate::arm::Arm;
+use crate::dense::{axpy, dot};
 use crate::objective::energy_weights;
 use crate::strain::{Strain, StrainComponent};
 
@@ -401,17 +402,5 @@ impl EnergyQuadratic {
             u += 0.5 * c[j] * dot(&self.hessian[j * p..(j + 1) * p], c);
         }
         u
-    }
-}
-
-#[inline(always)]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-#[inline(always)]
-pub(crate) fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
     }
 }

@@ -27,7 +27,10 @@ fn non_positive_dt_and_fps_are_refused() {
         let e = simulate_protocol(&br2(), &short(Schedule::idle()), &options, None)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("`RunOptions::dt`") && e.contains("positive"), "{e}");
+        assert!(
+            e.contains("`RunOptions::dt`") && e.contains("positive"),
+            "{e}"
+        );
     }
     let options = RunOptions {
         fps: 0.0,

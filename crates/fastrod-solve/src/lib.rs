@@ -59,7 +59,6 @@
 #![deny(missing_docs)]
 
 mod bench;
-pub mod cholesky;
 mod error;
 mod fb;
 mod input;

@@ -7,9 +7,10 @@
 mod common;
 
 use common::*;
+use fastrod_core::dense as cholesky;
 use fastrod_core::objective::{energy_weights, residuals};
 use fastrod_core::{Arm, MarkerFrame, NormalEquations, Objective, Strain, Vec3, Workspace, so3};
-use fastrod_solve::{Basis, BasisLm, FullLm, LmOptions, SolveError, StopReason, cholesky};
+use fastrod_solve::{Basis, BasisLm, FullLm, LmOptions, SolveError, StopReason};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -18,9 +18,10 @@
 use std::ops::Range;
 
 use crate::arm::{Arm, OrientationSource};
+use crate::dense::{axpy, dot};
 use crate::linalg::Vec3;
 use crate::linalg::fused::{self, madd};
-use crate::linear_map::{EnergyQuadratic, LinearStrainMap, axpy, dot};
+use crate::linear_map::{EnergyQuadratic, LinearStrainMap};
 use crate::objective::energy::energy_weights;
 use crate::objective::frame::MarkerFrame;
 use crate::objective::mismatch::{Objective, ObjectiveTerms, Workspace, forward};
@@ -646,7 +647,6 @@ fn tangent_sweep(arm: &Arm, map: &LinearStrainMap, ws: &mut Workspace, jac: &mut
         }
     }
 }
-
 
 /// [`sweep_chunk`] compiled for AVX2 + FMA when `fma`, each chunk width in its own function
 /// (the vectoriser handles one width at a time well).

@@ -285,7 +285,6 @@ impl<T: Real> Mlp<T> {
     }
 }
 
-
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn backward_batch_fma<T: Real>(

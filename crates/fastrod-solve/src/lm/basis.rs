@@ -16,12 +16,12 @@
 
 use std::sync::Arc;
 
+use fastrod_core::dense::{self, dot, norm};
 use fastrod_core::{
     Arm, EnergyQuadratic, LinearStrainMap, MarkerFrame, NormalEquations, Objective, ObjectiveTerms,
     StrainComponent, Workspace,
 };
 
-use crate::cholesky;
 use crate::error::SolveError;
 use crate::input::{check_coefficients, check_fit_frame, check_frame, diverged_at_start};
 use crate::lm::iteration::{LmProblem, iterate};
@@ -338,8 +338,8 @@ impl BasisLm {
             }
             self.has_information = true;
             self.factor.copy_from_slice(&self.ne.hessian);
-            if cholesky::factor_in_place(&mut self.factor, p).is_ok() {
-                cholesky::inverse_into(&self.factor, p, &mut self.product, &mut self.covariance);
+            if dense::factor_in_place(&mut self.factor, p).is_ok() {
+                dense::inverse_into(&self.factor, p, &mut self.product, &mut self.covariance);
                 self.has_covariance = true;
             }
         }
@@ -466,13 +466,13 @@ impl LmProblem for BasisProblem<'_> {
         for j in 0..p {
             lm.factor[j * p + j] += lambda * lm.ne.hessian[j * p + j].max(self.floor);
         }
-        if cholesky::factor_in_place(&mut lm.factor, p).is_err() {
+        if dense::factor_in_place(&mut lm.factor, p).is_err() {
             return false;
         }
         for (s, g) in lm.step.iter_mut().zip(&lm.ne.gradient) {
             *s = -g;
         }
-        cholesky::solve_in_place(&lm.factor, p, &mut lm.step);
+        dense::solve_in_place(&lm.factor, p, &mut lm.step);
         true
     }
 
@@ -549,12 +549,4 @@ fn column_norm(block: &[f64], p: usize, j: usize) -> f64 {
 /// unit of each coefficient.
 fn scaled_l1(step: &[f64], scale: &[f64]) -> f64 {
     step.iter().zip(scale).map(|(d, s)| d.abs() * s).sum()
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-fn norm(a: &[f64]) -> f64 {
-    dot(a, a).sqrt()
 }

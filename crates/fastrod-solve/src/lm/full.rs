@@ -33,13 +33,13 @@
 use std::sync::Arc;
 
 use fastrod_core::arm::OrientationSource;
+use fastrod_core::dense::{self, axpy, dot4, norm};
 use fastrod_core::objective::energy_weights;
 use fastrod_core::{
     Arm, MarkerFrame, Mat3, Objective, ObjectiveTerms, Strain, StrainComponent, Vec3, Workspace,
     so3,
 };
 
-use crate::cholesky;
 use crate::error::SolveError;
 use crate::input::{
     check_fit_frame, check_frame, check_strain, diverged_at_start, hold_fixed_at_rest,
@@ -506,24 +506,22 @@ impl FullLm {
         self.fill_capacitance();
         for a in 0..r {
             let e = self.extent[a];
-            self.z[a] = dot(&self.rows[a * big_n..a * big_n + e], &self.t[..e]);
+            self.z[a] = dot4(&self.rows[a * big_n..a * big_n + e], &self.t[..e]);
         }
         let s = &mut self.capacitance[..r * r];
-        if cholesky::factor_in_place(s, r).is_err() {
+        if dense::factor_in_place(s, r).is_err() {
             return false;
         }
-        cholesky::solve_in_place(s, r, &mut self.z[..r]);
+        dense::solve_in_place(s, r, &mut self.z[..r]);
         // δ = −(t − D⁻¹ Uᵀ z)
         self.step.fill(0.0);
         for row in 0..r {
             let e = self.extent[row];
-            let z = self.z[row];
-            for (s, u) in self.step[..e]
-                .iter_mut()
-                .zip(&self.rows[row * big_n..row * big_n + e])
-            {
-                *s += z * u;
-            }
+            axpy(
+                &mut self.step[..e],
+                self.z[row],
+                &self.rows[row * big_n..row * big_n + e],
+            );
         }
         for j in 0..big_n {
             self.step[j] = -(self.t[j] - self.dinv[j] * self.step[j]);
@@ -539,7 +537,7 @@ impl FullLm {
         for a in 0..r {
             for b in a..r {
                 let e = self.extent[a].min(self.extent[b]);
-                let s = dot(
+                let s = dot4(
                     &self.scaled[a * big_n..a * big_n + e],
                     &self.rows[b * big_n..b * big_n + e],
                 );
@@ -576,7 +574,7 @@ impl FullLm {
         }
         self.fill_capacitance();
         let s = &mut self.capacitance[..r * r];
-        if cholesky::factor_in_place(s, r).is_err() {
+        if dense::factor_in_place(s, r).is_err() {
             return false;
         }
         // X = L⁻¹·Y in place, row by row: X_a = (Y_a − Σ_{b<a} L_ab·X_b)/L_aa; X_a spans
@@ -592,13 +590,11 @@ impl FullLm {
             let mut reach = 0;
             for b in 0..a {
                 reach = reach.max(self.extent[b]);
-                let l_ab = s[a * r + b];
-                for (x, y) in x_a[..reach]
-                    .iter_mut()
-                    .zip(&done[b * big_n..b * big_n + reach])
-                {
-                    *x -= l_ab * y;
-                }
+                axpy(
+                    &mut x_a[..reach],
+                    -s[a * r + b],
+                    &done[b * big_n..b * big_n + reach],
+                );
             }
             let inv = 1.0 / s[a * r + a];
             for x in x_a.iter_mut() {
@@ -657,7 +653,7 @@ impl FullLm {
         }
         for row in 0..self.used_rows {
             let e = self.extent[row];
-            let ud = dot(&self.rows[row * big_n..row * big_n + e], &self.step[..e]);
+            let ud = dot4(&self.rows[row * big_n..row * big_n + e], &self.step[..e]);
             quad += ud * ud;
         }
         -lin - 0.5 * quad
@@ -732,7 +728,7 @@ impl LmProblem for FullProblem<'_> {
     }
 
     fn step_norm(&self) -> f64 {
-        self.lm.step.iter().map(|v| v * v).sum::<f64>().sqrt()
+        norm(&self.lm.step)
     }
 
     fn estimate_norm(&self) -> f64 {
@@ -752,20 +748,4 @@ impl LmProblem for FullProblem<'_> {
     fn linearise(&mut self) {
         self.lm.linearise(self.frame, self.strain);
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for i in 0..4 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }

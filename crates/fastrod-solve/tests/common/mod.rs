@@ -5,12 +5,12 @@
 
 use std::sync::Arc;
 
+use fastrod_core::dense as cholesky;
 use fastrod_core::kinematics::{marker_features_into, marker_poses_into};
 use fastrod_core::{
     Arm, LinearStrainMap, MarkerFrame, MarkerNoise, Pose, Strain, StrainComponent, integrate,
 };
 use fastrod_io::{MarkerRecording, StrainDataset};
-use fastrod_solve::cholesky;
 use fastrod_solve::{GuessSession, InitialGuess};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

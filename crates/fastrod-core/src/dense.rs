@@ -1,6 +1,59 @@
-//! Dense Cholesky factorisation of small symmetric positive definite systems, in place and
-//! without allocation (the `p × p` normal equations of a basis, the `m × m` capacitance
-//! matrix of the Woodbury solve).
+//! Small dense linear algebra on slices, in place and without allocation: the dot product
+//! (in two summation orders, see [`dot`] and [`dot4`]), `axpy`, the Euclidean norm, and the
+//! Cholesky factorisation of symmetric positive definite
+//! systems (the `p × p` normal equations of a basis, the `m × m` capacitance matrix of a
+//! Woodbury solve). Matrices are row-major `n × n` slices.
+//!
+//! Written by hand (not `nalgebra`) because these run inside per-frame solver loops on
+//! borrowed sub-slices of preallocated buffers, where a matrix type would copy or allocate.
+
+/// `Σ_i a_i·b_i` over the common length, summed left to right: the reference order, which
+/// the fixed-width kernels of the map application reproduce bit for bit (use it for short
+/// vectors: spans of a basis, the `p` coefficients).
+#[inline(always)]
+#[must_use]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// `Σ_i a_i·b_i` over the common length with four partial sums, `(s₀ + s₁) + (s₂ + s₃)`,
+/// then the remainder: a fixed order the compiler vectorises, for long vectors (the rows of
+/// the full-strain Jacobian, hundreds of entries), where the left-to-right sum is bound by
+/// the latency of one addition after another. (For fewer than four terms it is [`dot`].)
+#[inline(always)]
+#[must_use]
+pub fn dot4(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// `y ← y + a·x` over the common length.
+#[inline(always)]
+pub fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
+    }
+}
+
+/// The Euclidean norm `|a| = √(a·a)`.
+#[inline]
+#[must_use]
+pub fn norm(a: &[f64]) -> f64 {
+    dot(a, a).sqrt()
+}
 
 /// The matrix is not (numerically) positive definite: pivot `pivot` was `value`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -23,7 +76,7 @@ pub fn factor_in_place(a: &mut [f64], n: usize) -> Result<(), NotPositiveDefinit
     debug_assert_eq!(a.len(), n * n);
     for j in 0..n {
         let row_j = &a[j * n..j * n + j];
-        let d = a[j * n + j] - row_j.iter().map(|v| v * v).sum::<f64>();
+        let d = a[j * n + j] - dot(row_j, row_j);
         if !(d > 0.0 && d.is_finite()) {
             return Err(NotPositiveDefinite { pivot: j, value: d });
         }
@@ -33,7 +86,7 @@ pub fn factor_in_place(a: &mut [f64], n: usize) -> Result<(), NotPositiveDefinit
         let (upper, lower) = a.split_at_mut((j + 1) * n);
         let lj = &upper[j * n..j * n + j];
         for row_i in lower.chunks_exact_mut(n) {
-            let s = row_i[j] - row_i[..j].iter().zip(lj).map(|(x, y)| x * y).sum::<f64>();
+            let s = row_i[j] - dot(&row_i[..j], lj);
             row_i[j] = s * inv;
         }
     }
@@ -79,6 +132,29 @@ pub fn inverse_into(l: &[f64], n: usize, column: &mut [f64], out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dot_axpy_norm() {
+        let a: Vec<f64> = (0..11).map(|i| f64::from(i) - 3.5).collect();
+        let b: Vec<f64> = (0..11).map(|i| 0.25 * f64::from(i * i) - 1.0).collect();
+        let plain: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((dot(&a, &b) - plain).abs() < 1e-12 * plain.abs());
+        // fewer than four terms: the plain sum, bit for bit
+        assert_eq!(
+            dot(&a[..3], &b[..3]),
+            a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        );
+        assert_eq!(dot(&a, &b[..2]), a[0] * b[0] + a[1] * b[1]);
+        let mut y = b.clone();
+        axpy(&mut y, 2.0, &a);
+        assert!(
+            y.iter()
+                .zip(&a)
+                .zip(&b)
+                .all(|((y, a), b)| *y == b + 2.0 * a)
+        );
+        assert_eq!(norm(&[3.0, 4.0]), 5.0);
+    }
 
     #[test]
     fn solves_and_inverts_a_spd_system() {
