@@ -12,6 +12,7 @@ pub use batched::{BatchedObjective, BatchedScratch, BatchedTerms, F32x8, F64x4, 
 pub use energy::{energy, energy_weights};
 pub use frame::{FrameError, MarkerFrame, ORTHONORMAL_TOLERANCE};
 pub use jacobian::{
-    MarkerJacobian, NormalEquations, apply_map_into, marker_residual_jacobian, residuals,
+    ChainJacobian, MarkerJacobian, NormalEquations, StrainVariable, StrainVariables,
+    apply_map_into, marker_residual_jacobian, residuals,
 };
 pub use mismatch::{Objective, ObjectiveTerms, Workspace};

@@ -1,19 +1,11 @@
 //! Levenberg–Marquardt on the full strain field: every free component of every grid point
 //! is a variable (`N` of them: 297 for BR2, 597 for the octopus arm).
 //!
-//! The marker rows of the Jacobian have a closed form (the "geometric Jacobian" of a
-//! serial chain, `reference/adjoint/README.md` §4): a change `δκ_i` turns everything
-//! beyond frame `i+1` about node `x_{i+1}` by the spatial vector `ω = W_i·δκ_i`,
-//! `W_i = D0_i·R_{i+1}·Jr(D0_i κ_i)`; a change `δν_k` moves every later node by
-//! `l0_k·R_k·δν_k`:
-//! ```text
-//! ∂φ(s_m)/∂κ_i = W_i               (frames past the marker's span; h·R(s)·Jr(hκ_i) on it)
-//! ∂x(s_m)/∂κ_i = W_i × (x(s_m) − x_{i+1})   as columns: −hat(x(s_m) − x_{i+1})·W_i
-//! ∂x(s_m)/∂ν_k = l0_k·R_k          (a_m·R_k in the marker's own element)
-//! ```
-//! With the `m = 6·N_m` weighted rows `U` (3 position rows `√(ω w_x)·J_x`, 3 rotation
-//! rows `√(2ω w_R)·J_φ` per marker) and the diagonal energy Hessian `W`, the damped
-//! system `(D + UᵀU)·δ = −g`, `D = (1 + λ)·W`, is solved by Woodbury through the `m × m`
+//! The marker rows of the Jacobian have a closed form, the "geometric Jacobian" of a serial
+//! chain ([`ChainJacobian`] of `fastrod-core`, next to the tangent sweep of the basis
+//! solvers and under the same finite-difference tests). With the `m = 6·N_m` weighted
+//! rows `U` (3 position rows `√(ω w_x)·J_x`, 3 rotation rows `√(2ω w_R)·J_φ` per marker)
+//! and the diagonal energy Hessian `W`, the damped system `(D + UᵀU)·δ = −g`, `D = (1 + λ)·W`, is solved by Woodbury through the `m × m`
 //! capacitance matrix. (The Marquardt scale here is the constant energy part of `diag H`:
 //! the marker part `diag UᵀU` is large along the arm's rigid motions and, added to the
 //! damping, stalls the directions only the energy constrains; measured, scaling by `W`
@@ -32,12 +24,10 @@
 
 use std::sync::Arc;
 
-use fastrod_core::arm::OrientationSource;
 use fastrod_core::dense::{self, axpy, dot4, norm};
-use fastrod_core::objective::energy_weights;
+use fastrod_core::objective::{ChainJacobian, StrainVariables, energy_weights};
 use fastrod_core::{
-    Arm, MarkerFrame, Mat3, Objective, ObjectiveTerms, Strain, StrainComponent, Vec3, Workspace,
-    so3,
+    Arm, MarkerFrame, Objective, ObjectiveTerms, Strain, StrainComponent, Workspace, so3,
 };
 
 use crate::error::SolveError;
@@ -47,32 +37,6 @@ use crate::input::{
 use crate::lm::iteration::{LmProblem, iterate};
 use crate::lm::{LmOptions, LmReport, MAX_STEP, copy_strain, robust_value};
 
-/// One variable: component `axis` of `κ` or `ν` at a grid point.
-#[derive(Clone, Copy, Debug)]
-struct Var {
-    nu: bool,
-    grid: usize,
-    axis: usize,
-}
-
-impl Var {
-    fn get(&self, s: &Strain) -> f64 {
-        if self.nu {
-            s.nu[self.grid].0[self.axis]
-        } else {
-            s.kappa[self.grid].0[self.axis]
-        }
-    }
-
-    fn get_mut<'s>(&self, s: &'s mut Strain) -> &'s mut f64 {
-        if self.nu {
-            &mut s.nu[self.grid].0[self.axis]
-        } else {
-            &mut s.kappa[self.grid].0[self.axis]
-        }
-    }
-}
-
 /// Levenberg–Marquardt on all free strains, with its scratch space: one per thread,
 /// [`solve`](Self::solve) per frame (allocation-free).
 #[derive(Clone, Debug)]
@@ -80,16 +44,14 @@ pub struct FullLm {
     arm: Arc<Arm>,
     objective: Objective,
     options: LmOptions,
-    vars: Vec<Var>,
-    /// Per grid point `g`, the number of variables at grid points `≤ g`.
-    grid_end: Vec<usize>,
+    vars: StrainVariables,
     /// Energy weight and rest value per variable.
     energy: Vec<f64>,
     rest: Vec<f64>,
     ws: Workspace,
     trial: Strain,
-    /// `W_i` per Voronoi point.
-    rotation_columns: Vec<Mat3>,
+    /// The closed-form marker Jacobian at the estimate.
+    chain: ChainJacobian,
     /// `U` (rows × N), `U∘D⁻¹`, the extent of each row, the row residuals `ρ` (`Uᵀρ` is
     /// the marker part of the gradient).
     rows: Vec<f64>,
@@ -123,25 +85,9 @@ impl FullLm {
         let n = arm.elements();
         let w = energy_weights(arm);
         let rest = arm.rest_strain();
-        let vars: Vec<Var> = FullLm::variable_layout(arm)
-            .into_iter()
-            .map(|(c, grid)| Var {
-                nu: !c.is_curvature(),
-                grid,
-                axis: c.axis(),
-            })
-            .collect();
-        // the variables up to grid point g are a prefix (the order within a point does not
-        // matter, the prefix does)
-        let mut grid_end = vec![0; n];
-        for (i, v) in vars.iter().enumerate() {
-            grid_end[v.grid] = i + 1;
-        }
-        for g in 1..n {
-            grid_end[g] = grid_end[g].max(grid_end[g - 1]);
-        }
-        let energy: Vec<f64> = vars.iter().map(|v| v.get(&w)).collect();
-        let rest_values: Vec<f64> = vars.iter().map(|v| v.get(rest)).collect();
+        let vars = StrainVariables::new(arm);
+        let energy: Vec<f64> = vars.as_slice().iter().map(|v| v.get(&w)).collect();
+        let rest_values: Vec<f64> = vars.as_slice().iter().map(|v| v.get(rest)).collect();
         let big_n = vars.len();
         let m = arm.marker_count();
         let rows = 6 * m;
@@ -150,12 +96,11 @@ impl FullLm {
             objective: Objective::new(arm),
             options,
             vars,
-            grid_end,
             energy,
             rest: rest_values,
             ws: Workspace::new(arm),
             trial: Strain::straight(n),
-            rotation_columns: vec![Mat3::ZERO; n.saturating_sub(1)],
+            chain: ChainJacobian::new(arm),
             rows: vec![0.0; rows * big_n],
             scaled: vec![0.0; rows * big_n],
             extent: vec![0; rows],
@@ -209,15 +154,7 @@ impl FullLm {
     /// lives (curvatures on the `n − 1` Voronoi points).
     #[must_use]
     pub fn variable_layout(arm: &Arm) -> Vec<(StrainComponent, usize)> {
-        let n = arm.elements();
-        let free = arm.free_strains();
-        (0..n)
-            .flat_map(|g| {
-                free.components()
-                    .filter(move |c| !(c.is_curvature() && g + 1 >= n))
-                    .map(move |c| (c, g))
-            })
-            .collect()
+        StrainVariables::layout(arm)
     }
 
     /// The marker rows `U` of the Jacobian at the last linearisation, row-major
@@ -369,83 +306,32 @@ impl FullLm {
     /// evaluation in `self.ws` (which must be that of `strain`).
     fn linearise(&mut self, frame: &MarkerFrame, strain: &Strain) {
         let arm = &*self.arm;
-        let n = arm.elements();
         let big_n = self.vars.len();
         let posture = &self.ws.posture;
-        let d0 = arm.rest_voronoi_lengths();
-        let l0 = arm.rest_lengths();
-        for (i, w) in self.rotation_columns.iter_mut().enumerate() {
-            *w = posture.lab_from_material[i + 1]
-                * so3::right_jacobian(strain.kappa[i] * d0[i])
-                * d0[i];
-        }
+        self.chain.prepare(arm, strain, posture);
         let wx = self.objective.position_weight();
         let wr = self.objective.rotation_weight();
         let mut r = 0;
-        for (m, loc) in arm.markers().iter().enumerate() {
+        for m in 0..arm.marker_count() {
             let omega = self.weights[m];
             if !frame.valid[m] || omega <= 0.0 {
                 continue;
             }
             let pose = &self.ws.marker_pose[m];
             let (sx, sr) = ((omega * wx).sqrt(), (omega * 2.0 * wr).sqrt());
-            let k_m = loc.element;
-            // the last grid point any of the marker's rows depends on
-            let (span, partial) = match loc.orientation {
-                OrientationSource::Base => (0, None),
-                OrientationSource::Tip => (n - 1, None),
-                OrientationSource::Between { voronoi, h } => (voronoi, Some((voronoi, h))),
-            };
-            let last = k_m.max(span.min(n.saturating_sub(2)));
-            let extent = self.grid_end[last];
-            let partial_rotation = partial.map(|(j, h)| {
-                pose.lab_from_material * so3::right_jacobian(strain.kappa[j] * h) * h
-            });
             let (head, tail) = self.rows.split_at_mut((r + 3) * big_n);
-            let pos_rows = &mut head[r * big_n..];
-            let rot_rows = &mut tail[..3 * big_n];
-            for (j, var) in self.vars[..extent].iter().enumerate() {
-                let (dx, dphi) = if var.nu {
-                    let k = var.grid;
-                    let a = if k < k_m {
-                        l0[k]
-                    } else if k == k_m {
-                        loc.offset
-                    } else {
-                        0.0
-                    };
-                    (
-                        posture.lab_from_material[k].column(var.axis) * a,
-                        Vec3::ZERO,
-                    )
-                } else {
-                    let i = var.grid;
-                    let w = self.rotation_columns[i].column(var.axis);
-                    let dphi = match loc.orientation {
-                        OrientationSource::Base => Vec3::ZERO,
-                        OrientationSource::Tip => w,
-                        OrientationSource::Between { voronoi, .. } => {
-                            if i < voronoi {
-                                w
-                            } else if i == voronoi {
-                                partial_rotation.expect("between centres").column(var.axis)
-                            } else {
-                                Vec3::ZERO
-                            }
-                        }
-                    };
-                    let dx = if i < k_m {
-                        w.cross(pose.position - posture.position[i + 1])
-                    } else {
-                        Vec3::ZERO
-                    };
-                    (dx, dphi)
-                };
-                for a in 0..3 {
-                    pos_rows[a * big_n + j] = sx * dx.0[a];
-                    rot_rows[a * big_n + j] = sr * dphi.0[a];
-                }
-            }
+            let extent = self.chain.marker_rows(
+                arm,
+                &self.vars,
+                strain,
+                posture,
+                pose,
+                m,
+                (sx, sr),
+                &mut head[r * big_n..],
+                &mut tail[..3 * big_n],
+                big_n,
+            );
             for row in 0..6 {
                 let base = (r + row) * big_n;
                 self.rows[base + extent..base + big_n].fill(0.0);
@@ -465,7 +351,7 @@ impl FullLm {
         }
         self.used_rows = r;
         // gradient and diag(UᵀU)
-        for (j, var) in self.vars.iter().enumerate() {
+        for (j, var) in self.vars.as_slice().iter().enumerate() {
             self.gradient[j] = self.energy[j] * (var.get(strain) - self.rest[j]);
         }
         self.column_sum.fill(0.0);
@@ -626,7 +512,7 @@ impl FullLm {
         let mut largest = 0.0_f64;
         let mut angle = [0.0_f64; 3];
         let mut grid = usize::MAX;
-        for (v, d) in self.vars.iter().zip(&self.step) {
+        for (v, d) in self.vars.as_slice().iter().zip(&self.step) {
             if v.nu {
                 largest = largest.max(d.abs());
                 continue;
@@ -709,7 +595,7 @@ impl LmProblem for FullProblem<'_> {
     fn evaluate_trial(&mut self) -> (ObjectiveTerms, f64) {
         let lm = &mut *self.lm;
         copy_strain(&mut lm.trial, self.strain);
-        for (v, d) in lm.vars.iter().zip(&lm.step) {
+        for (v, d) in lm.vars.as_slice().iter().zip(&lm.step) {
             *v.get_mut(&mut lm.trial) += d;
         }
         evaluate(
@@ -734,6 +620,7 @@ impl LmProblem for FullProblem<'_> {
     fn estimate_norm(&self) -> f64 {
         self.lm
             .vars
+            .as_slice()
             .iter()
             .map(|v| v.get(self.strain).powi(2))
             .sum::<f64>()
