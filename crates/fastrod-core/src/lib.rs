@@ -17,8 +17,12 @@
 //! The bottom layer: it depends on no other fastrod crate, and every other one builds on
 //! it. It also holds the seam between the learned reconstruction and the solvers, the
 //! [`InitialGuess`] trait, so that `fastrod-learn` (which implements it) and
-//! `fastrod-solve` (which consumes it) need not know each other. The small dense linear
-//! algebra the layers above share is in [`linalg`].
+//! `fastrod-solve` (which consumes it) need not know each other. The numerics the layers
+//! above share live here once: the 3-vectors and 3×3 matrices of [`linalg`], the small
+//! dense linear algebra of [`dense`] (dot, axpy, Cholesky), the CPU-feature dispatch of
+//! [`cpu`], and both marker Jacobians side by side in [`objective`] (the tangent sweep
+//! through a basis and the closed-form [`ChainJacobian`](objective::ChainJacobian) on
+//! every free strain, under one finite-difference test).
 //!
 //! ```
 //! use fastrod_core::{Arm, Strain, integrate};
