@@ -5,7 +5,7 @@
 //! Per batch `B` of samples (marker features `f_b`, noisy frames `m_b`):
 //! ```text
 //! α_b = output_mean + output_std ⊙ MLP_θ((f_b − input_mean)/input_std)
-//! ℒ   = 1/|B| Σ_b J(ε̄ + A·α_b; m_b) / (η·N_m)                  (conventions §4)
+//! ℒ   = 1/|B| Σ_b J(ε̄ + A·α_b; m_b) / (η·N_m)                  (docs/conventions.md §4)
 //! ∂ℒ/∂y_b = output_std ⊙ ∂J/∂α_b / (|B|·η·N_m),   ∂J/∂α = Aᵀ ∂J/∂ε   (one reverse sweep)
 //! θ ← Adam(θ, ∂ℒ/∂θ)                                              (backward pass)
 //! ```

@@ -8,7 +8,7 @@ use super::data::Context;
 use crate::network::{BatchScratch, InferenceNet, Mlp, Real};
 
 /// A network float type with the lanes its training steps evaluate the physics in: `f32`
-/// networks train on `f32` physics, 8 samples per lane vector (conventions: a network may
+/// networks train on `f32` physics, 8 samples per lane vector (docs/conventions.md: a network may
 /// compute in `f32` internally; the validation loss stays `f64`), `f64` networks (gradient
 /// checks) on `f64` physics.
 pub(crate) trait Physics: Real {
