@@ -14,8 +14,9 @@
 //!
 //! How it meets the epoch target (80 000 samples, batch 128, BR2 ≤ 0.2 s on one core):
 //! - the physics runs on 8 samples at once, one per `f32` lane
-//!   ([`BatchedObjective`], AVX2+FMA when the CPU has it); validation and the noise floor
-//!   use the same kernel in `f64` (4 lanes), so reported losses are `f64`;
+//!   ([`BatchedObjective`](fastrod_core::objective::batched::BatchedObjective), AVX2+FMA
+//!   when the CPU has it); validation and the noise floor use the same kernel in `f64`
+//!   (4 lanes), so reported losses are `f64`;
 //! - the network works sample-major with four-row axpys (no reduction across samples);
 //! - inputs and marker poses are packed once per run (scaled inputs in `f32`, poses as
 //!   12-number records);
