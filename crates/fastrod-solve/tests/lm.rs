@@ -7,9 +7,10 @@
 mod common;
 
 use common::*;
+use fastrod_core::dense as cholesky;
 use fastrod_core::objective::{energy_weights, residuals};
 use fastrod_core::{Arm, MarkerFrame, NormalEquations, Objective, Strain, Vec3, Workspace, so3};
-use fastrod_solve::{Basis, BasisLm, FullLm, LmOptions, SolveError, StopReason, cholesky};
+use fastrod_solve::{Basis, BasisLm, FullLm, LmOptions, SolveError, StopReason};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -517,35 +518,35 @@ fn bad_settings_and_inputs_are_refused_with_the_option_named() {
                 max_iterations: 0,
                 ..LmOptions::default()
             },
-            "--lm-iterations",
+            "`LmOptions::max_iterations`",
         ),
         (
             LmOptions {
                 tolerance: -1.0,
                 ..LmOptions::default()
             },
-            "--lm-tolerance",
+            "`LmOptions::tolerance`",
         ),
         (
             LmOptions {
                 damping: 0.0,
                 ..LmOptions::default()
             },
-            "--lm-damping",
+            "`LmOptions::damping`",
         ),
         (
             LmOptions {
                 huber: Some(f64::NAN),
                 ..LmOptions::default()
             },
-            "--huber",
+            "`LmOptions::huber`",
         ),
         (
             LmOptions {
                 step_tolerance: f64::INFINITY,
                 ..LmOptions::default()
             },
-            "--lm-step-tolerance",
+            "`LmOptions::step_tolerance`",
         ),
     ] {
         let e = BasisLm::new(&basis, opts).unwrap_err();

@@ -4,6 +4,7 @@ pub mod arm;
 pub mod bench;
 pub mod calibrate;
 pub mod demo;
+pub mod flags;
 pub mod import;
 pub mod live;
 pub mod markers;

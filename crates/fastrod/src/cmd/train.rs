@@ -5,7 +5,8 @@ use std::time::Instant;
 
 use anyhow::Context;
 use fastrod::demo::DemoOptions;
-use fastrod_learn::{LrSchedule, TrainOptions, TrainingSet, train};
+use fastrod::progress::LearnBar;
+use fastrod_learn::{LrSchedule, TrainOptions, TrainingSet, train_with_progress};
 
 /// Train the network on the objective J itself (no labels) and write the model.
 #[derive(clap::Args)]
@@ -68,7 +69,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eta: args.eta,
         seed: args.seed,
         seeds: args.seeds,
-        progress: !args.quiet,
     };
     fastrod::progress::stage(
         !args.quiet,
@@ -80,7 +80,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
     );
     let start = Instant::now();
-    let outcome = train(&set, &opts).context("training failed")?;
+    let bar = LearnBar::new(!args.quiet);
+    let outcome =
+        train_with_progress(&set, &opts, Some(&|e| bar.event(e))).context("training failed")?;
     let took = start.elapsed();
     outcome
         .model
@@ -94,7 +96,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .unwrap_or_else(|| "model".into());
         args.out.with_file_name(format!("{name}-losses"))
     });
-    let [png, svg] = outcome.plot(&stem).context("cannot draw the loss curves")?;
+    let [png, svg] = fastrod::figures::training_losses(&outcome, &stem)
+        .context("cannot draw the loss curves")?;
     let t = outcome.model.training();
     println!(
         "validation J/(η·N_m) = {:.4e} at epoch {} (noise floor {:.4e}, ratio {:.3}); last epoch's training loss {:.4e}",
