@@ -92,6 +92,21 @@ pub fn read_f64(
     hint: &str,
     out: &mut Vec<f64>,
 ) -> PyResult<Vec<usize>> {
+    // the fast path of every per-frame call: a C-contiguous float64 array
+    if let Ok(a) = obj.cast::<PyArrayDyn<f64>>()
+        && a.is_c_contiguous()
+    {
+        let shape = a.shape();
+        check_shape(name, shape, want, hint)?;
+        out.clear();
+        // SAFETY: the GIL is held for the whole copy and no Python code runs during it;
+        // the bindings never hold a mutable borrow of a caller's array. (This skips
+        // rust-numpy's dynamic borrow tracking, which costs more than the copy of a frame;
+        // an array written concurrently by native code that released the GIL would be
+        // read torn, as by any C extension.)
+        out.extend_from_slice(unsafe { a.as_slice() }.map_err(|e| invalid(e.to_string()))?);
+        return Ok(shape.to_vec());
+    }
     let a = float64_array(obj, name)?;
     let shape = a.shape().to_vec();
     check_shape(name, &shape, want, hint)?;
@@ -115,6 +130,16 @@ pub fn read_bool(
     hint: &str,
     out: &mut Vec<bool>,
 ) -> PyResult<Vec<usize>> {
+    if let Ok(a) = obj.cast::<PyArrayDyn<bool>>()
+        && a.is_c_contiguous()
+    {
+        let shape = a.shape();
+        check_shape(name, shape, want, hint)?;
+        out.clear();
+        // SAFETY: as in `read_f64`.
+        out.extend_from_slice(unsafe { a.as_slice() }.map_err(|e| invalid(e.to_string()))?);
+        return Ok(shape.to_vec());
+    }
     let a = match obj.cast::<PyArrayDyn<bool>>() {
         Ok(a) => a.clone(),
         Err(_) => {

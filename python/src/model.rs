@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 
 use crate::arm::{PyArm, vectors_array};
 use crate::arrays::{path_of, read_f64, read_strain};
-use crate::errors::{OrRaise, OrRaiseAt, folder_of, invalid};
+use crate::errors::{OrRaiseAt, folder_of, invalid};
 use crate::recording::{ArrayScratch, frame_from_arrays};
 
 /// A trained model (``fastrod train``): the network, its basis and the arm it was trained

@@ -9,11 +9,11 @@ use fastrod_io::MarkerRecording;
 use fastrod_solve::{
     FrameResult, FrameStatus, Reconstructor, ReconstructorOptions, RecordingOptions, SolverKind,
 };
-use numpy::{PyArray, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use crate::arm::PyArm;
-use crate::arrays::{path_of, write_directors, write_positions, write_vectors};
+use crate::arrays::{new_bool, new_f64, path_of, write_directors, write_positions, write_vectors};
 use crate::errors::{OrRaise, OrRaiseAt, invalid};
 use crate::model::{PyBasis, PyModel};
 use crate::recording::{ArrayScratch, PyReconstruction, PyRecording};
@@ -85,38 +85,27 @@ pub struct PyReconstructor {
 /// ``flagged``. ``covariance (P, P)`` and ``information (P, P)`` (solvers in a basis) or
 /// ``strain_variance (N,)`` (``lm-full``) when asked for with ``covariance=True``, else
 /// None. A flagged frame holds the rest posture and NaN for everything computed.
+///
+/// The arrays are made on first access (a call that reads only a few of them allocates
+/// only those) and are the result's own: a FrameResult passed back as ``out=`` is
+/// overwritten in place, arrays already handed out included.
 #[pyclass(name = "FrameResult", module = "fastrod")]
 pub struct PyFrameResult {
-    /// Node positions (3, n+1) [m].
-    #[pyo3(get)]
-    position: Py<PyArrayDyn<f64>>,
-    /// Element directors (3, 3, n), row form.
-    #[pyo3(get)]
-    director: Py<PyArrayDyn<f64>>,
-    /// Curvature and twist (3, n−1) [1/m].
-    #[pyo3(get)]
-    kappa: Py<PyArrayDyn<f64>>,
-    /// Shear and stretch (3, n).
-    #[pyo3(get)]
-    nu: Py<PyArrayDyn<f64>>,
-    /// Basis coefficients (P,).
-    #[pyo3(get)]
-    coefficients: Py<PyArrayDyn<f64>>,
-    /// Per marker ``Φ_m`` at the answer (M,) (NaN for occluded markers).
-    #[pyo3(get)]
-    marker_misfit: Py<PyArrayDyn<f64>>,
-    /// Per marker whether it entered the fit (M,).
-    #[pyo3(get)]
-    fitted: Py<PyArrayDyn<bool>>,
-    /// Posterior covariance of the coefficients (P, P), or None.
-    #[pyo3(get)]
-    covariance: Option<Py<PyArrayDyn<f64>>>,
-    /// Gauss–Newton information matrix (P, P), or None.
-    #[pyo3(get)]
-    information: Option<Py<PyArrayDyn<f64>>>,
-    /// Posterior variance of each free strain (lm-full), or None.
-    #[pyo3(get)]
-    strain_variance: Option<Py<PyArrayDyn<f64>>>,
+    /// Elements, markers, coefficients.
+    n: usize,
+    m: usize,
+    p: usize,
+    /// The float fields (`POSITION` … `MISFIT`), each in its array layout, one after the
+    /// other; field `f` at `offsets[f]..offsets[f + 1]`.
+    values: Vec<f64>,
+    offsets: [usize; FIELDS + 1],
+    /// The uncertainty fields (sized when a solver first reports one).
+    uncertainty: [Vec<f64>; 3],
+    present: [bool; 3],
+    fitted: Vec<bool>,
+    /// The NumPy arrays handed out so far, per field (kept in step with `values`).
+    arrays: [Option<Py<PyArrayDyn<f64>>>; FIELDS + 3],
+    fitted_array: Option<Py<PyArrayDyn<bool>>>,
     /// ``J = U + η/2·Φ``.
     #[pyo3(get, name = "J")]
     objective: f64,
@@ -150,42 +139,54 @@ pub struct PyFrameResult {
     /// Whether the frame was flagged (not reconstructed).
     #[pyo3(get)]
     flagged: bool,
-    /// Spare uncertainty buffers (kept for reuse with ``out=``).
-    spare: [Option<Py<PyArrayDyn<f64>>>; 3],
 }
 
-/// Overwrites `a` (a result array of ours) with `fill`, after checking its size.
-fn overwrite<T: numpy::Element>(
-    a: &Bound<'_, PyArrayDyn<T>>,
-    len: usize,
-    fill: impl FnOnce(&mut [T]),
-) -> PyResult<()> {
-    if a.len() != len || !a.is_c_contiguous() {
+/// The float fields of a [`PyFrameResult`] in `values`: position, director, kappa, nu,
+/// coefficients, marker misfit.
+const FIELDS: usize = 6;
+const POSITION: usize = 0;
+const DIRECTOR: usize = 1;
+const KAPPA: usize = 2;
+const NU: usize = 3;
+const COEFFICIENTS: usize = 4;
+const MISFIT: usize = 5;
+/// The uncertainty fields (after the float fields in `arrays`).
+const COVARIANCE: usize = 0;
+const INFORMATION: usize = 1;
+const VARIANCE: usize = 2;
+
+/// Overwrites `a` (an array handed out by a result) with `src`.
+fn overwrite<T: numpy::Element + Copy>(a: &Bound<'_, PyArrayDyn<T>>, src: &[T]) -> PyResult<()> {
+    if a.len() != src.len() || !a.is_c_contiguous() {
         return Err(invalid(
-            "`out` was resized or replaced: pass a FrameResult of this reconstructor, as returned",
+            "an array of this FrameResult was resized: pass a FrameResult as returned to `out=`",
         ));
     }
-    // SAFETY: the GIL is held and no Rust borrow of this array exists (the bindings never
-    // keep one); Python code cannot run while the slice lives.
+    // SAFETY: the GIL is held and the bindings keep no Rust borrow of the array; no Python
+    // code runs while the slice lives.
     let s = unsafe { a.as_slice_mut() }.map_err(|e| invalid(e.to_string()))?;
-    fill(s);
+    s.copy_from_slice(src);
     Ok(())
 }
 
 impl PyFrameResult {
-    fn new(py: Python<'_>, n: usize, m: usize, p: usize) -> PyFrameResult {
-        let f = |shape: &[usize]| PyArray::<f64, _>::zeros(py, shape, false).unbind();
+    fn new(n: usize, m: usize, p: usize) -> PyFrameResult {
+        let sizes = [3 * (n + 1), 9 * n, 3 * (n - 1), 3 * n, p, m];
+        let mut offsets = [0; FIELDS + 1];
+        for (f, size) in sizes.into_iter().enumerate() {
+            offsets[f + 1] = offsets[f] + size;
+        }
         PyFrameResult {
-            position: f(&[3, n + 1]),
-            director: f(&[3, 3, n]),
-            kappa: f(&[3, n - 1]),
-            nu: f(&[3, n]),
-            coefficients: f(&[p]),
-            marker_misfit: f(&[m]),
-            fitted: PyArray::<bool, _>::zeros(py, [m].as_slice(), false).unbind(),
-            covariance: None,
-            information: None,
-            strain_variance: None,
+            n,
+            m,
+            p,
+            values: vec![f64::NAN; offsets[FIELDS]],
+            offsets,
+            uncertainty: [Vec::new(), Vec::new(), Vec::new()],
+            present: [false; 3],
+            fitted: vec![false; m],
+            arrays: Default::default(),
+            fitted_array: None,
             objective: f64::NAN,
             energy: f64::NAN,
             mismatch: f64::NAN,
@@ -197,57 +198,114 @@ impl PyFrameResult {
             latency: 0.0,
             status: "no_valid_markers",
             flagged: true,
-            spare: [None, None, None],
         }
     }
 
-    /// Copies `r` into the arrays (sizes checked) and the scalars.
+    /// The shape of float field `f`.
+    fn shape(&self, f: usize) -> Vec<usize> {
+        let (n, m, p) = (self.n, self.m, self.p);
+        match f {
+            POSITION => vec![3, n + 1],
+            DIRECTOR => vec![3, 3, n],
+            KAPPA => vec![3, n - 1],
+            NU => vec![3, n],
+            COEFFICIENTS => vec![p],
+            MISFIT => vec![m],
+            _ => unreachable!("a float field"),
+        }
+    }
+
+    /// The range of float field `f` in `values`.
+    fn range(&self, f: usize) -> std::ops::Range<usize> {
+        self.offsets[f]..self.offsets[f + 1]
+    }
+
+    /// The values of field `i` of `arrays` (a float field or an uncertainty), if present.
+    fn field(&self, i: usize) -> Option<&[f64]> {
+        if i < FIELDS {
+            Some(&self.values[self.range(i)])
+        } else {
+            self.present[i - FIELDS].then(|| &self.uncertainty[i - FIELDS][..])
+        }
+    }
+
+    /// The NumPy array of field `i` (made on first access, then kept), or None for an
+    /// uncertainty the frame does not have.
+    fn array(&mut self, py: Python<'_>, i: usize) -> PyResult<Option<Py<PyArrayDyn<f64>>>> {
+        let Some(values) = self.field(i) else {
+            return Ok(None);
+        };
+        if let Some(a) = &self.arrays[i] {
+            return Ok(Some(a.clone_ref(py)));
+        }
+        let shape = if i < FIELDS {
+            self.shape(i)
+        } else if i - FIELDS == VARIANCE {
+            vec![values.len()]
+        } else {
+            vec![self.p, self.p]
+        };
+        let a = new_f64(py, &shape, |s| s.copy_from_slice(values)).unbind();
+        self.arrays[i] = Some(a.clone_ref(py));
+        Ok(Some(a))
+    }
+
+    /// Copies `r` into the result (and into the arrays handed out so far).
     fn fill(&mut self, py: Python<'_>, r: &FrameResult) -> PyResult<()> {
         let p: &Posture = &r.posture;
-        let n = p.lab_from_material.len();
-        overwrite(self.position.bind(py), 3 * (n + 1), |s| write_positions(s, p))?;
-        overwrite(self.director.bind(py), 9 * n, |s| write_directors(s, p))?;
-        overwrite(self.kappa.bind(py), 3 * (n - 1), |s| {
-            write_vectors(s, &r.strain.kappa);
-        })?;
-        overwrite(self.nu.bind(py), 3 * n, |s| write_vectors(s, &r.strain.nu))?;
-        overwrite(self.coefficients.bind(py), r.coefficients.len(), |s| {
-            s.copy_from_slice(&r.coefficients);
-        })?;
-        overwrite(self.marker_misfit.bind(py), r.marker_misfit.len(), |s| {
-            s.copy_from_slice(&r.marker_misfit);
-        })?;
-        overwrite(self.fitted.bind(py), r.markers.len(), |s| {
-            for (o, m) in s.iter_mut().zip(&r.markers) {
-                *o = *m == fastrod_solve::MarkerStatus::Fitted;
-            }
-        })?;
-        let p = r.coefficients.len();
-        let uncertainty = [
-            (r.covariance(), true),
-            (r.information(), true),
-            (r.strain_variance(), false),
-        ];
-        let slots = [
-            &mut self.covariance,
-            &mut self.information,
-            &mut self.strain_variance,
-        ];
-        for ((slot, spare), (values, square)) in
-            slots.into_iter().zip(&mut self.spare).zip(uncertainty)
+        if p.lab_from_material.len() != self.n
+            || r.coefficients.len() != self.p
+            || r.markers.len() != self.m
         {
-            if let Some(a) = slot.take() {
-                *spare = Some(a);
+            return Err(invalid(format!(
+                "`out` is a FrameResult of another reconstructor ({} elements, {} markers, {} coefficients; this one: {}, {}, {}): pass one of this reconstructor's results",
+                self.n,
+                self.m,
+                self.p,
+                p.lab_from_material.len(),
+                r.markers.len(),
+                r.coefficients.len()
+            )));
+        }
+        let ranges = [
+            self.range(POSITION),
+            self.range(DIRECTOR),
+            self.range(KAPPA),
+            self.range(NU),
+            self.range(COEFFICIENTS),
+            self.range(MISFIT),
+        ];
+        let v = &mut self.values;
+        write_positions(&mut v[ranges[POSITION].clone()], p);
+        write_directors(&mut v[ranges[DIRECTOR].clone()], p);
+        write_vectors(&mut v[ranges[KAPPA].clone()], &r.strain.kappa);
+        write_vectors(&mut v[ranges[NU].clone()], &r.strain.nu);
+        v[ranges[COEFFICIENTS].clone()].copy_from_slice(&r.coefficients);
+        v[ranges[MISFIT].clone()].copy_from_slice(&r.marker_misfit);
+        for (o, s) in self.fitted.iter_mut().zip(&r.markers) {
+            *o = *s == fastrod_solve::MarkerStatus::Fitted;
+        }
+        let reported = [r.covariance(), r.information(), r.strain_variance()];
+        for (k, values) in reported.into_iter().enumerate() {
+            self.present[k] = values.is_some();
+            if let Some(values) = values {
+                let u = &mut self.uncertainty[k];
+                if u.len() != values.len() {
+                    u.clear();
+                    u.extend_from_slice(values);
+                    self.arrays[FIELDS + k] = None;
+                } else {
+                    u.copy_from_slice(values);
+                }
             }
-            if let Some(v) = values {
-                let shape = if square { vec![p, p] } else { vec![v.len()] };
-                let a = match spare.take() {
-                    Some(a) if a.bind(py).len() == v.len() => a,
-                    _ => PyArray::<f64, _>::zeros(py, shape.as_slice(), false).unbind(),
-                };
-                overwrite(a.bind(py), v.len(), |s| s.copy_from_slice(v))?;
-                *slot = Some(a);
+        }
+        for i in 0..FIELDS + 3 {
+            if let (Some(a), Some(values)) = (&self.arrays[i], self.field(i)) {
+                overwrite(a.bind(py), values)?;
             }
+        }
+        if let Some(a) = &self.fitted_array {
+            overwrite(a.bind(py), &self.fitted)?;
         }
         self.objective = r.objective();
         self.energy = r.energy();
@@ -262,21 +320,85 @@ impl PyFrameResult {
         self.flagged = r.flagged();
         Ok(())
     }
+
+    fn get(&mut self, py: Python<'_>, i: usize) -> PyResult<Py<PyArrayDyn<f64>>> {
+        Ok(self.array(py, i)?.expect("a float field is always present"))
+    }
 }
 
 #[pymethods]
 impl PyFrameResult {
-    /// The tip node ``x_n`` (3,) [m] (``position[:, -1]``).
+    /// Node positions (3, n+1) [m].
     #[getter]
-    fn tip<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let a = self.position.bind(py);
-        let cols = a.shape()[1];
-        let tip: Vec<f64> = {
-            let ro = a.readonly();
-            let v = ro.as_array();
-            (0..3).map(|i| v[[i, cols - 1]]).collect()
-        };
-        Ok(numpy::PyArray1::from_vec(py, tip).into_any())
+    fn position(&mut self, py: Python<'_>) -> PyResult<Py<PyArrayDyn<f64>>> {
+        self.get(py, POSITION)
+    }
+
+    /// Element directors (3, 3, n), row form.
+    #[getter]
+    fn director(&mut self, py: Python<'_>) -> PyResult<Py<PyArrayDyn<f64>>> {
+        self.get(py, DIRECTOR)
+    }
+
+    /// Curvature and twist (3, n−1) [1/m].
+    #[getter]
+    fn kappa(&mut self, py: Python<'_>) -> PyResult<Py<PyArrayDyn<f64>>> {
+        self.get(py, KAPPA)
+    }
+
+    /// Shear and stretch (3, n).
+    #[getter]
+    fn nu(&mut self, py: Python<'_>) -> PyResult<Py<PyArrayDyn<f64>>> {
+        self.get(py, NU)
+    }
+
+    /// Basis coefficients (P,) (empty for lm-full and fb; NaN when flagged).
+    #[getter]
+    fn coefficients(&mut self, py: Python<'_>) -> PyResult<Py<PyArrayDyn<f64>>> {
+        self.get(py, COEFFICIENTS)
+    }
+
+    /// Per marker ``Φ_m`` at the answer (M,) (NaN for occluded markers).
+    #[getter]
+    fn marker_misfit(&mut self, py: Python<'_>) -> PyResult<Py<PyArrayDyn<f64>>> {
+        self.get(py, MISFIT)
+    }
+
+    /// Posterior covariance of the coefficients (P, P), or None.
+    #[getter]
+    fn covariance(&mut self, py: Python<'_>) -> PyResult<Option<Py<PyArrayDyn<f64>>>> {
+        self.array(py, FIELDS + COVARIANCE)
+    }
+
+    /// Gauss–Newton information matrix (P, P), or None.
+    #[getter]
+    fn information(&mut self, py: Python<'_>) -> PyResult<Option<Py<PyArrayDyn<f64>>>> {
+        self.array(py, FIELDS + INFORMATION)
+    }
+
+    /// Posterior variance of each free strain (lm-full), or None.
+    #[getter]
+    fn strain_variance(&mut self, py: Python<'_>) -> PyResult<Option<Py<PyArrayDyn<f64>>>> {
+        self.array(py, FIELDS + VARIANCE)
+    }
+
+    /// Per marker whether it entered the fit (M,).
+    #[getter]
+    fn fitted(&mut self, py: Python<'_>) -> Py<PyArrayDyn<bool>> {
+        if let Some(a) = &self.fitted_array {
+            return a.clone_ref(py);
+        }
+        let a = new_bool(py, &[self.m], &self.fitted).unbind();
+        self.fitted_array = Some(a.clone_ref(py));
+        a
+    }
+
+    /// The tip node ``x_n`` (3,) [m] (``position[:, -1]``; a new array).
+    #[getter]
+    fn tip<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        let x = &self.values[self.range(POSITION)];
+        let c = self.n + 1;
+        numpy::PyArray1::from_slice(py, &[x[c - 1], x[2 * c - 1], x[3 * c - 1]])
     }
 
     fn __repr__(&self) -> String {
@@ -422,7 +544,7 @@ impl PyReconstructor {
             .or_raise()?;
         let out = match out {
             Some(o) => o,
-            None => Bound::new(py, PyFrameResult::new(py, n, m, p))?,
+            None => Bound::new(py, PyFrameResult::new(n, m, p))?,
         };
         out.borrow_mut().fill(py, result)?;
         Ok(out)
@@ -537,10 +659,49 @@ impl PyReconstructor {
         let arm = inner.arm();
         let out = Bound::new(
             py,
-            PyFrameResult::new(py, arm.elements(), arm.marker_count(), inner.parameters()),
+            PyFrameResult::new(arm.elements(), arm.marker_count(), inner.parameters()),
         )?;
         out.borrow_mut().fill(py, inner.result())?;
         Ok(out)
+    }
+
+    /// (For python/bench: the library's per-frame call alone, looped in Rust over the same
+    /// frames as a Python loop would pass them, `rounds` times; returns the seconds per
+    /// call. Not part of the API.)
+    #[pyo3(signature = (marker_position, marker_director, valid, rounds))]
+    fn _time_library_calls(
+        &mut self,
+        marker_position: &Bound<'_, PyAny>,
+        marker_director: &Bound<'_, PyAny>,
+        valid: &Bound<'_, PyAny>,
+        rounds: usize,
+    ) -> PyResult<f64> {
+        let inner = self
+            .inner
+            .get_mut()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let m = inner.arm().marker_count();
+        let (mut x, mut d, mut v) = (Vec::new(), Vec::new(), Vec::new());
+        let shape = crate::arrays::read_f64(marker_position, "marker_position", &[None, Some(m), Some(3)], "(T, M, 3)", &mut x)?;
+        let t = shape[0];
+        crate::arrays::read_f64(marker_director, "marker_director", &[Some(t), Some(m), Some(3), Some(3)], "(T, M, 3, 3)", &mut d)?;
+        crate::arrays::read_bool(valid, "valid", &[Some(t), Some(m)], "(T, M)", &mut v)?;
+        let start = std::time::Instant::now();
+        let mut sink = 0.0;
+        for _ in 0..rounds {
+            for i in 0..t {
+                let r = inner
+                    .reconstruct_arrays(
+                        std::hint::black_box(&x[i * 3 * m..(i + 1) * 3 * m]),
+                        &d[i * 9 * m..(i + 1) * 9 * m],
+                        Some(&v[i * m..(i + 1) * m]),
+                    )
+                    .or_raise()?;
+                sink += r.terms.value;
+            }
+        }
+        std::hint::black_box(sink);
+        Ok(start.elapsed().as_secs_f64() / (rounds * t).max(1) as f64)
     }
 
     fn __repr__(&self) -> String {

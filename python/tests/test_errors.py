@@ -142,7 +142,7 @@ def test_bad_settings(model):
 def test_out_of_another_reconstructor(model, recording, frame):
     x, d = frame
     lm_full = fastrod.Reconstructor(model.arm).reconstruct(x, d)
-    raises(fastrod.FastrodError, "`out` was resized or replaced", fastrod.Reconstructor(model).reconstruct, x, d, out=lm_full)
+    raises(fastrod.FastrodError, "`out` is a FrameResult of another reconstructor", fastrod.Reconstructor(model).reconstruct, x, d, out=lm_full)
 
 
 def test_recording_arrays_checked(model, recording):

@@ -1,0 +1,92 @@
+"""One `Reconstructor.reconstruct` call from Python against the library's own per-frame
+call, for BR2 `nn` and `nn+lm`, on the README's model and recording
+(tests/data/br2_small.*): the Python binding's overhead per call.
+
+    python python/bench/bench_reconstruct.py [--rounds 21] [--calls 2000]
+
+For each solver it times, in alternating rounds on the same frames (cycled as the Rust
+criterion bench `solve` cycles its held-out frames):
+  rust    the library's call alone (`Reconstructor::reconstruct_arrays`, the call the
+          binding makes), looped in Rust inside this process, same binary and frames;
+  python  `reconstructor.reconstruct(x, d, valid)` from a Python loop (a new FrameResult
+          with its NumPy arrays each call);
+  out=    the same with `out=result` (the arrays reused: no allocation);
+and prints the medians of wall time and of this thread's CPU time (robust to other load)
+and the overhead = python − rust. Compare `rust` with the criterion
+numbers of `cargo bench -p fastrod-solve --bench solve -- 'nn/br2|nn\\+lm/br2'` (another
+model of the same size). Timings depend on the machine's load: the script prints it.
+"""
+
+import argparse
+import os
+import pathlib
+import statistics
+import time
+
+import numpy as np
+
+import fastrod
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+# wall time, and the CPU time of this thread (which a loaded machine's preemption does not
+# inflate: the figure to read when other processes share the cores)
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=21, help="alternating rounds (median taken)")
+    ap.add_argument("--calls", type=int, default=2000, help="calls per round")
+    args = ap.parse_args()
+
+    model = fastrod.Model.load(REPO / "tests/data/br2_small.fastrod")
+    rec = fastrod.Recording.load(REPO / "tests/data/br2_small_recording.npz")
+    # frames with every marker seen (what `nn` serves), as contiguous per-frame arrays
+    keep = [t for t in range(len(rec)) if rec.valid[t].all()]
+    xs = [np.ascontiguousarray(rec.marker_position[t]) for t in keep]
+    ds = [np.ascontiguousarray(rec.marker_director[t]) for t in keep]
+    vs = [np.ascontiguousarray(rec.valid[t]) for t in keep]
+    stack = (np.stack(xs), np.stack(ds), np.stack(vs))
+    frames = len(keep)
+    rounds_per_call = max(1, args.calls // frames)
+    calls = rounds_per_call * frames
+
+    print(f"fastrod {fastrod.__version__}: BR2, model {model}, {frames} frames, {calls} calls x {args.rounds} rounds")
+    print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    print(f"{'solver':6} {'clock':5} {'rust':>11} {'python':>10} {'out=':>10} {'overhead':>10} {'overhead out=':>14}")
+    for solver in ["nn", "nn+lm"]:
+        r = fastrod.Reconstructor(model, solver)
+        out = r.reconstruct(xs[0], ds[0], vs[0])
+        times = {(k, c): [] for k in ("rust", "python", "out") for c in CLOCKS}
+
+        def timed(kind, body):
+            t = {c: f() for c, f in CLOCKS.items()}
+            body()
+            for c, f in CLOCKS.items():
+                times[(kind, c)].append((f() - t[c]) / calls)
+
+        def python_loop():
+            for _ in range(rounds_per_call):
+                for x, d, v in zip(xs, ds, vs):
+                    r.reconstruct(x, d, v)
+
+        def out_loop():
+            for _ in range(rounds_per_call):
+                for x, d, v in zip(xs, ds, vs):
+                    r.reconstruct(x, d, v, out=out)
+
+        for _ in range(args.rounds):
+            timed("rust", lambda: r._time_library_calls(*stack, rounds_per_call))
+            timed("python", python_loop)
+            timed("out", out_loop)
+        for c in CLOCKS:
+            med = {k: statistics.median(times[(k, c)]) * 1e6 for k in ("rust", "python", "out")}
+            print(
+                f"{solver:6} {c:5} {med['rust']:8.2f} µs {med['python']:8.2f} µs {med['out']:8.2f} µs "
+                f"{med['python'] - med['rust']:8.2f} µs {med['out'] - med['rust']:12.2f} µs"
+            )
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
