@@ -114,10 +114,9 @@ pub fn read_f64(
         .try_readonly()
         .map_err(|e| invalid(format!("`{name}` cannot be read: {e}")))?;
     out.clear();
-    match ro.as_slice() {
-        Ok(s) => out.extend_from_slice(s),
-        Err(_) => out.extend(ro.as_array().iter().copied()),
-    }
+    // in logical (C) order whatever the memory layout (`as_slice` would give a
+    // Fortran-ordered array's memory order)
+    out.extend(ro.as_array().iter().copied());
     Ok(shape)
 }
 
@@ -160,10 +159,9 @@ pub fn read_bool(
         .try_readonly()
         .map_err(|e| invalid(format!("`{name}` cannot be read: {e}")))?;
     out.clear();
-    match ro.as_slice() {
-        Ok(s) => out.extend_from_slice(s),
-        Err(_) => out.extend(ro.as_array().iter().copied()),
-    }
+    // in logical (C) order whatever the memory layout (`as_slice` would give a
+    // Fortran-ordered array's memory order)
+    out.extend(ro.as_array().iter().copied());
     Ok(shape)
 }
 
