@@ -167,6 +167,10 @@ pub fn reduce(
     every: i64,
     arm: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyBasis> {
+    let stride = usize::try_from(every)
+        .ok()
+        .filter(|&e| e >= 1)
+        .ok_or_else(|| invalid(format!("every = {every} is out of range: 1 or more")))?;
     let dataset = dataset_of(py, dataset, arm)?;
     let components = match (components, variance) {
         (Some(_), Some(_)) => {
@@ -186,10 +190,6 @@ pub fn reduce(
         }
         (None, None) => BasisOptions::for_arm(&dataset.arm).components,
     };
-    let stride = usize::try_from(every)
-        .ok()
-        .filter(|&e| e >= 1)
-        .ok_or_else(|| invalid(format!("every = {every} is out of range: 1 or more")))?;
     let opts = BasisOptions {
         components,
         frame_stride: stride,
