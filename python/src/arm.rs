@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArrayDyn};
 use pyo3::prelude::*;
 
 use crate::arrays::{
-    new_f64, path_of, read_strain, write_directors, write_points, write_positions,
+    ArrayPair, new_f64, path_of, read_strain, write_directors, write_points, write_positions,
     write_row_forms, write_vectors,
 };
 use crate::errors::{OrRaise, OrRaiseAt, invalid};
@@ -75,7 +75,10 @@ impl PyArm {
 }
 
 /// `(3, m)` array of a vector field.
-pub fn vectors_array<'py>(py: Python<'py>, v: &[fastrod_core::Vec3]) -> Bound<'py, PyArrayDyn<f64>> {
+pub fn vectors_array<'py>(
+    py: Python<'py>,
+    v: &[fastrod_core::Vec3],
+) -> Bound<'py, PyArrayDyn<f64>> {
     new_f64(py, &[3, v.len()], |s| write_vectors(s, v))
 }
 
@@ -188,7 +191,11 @@ impl PyArm {
     /// The free strain components, e.g. ``["kappa1", "kappa2", "kappa3"]`` for BR2.
     #[getter]
     fn free_strains(&self) -> Vec<&'static str> {
-        self.arm.free_strains().components().map(|c| c.name()).collect()
+        self.arm
+            .free_strains()
+            .components()
+            .map(|c| c.name())
+            .collect()
     }
 
     /// Rest element lengths ``l0`` (n,) [m].
@@ -216,10 +223,7 @@ impl PyArm {
     }
 
     /// The rest strains ``(kappa (3, n-1), nu (3, n))``.
-    fn rest_strain<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>) {
+    fn rest_strain<'py>(&self, py: Python<'py>) -> ArrayPair<'py> {
         let r = self.rest();
         (vectors_array(py, &r.kappa), vectors_array(py, &r.nu))
     }
@@ -233,7 +237,7 @@ impl PyArm {
         py: Python<'py>,
         kappa: &Bound<'py, PyAny>,
         nu: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
+    ) -> PyResult<ArrayPair<'py>> {
         let strain = self.strain(kappa, nu)?;
         let p = integrate(&self.arm, &strain);
         let n = self.arm.elements();
@@ -252,7 +256,7 @@ impl PyArm {
         py: Python<'py>,
         kappa: &Bound<'py, PyAny>,
         nu: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
+    ) -> PyResult<ArrayPair<'py>> {
         let strain = self.strain(kappa, nu)?;
         let p = integrate(&self.arm, &strain);
         let m = self.arm.marker_count();
@@ -333,13 +337,15 @@ impl PyArm {
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other
-            .cast::<PyArm>()
-            .is_ok_and(|o| self.arm.difference(&o.get().arm).is_none() && self.arm.name() == o.get().arm.name())
+        other.cast::<PyArm>().is_ok_and(|o| {
+            self.arm.difference(&o.get().arm).is_none() && self.arm.name() == o.get().arm.name()
+        })
     }
 
     fn __hash__(&self) -> PyResult<isize> {
-        Err(pyo3::exceptions::PyTypeError::new_err("an Arm is not hashable"))
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "an Arm is not hashable",
+        ))
     }
 
     fn __reduce__(slf: &Bound<'_, Self>) -> PyResult<(Py<PyAny>, (String,))> {

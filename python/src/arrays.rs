@@ -3,13 +3,15 @@
 
 use fastrod_core::{Mat3, Posture, Strain, Vec3};
 use numpy::{
-    PyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray,
-    PyUntypedArrayMethods,
+    PyArray, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyString;
 
 use crate::errors::invalid;
+
+/// Two arrays, e.g. `(position, director)` or `(kappa, nu)`.
+pub type ArrayPair<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>);
 
 /// `(a, b, c)` as Python prints a shape.
 pub fn shape_text(shape: &[usize]) -> String {
@@ -66,7 +68,10 @@ fn as_ndarray<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, P
 /// `obj` as a float64 array: float64 arrays as they are; other real dtypes (float32,
 /// integers) widened; lists and tuples converted; anything else (complex, bool, strings,
 /// objects) refused.
-fn float64_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+fn float64_array<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
         return Ok(a.clone());
     }
@@ -194,7 +199,11 @@ pub fn new_f64<'py>(
 }
 
 /// A new boolean array of `shape` from `values` (C order).
-pub fn new_bool<'py>(py: Python<'py>, shape: &[usize], values: &[bool]) -> Bound<'py, PyArrayDyn<bool>> {
+pub fn new_bool<'py>(
+    py: Python<'py>,
+    shape: &[usize],
+    values: &[bool],
+) -> Bound<'py, PyArrayDyn<bool>> {
     let a = PyArray::<bool, _>::zeros(py, shape, false);
     // SAFETY: as in `new_f64`.
     unsafe { a.as_slice_mut() }

@@ -5,11 +5,11 @@ use std::sync::Arc;
 
 use fastrod_core::{MarkerFrame, Strain};
 use fastrod_learn::{Model, StrainBasis};
-use numpy::{PyArray1, PyArrayDyn};
+use numpy::PyArray1;
 use pyo3::prelude::*;
 
 use crate::arm::{PyArm, vectors_array};
-use crate::arrays::{path_of, read_f64, read_strain};
+use crate::arrays::{ArrayPair, path_of, read_f64, read_strain};
 use crate::errors::{OrRaiseAt, folder_of, invalid};
 use crate::recording::{ArrayScratch, frame_from_arrays};
 
@@ -43,7 +43,8 @@ impl PyModel {
     /// Writes the model file (safetensors with its metadata), atomically.
     fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<()> {
         let path = path_of(path, "path")?;
-        py.detach(|| self.model.save(&path)).or_raise_at(&folder_of(&path))
+        py.detach(|| self.model.save(&path))
+            .or_raise_at(&folder_of(&path))
     }
 
     /// The arm the model was trained for.
@@ -77,7 +78,8 @@ impl PyModel {
     /// The training run's settings and results (epochs, learning rate, validation loss, …).
     #[getter]
     fn training<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let text = serde_json::to_string(self.model.training()).map_err(|e| invalid(e.to_string()))?;
+        let text =
+            serde_json::to_string(self.model.training()).map_err(|e| invalid(e.to_string()))?;
         json_value(py, &text)
     }
 
@@ -135,7 +137,9 @@ impl PyBasis {
     #[staticmethod]
     fn load(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<PyBasis> {
         let path = path_of(path, "path")?;
-        let basis = py.detach(|| StrainBasis::read_npz(&path)).or_raise_at(&path)?;
+        let basis = py
+            .detach(|| StrainBasis::read_npz(&path))
+            .or_raise_at(&path)?;
         Ok(PyBasis {
             basis: Arc::new(basis),
         })
@@ -144,7 +148,8 @@ impl PyBasis {
     /// Writes the basis file (``.npz``), atomically.
     fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<()> {
         let path = path_of(path, "path")?;
-        py.detach(|| self.basis.write_npz(&path)).or_raise_at(&folder_of(&path))
+        py.detach(|| self.basis.write_npz(&path))
+            .or_raise_at(&folder_of(&path))
     }
 
     /// The arm of the basis.
@@ -179,11 +184,7 @@ impl PyBasis {
     }
 
     /// The strain field of coefficients ``alpha (P,)``: ``(kappa (3, n-1), nu (3, n))``.
-    fn strain<'py>(
-        &self,
-        py: Python<'py>,
-        alpha: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>)> {
+    fn strain<'py>(&self, py: Python<'py>, alpha: &Bound<'py, PyAny>) -> PyResult<ArrayPair<'py>> {
         let p = self.basis.parameters();
         let mut a = Vec::new();
         read_f64(

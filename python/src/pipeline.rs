@@ -8,8 +8,8 @@ use std::sync::Mutex;
 use fastrod_core::{Arm, MarkerNoise};
 use fastrod_io::{MarkerRecording, StrainDataset};
 use fastrod_learn::{
-    BasisOptions, ComponentCount, Covariance, LrSchedule, SampleOptions, StrainBasis,
-    TrainOptions, TrainingSet,
+    BasisOptions, ComponentCount, Covariance, LrSchedule, SampleOptions, StrainBasis, TrainOptions,
+    TrainingSet,
 };
 use fastrod_sim::{Fidelity, ProgressEvent, Protocol, RunOptions, SimulationSetup};
 use numpy::PyArrayDyn;
@@ -41,7 +41,8 @@ fn dataset_of(
 ) -> PyResult<StrainDataset> {
     let path = path_of(dataset, "dataset")?;
     let arm = arm.map(arm_of).transpose()?;
-    py.detach(|| StrainDataset::read_npz(&path, arm.as_ref())).or_raise_at(&path)
+    py.detach(|| StrainDataset::read_npz(&path, arm.as_ref()))
+        .or_raise_at(&path)
 }
 
 /// Simulates an arm with PyElastica's Cosserat rod scheme and writes a strain dataset
@@ -87,8 +88,8 @@ pub fn simulate<'py>(
             } else {
                 "rest"
             };
-            let p = Protocol::named(protocol.unwrap_or(default), duration.unwrap_or(1.0))
-                .or_raise()?;
+            let p =
+                Protocol::named(protocol.unwrap_or(default), duration.unwrap_or(1.0)).or_raise()?;
             match duration {
                 Some(d) => p.with_duration(d),
                 None => p,
@@ -125,7 +126,8 @@ pub fn simulate<'py>(
     };
     let outcome = py
         .detach(|| {
-            let outcome = fastrod_sim::simulate_protocol(&setup, &protocol, &options, Some(&callback))?;
+            let outcome =
+                fastrod_sim::simulate_protocol(&setup, &protocol, &options, Some(&callback))?;
             Ok::<_, Box<dyn std::error::Error + Send + Sync>>(outcome)
         })
         .map_err(|e| crate::errors::to_py(&*e))?;
@@ -133,7 +135,8 @@ pub fn simulate<'py>(
         return Err(err);
     }
     let dataset = fastrod::dataset_of_protocol(&setup.arm, &outcome);
-    py.detach(|| dataset.write_npz(&out)).or_raise_at(&folder_of(&out))?;
+    py.detach(|| dataset.write_npz(&out))
+        .or_raise_at(&folder_of(&out))?;
     let d = PyDict::new(py);
     d.set_item("path", out.to_string_lossy().into_owned())?;
     d.set_item("runs", outcome.runs.len())?;
@@ -199,7 +202,8 @@ pub fn reduce(
         .or_raise()?;
     if let Some(o) = out {
         let path = path_of(o, "out")?;
-        py.detach(|| basis.write_npz(&path)).or_raise_at(&folder_of(&path))?;
+        py.detach(|| basis.write_npz(&path))
+            .or_raise_at(&folder_of(&path))?;
     }
     Ok(PyBasis {
         basis: std::sync::Arc::new(basis),
@@ -220,14 +224,17 @@ impl PyTrainingSet {
     #[staticmethod]
     fn load(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<PyTrainingSet> {
         let path = path_of(path, "path")?;
-        let set = py.detach(|| TrainingSet::read_npz(&path)).or_raise_at(&path)?;
+        let set = py
+            .detach(|| TrainingSet::read_npz(&path))
+            .or_raise_at(&path)?;
         Ok(PyTrainingSet { set })
     }
 
     /// Writes the training-set file (``.npz``).
     fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<()> {
         let path = path_of(path, "path")?;
-        py.detach(|| self.set.write_npz(&path)).or_raise_at(&folder_of(&path))
+        py.detach(|| self.set.write_npz(&path))
+            .or_raise_at(&folder_of(&path))
     }
 
     /// True coefficients (N, P).
@@ -244,7 +251,11 @@ impl PyTrainingSet {
     fn features<'py>(&self, py: Python<'py>) -> Bound<'py, PyArrayDyn<f64>> {
         let f = self.set.feature_count();
         new_f64(py, &[self.set.len(), f], |s| {
-            for (i, o) in s.chunks_exact_mut(f.max(1)).enumerate().take(self.set.len()) {
+            for (i, o) in s
+                .chunks_exact_mut(f.max(1))
+                .enumerate()
+                .take(self.set.len())
+            {
                 o.copy_from_slice(self.set.features_of(i));
             }
         })
@@ -310,7 +321,8 @@ pub fn sample(
         .or_raise()?;
     if let Some(o) = out {
         let path = path_of(o, "out")?;
-        py.detach(|| set.write_npz(&path)).or_raise_at(&folder_of(&path))?;
+        py.detach(|| set.write_npz(&path))
+            .or_raise_at(&folder_of(&path))?;
     }
     Ok(PyTrainingSet { set })
 }
@@ -321,7 +333,8 @@ fn basis_arg(py: Python<'_>, basis: &Bound<'_, PyAny>) -> PyResult<StrainBasis> 
     }
     let path = path_of(basis, "basis")
         .map_err(|_| invalid("`basis` must be a Basis or the path of a basis file"))?;
-    py.detach(|| StrainBasis::read_npz(&path)).or_raise_at(&path)
+    py.detach(|| StrainBasis::read_npz(&path))
+        .or_raise_at(&path)
 }
 
 /// Trains a model on a training set (a TrainingSet or its file) without labels, on
@@ -366,12 +379,15 @@ pub fn train(
         let path = path_of(training, "training").map_err(|_| {
             invalid("`training` must be a TrainingSet or the path of a training-set file")
         })?;
-        let set = py.detach(|| TrainingSet::read_npz(&path)).or_raise_at(&path)?;
+        let set = py
+            .detach(|| TrainingSet::read_npz(&path))
+            .or_raise_at(&path)?;
         py.detach(|| fastrod_learn::train(&set, &opts)).or_raise()?
     };
     if let Some(o) = out {
         let path = path_of(o, "out")?;
-        py.detach(|| outcome.model.save(&path)).or_raise_at(&folder_of(&path))?;
+        py.detach(|| outcome.model.save(&path))
+            .or_raise_at(&folder_of(&path))?;
     }
     Ok(PyModel {
         model: std::sync::Arc::new(outcome.model),
@@ -406,7 +422,8 @@ pub fn markers(
     let recording = py.detach(|| MarkerRecording::from_dataset(&dataset, &noise, seed));
     if let Some(o) = out {
         let path = path_of(o, "out")?;
-        py.detach(|| recording.write_npz(&path)).or_raise_at(&folder_of(&path))?;
+        py.detach(|| recording.write_npz(&path))
+            .or_raise_at(&folder_of(&path))?;
     }
     Ok(PyRecording::wrap(py, recording))
 }

@@ -420,7 +420,9 @@ impl PyReconstructor {
     /// The reconstructor, for the `&self` methods (a lock that is never contended: PyO3
     /// borrows the object for each call).
     fn lock(&self) -> MutexGuard<'_, Reconstructor> {
-        self.inner.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+        self.inner
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 }
 
@@ -498,7 +500,9 @@ impl PyReconstructor {
                     "`source` must be a Model, a Basis, an Arm or the path of a model file (.fastrod)",
                 )
             })?;
-            let model = py.detach(|| fastrod::Model::load(&path)).or_raise_at(&path)?;
+            let model = py
+                .detach(|| fastrod::Model::load(&path))
+                .or_raise_at(&path)?;
             Reconstructor::with_guess(Arc::new(model), options).or_raise()?
         };
         Ok(PyReconstructor::wrap(inner))
@@ -588,14 +592,7 @@ impl PyReconstructor {
         let out = if let Ok(r) = recording.cast::<PyRecording>() {
             run(&r.get().recording)?
         } else if let Some(director) = marker_director {
-            let rec = PyRecording::from_arrays(
-                recording,
-                director,
-                valid,
-                time,
-                Some(&arm),
-                None,
-            )?;
+            let rec = PyRecording::from_arrays(recording, director, valid, time, Some(&arm), None)?;
             run(&rec)?
         } else {
             let path = path_of(recording, "recording").map_err(|_| {
@@ -604,7 +601,8 @@ impl PyReconstructor {
                 )
             })?;
             let rec = py
-                .detach(|| MarkerRecording::read_npz(&path)).or_raise_at(&path)?;
+                .detach(|| MarkerRecording::read_npz(&path))
+                .or_raise_at(&path)?;
             run(&rec)?
         };
         Ok(PyReconstruction::wrap(py, out))
@@ -682,9 +680,21 @@ impl PyReconstructor {
             .unwrap_or_else(std::sync::PoisonError::into_inner);
         let m = inner.arm().marker_count();
         let (mut x, mut d, mut v) = (Vec::new(), Vec::new(), Vec::new());
-        let shape = crate::arrays::read_f64(marker_position, "marker_position", &[None, Some(m), Some(3)], "(T, M, 3)", &mut x)?;
+        let shape = crate::arrays::read_f64(
+            marker_position,
+            "marker_position",
+            &[None, Some(m), Some(3)],
+            "(T, M, 3)",
+            &mut x,
+        )?;
         let t = shape[0];
-        crate::arrays::read_f64(marker_director, "marker_director", &[Some(t), Some(m), Some(3), Some(3)], "(T, M, 3, 3)", &mut d)?;
+        crate::arrays::read_f64(
+            marker_director,
+            "marker_director",
+            &[Some(t), Some(m), Some(3), Some(3)],
+            "(T, M, 3, 3)",
+            &mut d,
+        )?;
         crate::arrays::read_bool(valid, "valid", &[Some(t), Some(m)], "(T, M)", &mut v)?;
         let start = std::time::Instant::now();
         let mut sink = 0.0;

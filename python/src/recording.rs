@@ -193,7 +193,9 @@ impl PyRecording {
                 let mut buf = Vec::new();
                 read_f64(obj, "time", &[Some(t)], "one time [s] per frame", &mut buf)?;
                 if buf.iter().any(|x| !x.is_finite()) {
-                    return Err(invalid("`time` holds NaN or infinity; times must be finite"));
+                    return Err(invalid(
+                        "`time` holds NaN or infinity; times must be finite",
+                    ));
                 }
                 buf
             }
@@ -279,14 +281,17 @@ impl PyRecording {
     #[staticmethod]
     fn load(py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<PyRecording> {
         let path = path_of(path, "path")?;
-        let recording = py.detach(|| MarkerRecording::read_npz(&path)).or_raise_at(&path)?;
+        let recording = py
+            .detach(|| MarkerRecording::read_npz(&path))
+            .or_raise_at(&path)?;
         Ok(PyRecording::wrap(py, recording))
     }
 
     /// Writes the recording as ``.npz`` (docs/conventions.md §6), atomically.
     fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<()> {
         let path = path_of(path, "path")?;
-        py.detach(|| self.recording.write_npz(&path)).or_raise_at(&folder_of(&path))
+        py.detach(|| self.recording.write_npz(&path))
+            .or_raise_at(&folder_of(&path))
     }
 
     /// The arm the file names (embedded in it), if any.
@@ -310,7 +315,10 @@ impl PyRecording {
             "Recording(frames={}, markers={}, arm={})",
             self.recording.len(),
             self.recording.marker_s.len(),
-            self.recording.arm.as_ref().map_or("None".to_string(), |a| format!("{:?}", a.name()))
+            self.recording
+                .arm
+                .as_ref()
+                .map_or("None".to_string(), |a| format!("{:?}", a.name()))
         )
     }
 }
@@ -411,7 +419,9 @@ impl PyReconstruction {
         let kappa = per_frame(py, &[t, 3, n - 1], frames, |o, f| {
             write_vectors(o, &f.strain.kappa);
         });
-        let nu = per_frame(py, &[t, 3, n], frames, |o, f| write_vectors(o, &f.strain.nu));
+        let nu = per_frame(py, &[t, 3, n], frames, |o, f| {
+            write_vectors(o, &f.strain.nu)
+        });
         let coefficients = per_frame(py, &[t, p], frames, |o, f| {
             o.copy_from_slice(&f.coefficients);
         });
@@ -472,7 +482,8 @@ impl PyReconstruction {
     /// ``fastrod reconstruct --out`` does, atomically.
     fn save(&self, py: Python<'_>, path: &Bound<'_, PyAny>) -> PyResult<()> {
         let path = path_of(path, "path")?;
-        py.detach(|| self.reconstruction.write_npz(&path)).or_raise_at(&folder_of(&path))
+        py.detach(|| self.reconstruction.write_npz(&path))
+            .or_raise_at(&folder_of(&path))
     }
 
     /// The arm.
