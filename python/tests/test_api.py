@@ -243,3 +243,10 @@ def test_stubs_name_what_the_module_has():
                 assert hasattr(real, member), f"{cls.name}.{member} is in the stubs but not in the module"
     for obj in (fastrod.Reconstructor, fastrod.Reconstructor.reconstruct, fastrod.Arm.integrate, fastrod.simulate):
         assert obj.__doc__ and len(obj.__doc__) > 40
+
+
+def test_the_package_docstring_example_runs():
+    import doctest
+
+    failures, tried = doctest.testmod(fastrod, verbose=False)
+    assert tried >= 4 and failures == 0
