@@ -12,7 +12,8 @@ criterion bench `solve` cycles its held-out frames):
           with its NumPy arrays each call);
   out=    the same with `out=result` (the arrays reused: no allocation);
 and prints the medians of wall time and of this thread's CPU time (robust to other load)
-and the overhead = python − rust. Compare `rust` with the criterion
+and the overhead = python − rust. Then the batch call, `reconstruct_recording`, on a
+long recording (the frames tiled), per frame, against a Python loop of `reconstruct`. Compare `rust` with the criterion
 numbers of `cargo bench -p fastrod-solve --bench solve -- 'nn/br2|nn\\+lm/br2'` (another
 model of the same size). Timings depend on the machine's load: the script prints it.
 """
@@ -37,6 +38,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=21, help="alternating rounds (median taken)")
     ap.add_argument("--calls", type=int, default=2000, help="calls per round")
+    ap.add_argument("--batch-frames", type=int, default=20000, help="frames of the batch recording")
     args = ap.parse_args()
 
     model = fastrod.Model.load(REPO / "tests/data/br2_small.fastrod")
@@ -85,7 +87,45 @@ def main():
                 f"{solver:6} {c:5} {med['rust']:8.2f} µs {med['python']:8.2f} µs {med['out']:8.2f} µs "
                 f"{med['python'] - med['rust']:8.2f} µs {med['out'] - med['rust']:12.2f} µs"
             )
+    batch(model, rec, keep, args)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
+
+
+def batch(model, rec, keep, args):
+    """`reconstruct_recording` on a long recording (the frames tiled to --batch-frames), one
+    thread: per frame, against the Python loop over `reconstruct` on the same frames."""
+    reps = max(1, args.batch_frames // len(keep))
+    x = np.tile(rec.marker_position[keep], (reps, 1, 1))
+    d = np.tile(rec.marker_director[keep], (reps, 1, 1, 1))
+    v = np.tile(rec.valid[keep], (reps, 1))
+    frames = len(x)
+    long = fastrod.Recording(x, d, v, time=np.arange(frames) / 100.0, arm=model.arm)
+    print(f"batch: reconstruct_recording on {frames} frames (one thread) vs a Python loop of reconstruct")
+    print(f"{'solver':6} {'clock':5} {'batch/frame':>12} {'loop/frame':>11} {'batch, 2 threads':>17}")
+    for solver in ["nn", "nn+lm"]:
+        r = fastrod.Reconstructor(model, solver)
+        times = {(k, c): [] for k in ("batch", "loop", "parallel") for c in CLOCKS}
+
+        def timed(kind, body):
+            r.reset()
+            t = {c: f() for c, f in CLOCKS.items()}
+            body()
+            for c, f in CLOCKS.items():
+                times[(kind, c)].append((f() - t[c]) / frames)
+
+        def loop():
+            for t in range(frames):
+                r.reconstruct(x[t], d[t], v[t])
+
+        for _ in range(max(3, args.rounds // 3)):
+            timed("batch", lambda: r.reconstruct_recording(long, parallel=False))
+            timed("loop", loop)
+            timed("parallel", lambda: r.reconstruct_recording(long, parallel=True))
+        for c in CLOCKS:
+            med = {k: statistics.median(times[(k, c)]) * 1e6 for k in ("batch", "loop", "parallel")}
+            # the thread CPU clock does not see the worker threads of the parallel call
+            par = f"{med['parallel']:11.2f} µs" if c == "wall" else f"{'–':>14}"
+            print(f"{solver:6} {c:5} {med['batch']:9.2f} µs {med['loop']:8.2f} µs {par:>17}")
 
 
 if __name__ == "__main__":
