@@ -1,7 +1,7 @@
 """Type stubs of fastrod's compiled module (see fastrod/__init__.py for the conventions)."""
 
 import os
-from typing import Any, Callable, Literal, Optional, Sequence, Union
+from typing import Any, Callable, Literal, Optional, Sequence, Union, final
 
 import numpy as np
 import numpy.typing as npt
@@ -10,16 +10,39 @@ __version__: str
 PRESETS: list[str]
 SOLVERS: list[str]
 
-F64 = npt.NDArray[np.float64]
-Bool = npt.NDArray[np.bool_]
-ArrayLike = npt.ArrayLike
-PathLike = Union[str, "os.PathLike[str]"]
-Solver = Literal["nn", "nn+lm", "lm", "lm-full", "fb"]
+__all__ = [
+    "Arm",
+    "Basis",
+    "FastrodError",
+    "FrameResult",
+    "Model",
+    "ObjectiveTerms",
+    "PRESETS",
+    "Reconstruction",
+    "Reconstructor",
+    "Recording",
+    "SOLVERS",
+    "TrainingSet",
+    "__version__",
+    "markers",
+    "reduce",
+    "sample",
+    "simulate",
+    "train",
+]
+
+# aliases of the stubs only (private: not in the module)
+_F64 = npt.NDArray[np.float64]
+_Bool = npt.NDArray[np.bool_]
+_ArrayLike = npt.ArrayLike
+_PathLike = Union[str, "os.PathLike[str]"]
+_Solver = Literal["nn", "nn+lm", "lm", "lm-full", "fb"]
 
 class FastrodError(ValueError):
     """Bad input to fastrod or a computation it cannot finish; the message names the field
     and the fix."""
 
+@final
 class ObjectiveTerms:
     """``J = U + η/2·Φ`` and its parts at a strain field (``Arm.objective``)."""
 
@@ -30,16 +53,17 @@ class ObjectiveTerms:
     normalized_loss: float
     valid_markers: int
     eta: float
-    gradient_kappa: Optional[F64]
-    gradient_nu: Optional[F64]
+    gradient_kappa: Optional[_F64]
+    gradient_nu: Optional[_F64]
 
+@final
 class Arm:
     """A soft arm as a discrete Cosserat rod: grid, stiffness, base pose, markers."""
 
     @staticmethod
     def preset(name: str) -> Arm: ...
     @staticmethod
-    def load(path: PathLike) -> Arm: ...
+    def load(path: _PathLike) -> Arm: ...
     @staticmethod
     def from_toml(text: str) -> Arm: ...
     @staticmethod
@@ -58,46 +82,47 @@ class Arm:
     @property
     def marker_count(self) -> int: ...
     @property
-    def marker_arc_lengths(self) -> F64: ...
+    def marker_arc_lengths(self) -> _F64: ...
     @property
     def eta(self) -> float: ...
     @property
     def free_strains(self) -> list[str]: ...
     @property
-    def rest_lengths(self) -> F64: ...
+    def rest_lengths(self) -> _F64: ...
     @property
-    def node_arc_lengths(self) -> F64: ...
+    def node_arc_lengths(self) -> _F64: ...
     @property
-    def element_centres(self) -> F64: ...
+    def element_centres(self) -> _F64: ...
     @property
-    def element_radius(self) -> F64: ...
-    def rest_strain(self) -> tuple[F64, F64]:
+    def element_radius(self) -> _F64: ...
+    def rest_strain(self) -> tuple[_F64, _F64]:
         """``(kappa (3, n-1), nu (3, n))`` at rest."""
-    def integrate(self, kappa: ArrayLike, nu: Optional[ArrayLike] = None) -> tuple[F64, F64]:
+    def integrate(self, kappa: _ArrayLike, nu: Optional[_ArrayLike] = None) -> tuple[_F64, _F64]:
         """Strains → ``(position (3, n+1), director (3, 3, n))`` (row form)."""
     def marker_poses(
-        self, kappa: ArrayLike, nu: Optional[ArrayLike] = None
-    ) -> tuple[F64, F64]:
+        self, kappa: _ArrayLike, nu: Optional[_ArrayLike] = None
+    ) -> tuple[_F64, _F64]:
         """Strains → exact ``(marker_position (M, 3), marker_director (M, 3, 3))`` (row form)."""
     def objective(
         self,
-        kappa: ArrayLike,
-        nu: Optional[ArrayLike],
-        marker_position: ArrayLike,
-        marker_director: ArrayLike,
-        valid: Optional[ArrayLike] = None,
+        kappa: _ArrayLike,
+        nu: Optional[_ArrayLike],
+        marker_position: _ArrayLike,
+        marker_director: _ArrayLike,
+        valid: Optional[_ArrayLike] = None,
         *,
         eta: Optional[float] = None,
         gradient: bool = False,
     ) -> ObjectiveTerms:
         """``J = U + η/2·Φ`` of a strain field against one frame (and its gradient)."""
 
+@final
 class Basis:
     """A PCA strain basis (``fastrod reduce``)."""
 
     @staticmethod
-    def load(path: PathLike) -> Basis: ...
-    def save(self, path: PathLike) -> None: ...
+    def load(path: _PathLike) -> Basis: ...
+    def save(self, path: _PathLike) -> None: ...
     @property
     def arm(self) -> Arm: ...
     @property
@@ -105,16 +130,17 @@ class Basis:
     @property
     def explained_variance(self) -> list[tuple[str, list[float]]]: ...
     @property
-    def coefficient_mean(self) -> F64: ...
-    def strain(self, alpha: ArrayLike) -> tuple[F64, F64]: ...
-    def project(self, kappa: ArrayLike, nu: Optional[ArrayLike] = None) -> F64: ...
+    def coefficient_mean(self) -> _F64: ...
+    def strain(self, alpha: _ArrayLike) -> tuple[_F64, _F64]: ...
+    def project(self, kappa: _ArrayLike, nu: Optional[_ArrayLike] = None) -> _F64: ...
 
+@final
 class Model:
     """A trained model (``fastrod train``): network, basis and arm."""
 
     @staticmethod
-    def load(path: PathLike) -> Model: ...
-    def save(self, path: PathLike) -> None: ...
+    def load(path: _PathLike) -> Model: ...
+    def save(self, path: _PathLike) -> None: ...
     @property
     def arm(self) -> Arm: ...
     @property
@@ -125,73 +151,76 @@ class Model:
     def inputs(self) -> int: ...
     @property
     def training(self) -> dict[str, Any]: ...
-    def coefficients(self, marker_position: ArrayLike, marker_director: ArrayLike) -> F64: ...
+    def coefficients(self, marker_position: _ArrayLike, marker_director: _ArrayLike) -> _F64: ...
 
+@final
 class Recording:
     """A marker recording: ``marker_position (T, M, 3)``, ``marker_director (T, M, 3, 3)``
     (row form), ``valid (T, M)``, ``time (T,)``, ``marker_s (M,)``."""
 
-    time: F64
-    marker_s: F64
-    marker_position: F64
-    marker_director: F64
-    valid: Bool
-    def __init__(
-        self,
-        marker_position: ArrayLike,
-        marker_director: ArrayLike,
-        valid: Optional[ArrayLike] = None,
+    time: _F64
+    marker_s: _F64
+    marker_position: _F64
+    marker_director: _F64
+    valid: _Bool
+    def __new__(
+        cls,
+        marker_position: _ArrayLike,
+        marker_director: _ArrayLike,
+        valid: Optional[_ArrayLike] = None,
         *,
-        time: Optional[ArrayLike] = None,
+        time: Optional[_ArrayLike] = None,
         arm: Optional[Arm] = None,
-        marker_s: Optional[ArrayLike] = None,
-    ) -> None: ...
+        marker_s: Optional[_ArrayLike] = None,
+    ) -> Recording: ...
     @staticmethod
-    def load(path: PathLike) -> Recording: ...
-    def save(self, path: PathLike) -> None: ...
+    def load(path: _PathLike) -> Recording: ...
+    def save(self, path: _PathLike) -> None: ...
     @property
     def arm(self) -> Optional[Arm]: ...
     @property
     def has_truth(self) -> bool: ...
     def __len__(self) -> int: ...
 
+@final
 class Reconstruction:
     """A reconstructed recording: the arrays of a reconstruction file (frames on axis 0)."""
 
-    time: F64
-    position: F64
-    director: F64
-    kappa: F64
-    nu: F64
-    coefficients: F64
-    J: F64
-    error: F64
-    normalized_loss: F64
-    latency_s: F64
+    time: _F64
+    position: _F64
+    director: _F64
+    kappa: _F64
+    nu: _F64
+    coefficients: _F64
+    J: _F64
+    error: _F64
+    normalized_loss: _F64
+    latency_s: _F64
     iterations: npt.NDArray[np.int64]
-    flagged: Bool
-    covariance: Optional[F64]
-    strain_variance: Optional[F64]
+    flagged: _Bool
+    covariance: Optional[_F64]
+    strain_variance: Optional[_F64]
     solver: str
     summary: str
-    def save(self, path: PathLike) -> None: ...
+    def save(self, path: _PathLike) -> None: ...
     @property
     def arm(self) -> Arm: ...
     def __len__(self) -> int: ...
 
+@final
 class FrameResult:
     """One reconstructed frame (``Reconstructor.reconstruct``)."""
 
-    position: F64
-    director: F64
-    kappa: F64
-    nu: F64
-    coefficients: F64
-    marker_misfit: F64
-    fitted: Bool
-    covariance: Optional[F64]
-    information: Optional[F64]
-    strain_variance: Optional[F64]
+    position: _F64
+    director: _F64
+    kappa: _F64
+    nu: _F64
+    coefficients: _F64
+    marker_misfit: _F64
+    fitted: _Bool
+    covariance: Optional[_F64]
+    information: Optional[_F64]
+    strain_variance: Optional[_F64]
     J: float
     U: float
     Phi: float
@@ -204,15 +233,16 @@ class FrameResult:
     status: Literal["reconstructed", "no_valid_markers", "occluded"]
     flagged: bool
     @property
-    def tip(self) -> F64: ...
+    def tip(self) -> _F64: ...
 
+@final
 class Reconstructor:
     """Marker poses → posture and strains, frame after frame (warm-started)."""
 
-    def __init__(
-        self,
-        source: Union[Model, Basis, Arm, PathLike],
-        solver: Optional[Solver] = None,
+    def __new__(
+        cls,
+        source: Union[Model, Basis, Arm, _PathLike],
+        solver: Optional[_Solver] = None,
         *,
         refine_steps: Optional[int] = None,
         warm_start: bool = True,
@@ -224,12 +254,12 @@ class Reconstructor:
         fb_iterations: Optional[int] = None,
         fb_step: Optional[float] = None,
         fb_tolerance: Optional[float] = None,
-    ) -> None: ...
+    ) -> Reconstructor: ...
     def reconstruct(
         self,
-        marker_position: ArrayLike,
-        marker_director: ArrayLike,
-        valid: Optional[ArrayLike] = None,
+        marker_position: _ArrayLike,
+        marker_director: _ArrayLike,
+        valid: Optional[_ArrayLike] = None,
         *,
         out: Optional[FrameResult] = None,
     ) -> FrameResult:
@@ -237,11 +267,11 @@ class Reconstructor:
         ``valid (M,)``."""
     def reconstruct_recording(
         self,
-        recording: Union[Recording, PathLike, ArrayLike],
-        marker_director: Optional[ArrayLike] = None,
-        valid: Optional[ArrayLike] = None,
+        recording: Union[Recording, _PathLike, _ArrayLike],
+        marker_director: Optional[_ArrayLike] = None,
+        valid: Optional[_ArrayLike] = None,
         *,
-        time: Optional[ArrayLike] = None,
+        time: Optional[_ArrayLike] = None,
         parallel: bool = True,
         chunk: int = 0,
     ) -> Reconstruction:
@@ -252,32 +282,33 @@ class Reconstructor:
     @property
     def arm(self) -> Arm: ...
     @property
-    def solver(self) -> Solver: ...
+    def solver(self) -> _Solver: ...
     @property
     def parameters(self) -> int: ...
     @property
     def sequential(self) -> bool: ...
 
+@final
 class TrainingSet:
     """A training set (``fastrod sample``): ``coefficients (N, P)``, ``features (N, 9·M)``."""
 
     @staticmethod
-    def load(path: PathLike) -> TrainingSet: ...
-    def save(self, path: PathLike) -> None: ...
+    def load(path: _PathLike) -> TrainingSet: ...
+    def save(self, path: _PathLike) -> None: ...
     @property
-    def coefficients(self) -> F64: ...
+    def coefficients(self) -> _F64: ...
     @property
-    def features(self) -> F64: ...
+    def features(self) -> _F64: ...
     @property
     def basis(self) -> Basis: ...
     def __len__(self) -> int: ...
 
 def simulate(
-    arm: Optional[PathLike] = None,
+    arm: Optional[_PathLike] = None,
     *,
-    out: Optional[PathLike] = None,
+    out: Optional[_PathLike] = None,
     protocol: Optional[str] = None,
-    schedule: Optional[PathLike] = None,
+    schedule: Optional[_PathLike] = None,
     duration: Optional[float] = None,
     dt: float = 1e-5,
     fps: float = 30.0,
@@ -285,18 +316,18 @@ def simulate(
     progress: Optional[Callable[[int, int], object]] = None,
 ) -> dict[str, Any]: ...
 def reduce(
-    dataset: PathLike,
+    dataset: _PathLike,
     *,
-    out: Optional[PathLike] = None,
+    out: Optional[_PathLike] = None,
     components: Union[int, Sequence[int], None] = None,
     variance: Optional[float] = None,
     every: int = 1,
-    arm: Union[Arm, PathLike, None] = None,
+    arm: Union[Arm, _PathLike, None] = None,
 ) -> Basis: ...
 def sample(
-    basis: Union[Basis, PathLike],
+    basis: Union[Basis, _PathLike],
     *,
-    out: Optional[PathLike] = None,
+    out: Optional[_PathLike] = None,
     count: int = 100_000,
     seed: int = 0,
     noise_position: float = 0.02,
@@ -304,9 +335,9 @@ def sample(
     full_covariance: bool = False,
 ) -> TrainingSet: ...
 def train(
-    training: Union[TrainingSet, PathLike],
+    training: Union[TrainingSet, _PathLike],
     *,
-    out: Optional[PathLike] = None,
+    out: Optional[_PathLike] = None,
     epochs: int = 100,
     batch_size: int = 128,
     learning_rate: float = 1e-3,
@@ -318,10 +349,10 @@ def train(
     hidden: Optional[Sequence[int]] = None,
 ) -> Model: ...
 def markers(
-    dataset: PathLike,
+    dataset: _PathLike,
     *,
-    out: Optional[PathLike] = None,
-    arm: Union[Arm, PathLike, None] = None,
+    out: Optional[_PathLike] = None,
+    arm: Union[Arm, _PathLike, None] = None,
     noise_position: float = 0.02,
     noise_angle: float = 0.02,
     seed: int = 0,

@@ -7,7 +7,14 @@ import subprocess
 
 import pytest
 
-import fastrod
+try:
+    import fastrod
+except ModuleNotFoundError as e:  # the source folder python/fastrod, not the installed package
+    raise ImportError(
+        f"{e}: `import fastrod` found the source folder, which has no compiled module. "
+        "Install the package (pip install ./python) and run pytest from outside python/, "
+        "e.g. `python -m pytest python/tests` from the repository's root"
+    ) from e
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 DATA = REPO / "tests" / "data"
