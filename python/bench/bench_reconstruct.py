@@ -13,7 +13,8 @@ criterion bench `solve` cycles its held-out frames):
   out=    the same with `out=result` (the arrays reused: no allocation);
 and prints the medians of wall time and of this thread's CPU time (robust to other load)
 and the overhead = python − rust. Then the batch call, `reconstruct_recording`, on a
-long recording (the frames tiled), per frame, against a Python loop of `reconstruct`. Compare `rust` with the criterion
+long recording (the frames tiled), per frame, against a Python loop of `reconstruct`, and
+the longest another Python thread waits during it (the GIL is released). Compare `rust` with the criterion
 numbers of `cargo bench -p fastrod-solve --bench solve -- 'nn/br2|nn\\+lm/br2'` (another
 model of the same size). Timings depend on the machine's load: the script prints it.
 """
@@ -22,6 +23,8 @@ import argparse
 import os
 import pathlib
 import statistics
+import sys
+import threading
 import time
 
 import numpy as np
@@ -91,6 +94,33 @@ def main():
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
+def longest_gap(call):
+    """The longest a second Python thread, waking every 0.5 ms, waits while `call` runs:
+    how long the call holds the GIL at a stretch (plus the machine's scheduling delays)."""
+    stop = threading.Event()
+    gaps = []
+
+    def tick():
+        last = time.perf_counter()
+        while not stop.is_set():
+            time.sleep(0.0005)
+            now = time.perf_counter()
+            gaps.append(now - last)
+            last = now
+
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(0.001)
+    th = threading.Thread(target=tick)
+    th.start()
+    time.sleep(0.01)
+    result = call()
+    stop.set()
+    th.join()
+    del result  # (freeing it, after the measurement: the GIL is held for that)
+    sys.setswitchinterval(switch)
+    return max(gaps)
+
+
 def batch(model, rec, keep, args):
     """`reconstruct_recording` on a long recording (the frames tiled to --batch-frames), one
     thread: per frame, against the Python loop over `reconstruct` on the same frames."""
@@ -121,6 +151,8 @@ def batch(model, rec, keep, args):
             timed("batch", lambda: r.reconstruct_recording(long, parallel=False))
             timed("loop", loop)
             timed("parallel", lambda: r.reconstruct_recording(long, parallel=True))
+        gaps = [longest_gap(lambda: r.reconstruct_recording(long, parallel=False)) for _ in range(3)]
+        print(f"{solver:6} another Python thread waited at most {min(gaps) * 1e3:.1f} ms during the batch call (best of 3)")
         for c in CLOCKS:
             med = {k: statistics.median(times[(k, c)]) * 1e6 for k in ("batch", "loop", "parallel")}
             # the thread CPU clock does not see the worker threads of the parallel call

@@ -198,6 +198,44 @@ pub fn new_f64<'py>(
     a
 }
 
+/// The buffer of a new float64 array, to be filled with the GIL released (see
+/// [`new_f64_unfilled`]).
+pub struct Unfilled {
+    data: *mut f64,
+    len: usize,
+}
+
+// SAFETY: the buffer belongs to an array made by `new_f64_unfilled` and not yet handed to
+// Python: no other code reads or writes it until the fill is over, on whichever thread.
+unsafe impl Send for Unfilled {}
+
+impl Unfilled {
+    /// The buffer, C order.
+    pub fn slice(&mut self) -> &mut [f64] {
+        // SAFETY: `data..data+len` is the array's buffer (see `new_f64_unfilled`), alive
+        // as long as the array, which the caller holds while it fills.
+        unsafe { std::slice::from_raw_parts_mut(self.data, self.len) }
+    }
+}
+
+/// A new float64 array of `shape` (zeros) and its buffer, for filling with the GIL released
+/// (`py.detach`) before the array is handed to Python: a large copy then does not hold up
+/// the interpreter's other threads. The caller keeps the array alive and out of Python's
+/// reach until the fill is done.
+pub fn new_f64_unfilled<'py>(
+    py: Python<'py>,
+    shape: &[usize],
+) -> (Bound<'py, PyArrayDyn<f64>>, Unfilled) {
+    let a = PyArray::<f64, _>::zeros(py, shape, false);
+    // SAFETY: the array was just created here and no other reference to it exists yet.
+    let s = unsafe { a.as_slice_mut() }.expect("a new array is contiguous");
+    let buffer = Unfilled {
+        data: s.as_mut_ptr(),
+        len: s.len(),
+    };
+    (a, buffer)
+}
+
 /// A new boolean array of `shape` from `values` (C order).
 pub fn new_bool<'py>(
     py: Python<'py>,

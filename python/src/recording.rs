@@ -9,8 +9,8 @@ use pyo3::prelude::*;
 
 use crate::arm::PyArm;
 use crate::arrays::{
-    new_bool, new_f64, path_of, read_bool, read_f64, write_directors, write_points,
-    write_positions, write_row_forms, write_vectors,
+    new_bool, new_f64, new_f64_unfilled, path_of, read_bool, read_f64, write_directors,
+    write_points, write_positions, write_row_forms, write_vectors,
 };
 use crate::errors::{OrRaise, OrRaiseAt, folder_of, invalid};
 
@@ -385,90 +385,115 @@ pub struct PyReconstruction {
     reconstruction: Reconstruction,
 }
 
-/// A `shape` array (frames first) filled frame by frame by `fill`.
-fn per_frame<'py>(
-    py: Python<'py>,
-    shape: &[usize],
+/// Fills `out` frame by frame (`len` values a frame) by `fill`.
+fn per_frame(
+    out: &mut [f64],
+    len: usize,
     frames: &[fastrod_io::ReconstructedFrame],
     fill: impl Fn(&mut [f64], &fastrod_io::ReconstructedFrame),
-) -> Bound<'py, PyArrayDyn<f64>> {
-    let len: usize = shape[1..].iter().product();
-    new_f64(py, shape, |s| {
-        if len > 0 {
-            for (o, f) in s.chunks_exact_mut(len).zip(frames) {
-                fill(o, f);
-            }
+) {
+    if len > 0 {
+        for (o, f) in out.chunks_exact_mut(len).zip(frames) {
+            fill(o, f);
         }
-    })
+    }
+}
+
+/// Rows of equal length one after the other into `out`.
+fn stack_rows(out: &mut [f64], rows: &[Vec<f64>]) {
+    let len = rows.first().map_or(0, Vec::len);
+    if len > 0 {
+        for (o, row) in out.chunks_exact_mut(len).zip(rows) {
+            o.copy_from_slice(row);
+        }
+    }
 }
 
 impl PyReconstruction {
-    /// The Python object of a reconstructed recording.
+    /// The Python object of a reconstructed recording. The arrays are made with the GIL
+    /// and filled without it (12 kB a frame for BR2: 0.1 s for 20 000 frames that other
+    /// Python threads would otherwise wait through).
     pub fn wrap(py: Python<'_>, out: ReconstructionOutput) -> PyReconstruction {
         let r = out.reconstruction;
         let t = r.frames.len();
         let n = r.arm.elements();
         let p = r.frames.first().map_or(0, |f| f.coefficients.len());
-        let frames = &r.frames[..];
-        let position = per_frame(py, &[t, 3, n + 1], frames, |o, f| {
-            write_positions(o, &f.posture);
-        });
-        let director = per_frame(py, &[t, 3, 3, n], frames, |o, f| {
-            write_directors(o, &f.posture);
-        });
-        let kappa = per_frame(py, &[t, 3, n - 1], frames, |o, f| {
-            write_vectors(o, &f.strain.kappa);
-        });
-        let nu = per_frame(py, &[t, 3, n], frames, |o, f| {
-            write_vectors(o, &f.strain.nu)
-        });
-        let coefficients = per_frame(py, &[t, p], frames, |o, f| {
-            o.copy_from_slice(&f.coefficients);
-        });
-        let scalar = |g: &dyn Fn(&fastrod_io::ReconstructedFrame) -> f64| {
-            new_f64(py, &[t], |s| {
-                for (o, f) in s.iter_mut().zip(&r.frames) {
-                    *o = g(f);
-                }
-            })
-            .unbind()
+        let (position, mut position_buf) = new_f64_unfilled(py, &[t, 3, n + 1]);
+        let (director, mut director_buf) = new_f64_unfilled(py, &[t, 3, 3, n]);
+        let (kappa, mut kappa_buf) = new_f64_unfilled(py, &[t, 3, n - 1]);
+        let (nu, mut nu_buf) = new_f64_unfilled(py, &[t, 3, n]);
+        let (coefficients, mut coefficients_buf) = new_f64_unfilled(py, &[t, p]);
+        let (time, mut time_buf) = new_f64_unfilled(py, &[t]);
+        let (objective, mut objective_buf) = new_f64_unfilled(py, &[t]);
+        let (error, mut error_buf) = new_f64_unfilled(py, &[t]);
+        let (normalized_loss, mut loss_buf) = new_f64_unfilled(py, &[t]);
+        let (latency_s, mut latency_buf) = new_f64_unfilled(py, &[t]);
+        // (array, (its buffer, the rows to stack)): the arrays stay here, the buffers go
+        let (covariance, mut covariance_buf) = match out.covariance.as_deref() {
+            Some(rows) => {
+                let (a, b) = new_f64_unfilled(py, &[t, p, p]);
+                (Some(a), Some((b, rows)))
+            }
+            None => (None, None),
         };
-        let objective = scalar(&|f| f.objective);
-        let error = scalar(&|f| f.error);
-        let normalized_loss = scalar(&|f| f.normalized_loss);
-        let latency_s = scalar(&|f| f.latency_s);
+        let (strain_variance, mut variance_buf) = match out.variance.as_deref() {
+            Some(rows) => {
+                let len = rows.first().map_or(0, Vec::len);
+                let (a, b) = new_f64_unfilled(py, &[t, len]);
+                (Some(a), Some((b, rows)))
+            }
+            None => (None, None),
+        };
+        let frames = &r.frames[..];
+        py.detach(|| {
+            per_frame(position_buf.slice(), 3 * (n + 1), frames, |o, f| {
+                write_positions(o, &f.posture);
+            });
+            per_frame(director_buf.slice(), 9 * n, frames, |o, f| {
+                write_directors(o, &f.posture);
+            });
+            per_frame(kappa_buf.slice(), 3 * (n - 1), frames, |o, f| {
+                write_vectors(o, &f.strain.kappa);
+            });
+            per_frame(nu_buf.slice(), 3 * n, frames, |o, f| {
+                write_vectors(o, &f.strain.nu);
+            });
+            per_frame(coefficients_buf.slice(), p, frames, |o, f| {
+                o.copy_from_slice(&f.coefficients);
+            });
+            time_buf.slice().copy_from_slice(&r.time);
+            for (buf, g) in [
+                (
+                    &mut objective_buf,
+                    (|f| f.objective) as fn(&fastrod_io::ReconstructedFrame) -> f64,
+                ),
+                (&mut error_buf, |f| f.error),
+                (&mut loss_buf, |f| f.normalized_loss),
+                (&mut latency_buf, |f| f.latency_s),
+            ] {
+                per_frame(buf.slice(), 1, frames, |o, f| o[0] = g(f));
+            }
+            for (buf, rows) in covariance_buf.iter_mut().chain(variance_buf.iter_mut()) {
+                stack_rows(buf.slice(), rows);
+            }
+        });
         let iterations: Vec<i64> = r.frames.iter().map(|f| i64::from(f.iterations)).collect();
         let flagged: Vec<bool> = r.frames.iter().map(|f| f.flagged).collect();
-        let stacked = |rows: &Option<Vec<Vec<f64>>>, shape: &dyn Fn(usize) -> Vec<usize>| {
-            rows.as_ref().map(|rows| {
-                let len = rows.first().map_or(0, Vec::len);
-                new_f64(py, &shape(len), |s| {
-                    if len > 0 {
-                        for (o, row) in s.chunks_exact_mut(len).zip(rows) {
-                            o.copy_from_slice(row);
-                        }
-                    }
-                })
-                .unbind()
-            })
-        };
-        let covariance = stacked(&out.covariance, &|_| vec![t, p, p]);
-        let strain_variance = stacked(&out.variance, &|len| vec![t, len]);
         PyReconstruction {
-            time: new_f64(py, &[t], |s| s.copy_from_slice(&r.time)).unbind(),
+            time: time.unbind(),
             position: position.unbind(),
             director: director.unbind(),
             kappa: kappa.unbind(),
             nu: nu.unbind(),
             coefficients: coefficients.unbind(),
-            objective,
-            error,
-            normalized_loss,
-            latency_s,
+            objective: objective.unbind(),
+            error: error.unbind(),
+            normalized_loss: normalized_loss.unbind(),
+            latency_s: latency_s.unbind(),
             iterations: PyArray1::from_vec(py, iterations).unbind(),
             flagged: new_bool(py, &[t], &flagged).unbind(),
-            covariance,
-            strain_variance,
+            covariance: covariance.map(Bound::unbind),
+            strain_variance: strain_variance.map(Bound::unbind),
             solver: r.solver.clone(),
             summary: out.summary.report(),
             reconstruction: r,
