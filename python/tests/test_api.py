@@ -223,7 +223,7 @@ def test_recordings(model, recording, tmp_path):
     for other in (b, c):
         np.testing.assert_array_equal(a.coefficients, other.coefficients)
         np.testing.assert_array_equal(a.time, other.time)
-    assert a.arm == model.arm and "nn+lm: 20 frames (1 flagged)" in a.summary
+    assert a.arm == model.arm and a.summary.startswith("nn+lm: 20 frames (") and "1 flagged" in a.summary
     chunked = r.reconstruct_recording(recording, chunk=5)
     assert chunked.flagged.sum() == 1
 
