@@ -333,6 +333,7 @@ def sample(
     noise_position: float = 0.02,
     noise_angle: float = 0.02,
     full_covariance: bool = False,
+    progress: bool = False,
 ) -> TrainingSet: ...
 def train(
     training: Union[TrainingSet, _PathLike],
@@ -347,6 +348,7 @@ def train(
     seed: int = 0,
     seeds: int = 1,
     hidden: Optional[Sequence[int]] = None,
+    progress: bool = False,
 ) -> Model: ...
 def markers(
     dataset: _PathLike,

@@ -287,9 +287,10 @@ impl PyTrainingSet {
 /// does: ``count`` coefficient vectors from the Gaussian of the dataset's coefficients
 /// (``full_covariance``: the full covariance, else independent), their postures, and
 /// marker poses with noise (``noise_position`` [fraction of L], ``noise_angle`` [rad]).
-/// Writes ``out`` when given; returns the TrainingSet.
+/// ``progress=True`` shows the library's progress bar on stderr (in a terminal). Writes
+/// ``out`` when given; returns the TrainingSet.
 #[pyfunction]
-#[pyo3(signature = (basis, *, out = None, count = 100_000, seed = 0, noise_position = 0.02, noise_angle = 0.02, full_covariance = false))]
+#[pyo3(signature = (basis, *, out = None, count = 100_000, seed = 0, noise_position = 0.02, noise_angle = 0.02, full_covariance = false, progress = false))]
 #[allow(clippy::too_many_arguments)]
 pub fn sample(
     py: Python<'_>,
@@ -300,6 +301,7 @@ pub fn sample(
     noise_position: f64,
     noise_angle: f64,
     full_covariance: bool,
+    progress: bool,
 ) -> PyResult<PyTrainingSet> {
     let basis = basis_arg(py, basis)?;
     let opts = SampleOptions {
@@ -314,7 +316,7 @@ pub fn sample(
         } else {
             Covariance::Diagonal
         },
-        progress: false,
+        progress,
     };
     let set = py
         .detach(|| fastrod_learn::sample(&basis, &opts))
@@ -341,10 +343,11 @@ fn basis_arg(py: Python<'_>, basis: &Bound<'_, PyAny>) -> PyResult<StrainBasis> 
 /// ``J`` itself, as ``fastrod train`` does: ``epochs``, ``batch_size``, Adam
 /// ``learning_rate`` with ``lr_schedule`` (``"constant"`` or ``"cosine"``), the
 /// ``validation`` fraction, ``eta`` (default: the arm's), ``seed``, ``seeds`` networks (the
-/// best is kept), ``hidden`` layer widths (default: the arm's). Writes ``out`` when given;
-/// returns the Model.
+/// best is kept), ``hidden`` layer widths (default: the arm's); ``progress=True`` shows the
+/// library's progress bar with the losses on stderr (in a terminal). Writes ``out`` when
+/// given; returns the Model.
 #[pyfunction]
-#[pyo3(signature = (training, *, out = None, epochs = 100, batch_size = 128, learning_rate = 1e-3, lr_schedule = "constant", validation = 0.2, eta = None, seed = 0, seeds = 1, hidden = None))]
+#[pyo3(signature = (training, *, out = None, epochs = 100, batch_size = 128, learning_rate = 1e-3, lr_schedule = "constant", validation = 0.2, eta = None, seed = 0, seeds = 1, hidden = None, progress = false))]
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     py: Python<'_>,
@@ -359,6 +362,7 @@ pub fn train(
     seed: u64,
     seeds: usize,
     hidden: Option<Vec<usize>>,
+    progress: bool,
 ) -> PyResult<PyModel> {
     let opts = TrainOptions {
         hidden,
@@ -370,7 +374,7 @@ pub fn train(
         eta,
         seed,
         seeds,
-        progress: false,
+        progress,
     };
     let outcome = if let Ok(t) = training.cast::<PyTrainingSet>() {
         let set = &t.get().set;

@@ -27,7 +27,7 @@ def test_the_pipeline_end_to_end(tmp_path):
     assert basis.parameters == 6 and basis.arm.name == "br2"
     assert fastrod.Basis.load(tmp_path / "basis.npz").parameters == 6
 
-    training = fastrod.sample(basis, count=600, seed=3, out=tmp_path / "training.npz")
+    training = fastrod.sample(basis, count=600, seed=3, out=tmp_path / "training.npz", progress=True)
     assert len(training) == 600
     assert training.coefficients.shape == (600, 6) and training.features.shape == (600, 27)
     assert len(fastrod.TrainingSet.load(tmp_path / "training.npz")) == 600
@@ -35,7 +35,7 @@ def test_the_pipeline_end_to_end(tmp_path):
     model = fastrod.train(tmp_path / "training.npz", epochs=3, learning_rate=3e-3, out=tmp_path / "model.fastrod")
     assert model.parameters == 6 and model.training["epochs"] == 3
     assert fastrod.Model.load(tmp_path / "model.fastrod").parameters == 6
-    again = fastrod.train(training, epochs=3, learning_rate=3e-3)
+    again = fastrod.train(training, epochs=3, learning_rate=3e-3, progress=True)
     assert again.training == model.training  # the same seed, the same run
 
     recording = fastrod.markers(tmp_path / "dataset.npz", noise_position=0.005, noise_angle=0.01, out=tmp_path / "recording.npz")
