@@ -7,8 +7,8 @@ use std::sync::Arc;
 
 use fastrod_core::MarkerNoise;
 
-use crate::cholesky;
 use crate::error::SolveError;
+use fastrod_core::dense as cholesky;
 
 /// The Gaussian prior of the basis coefficients, `c ~ N(μ, Σ)`: the distribution the
 /// training set was drawn from (the dataset's own coefficients, diagonal or full), with its

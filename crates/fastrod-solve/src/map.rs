@@ -32,12 +32,12 @@ use fastrod_core::{
     Posture, Strain, Vec3, Workspace, so3,
 };
 
-use crate::cholesky;
 use crate::error::SolveError;
 use crate::estimation::{CoefficientPrior, check_noise, quadratic};
 use crate::input::{check_coefficients, check_fit_frame, check_frame, diverged_at_start};
 use crate::lm::iteration::{LmProblem, iterate};
 use crate::lm::{Basis, LmOptions, LmReport, copy_posture, copy_strain};
+use fastrod_core::dense as cholesky;
 
 /// The MAP objective of the refinement `nn+map` on a basis, with the marker weights of a
 /// stated noise: the negative log-posterior of the coefficients `c ~ N(μ, Σ)` given markers

@@ -3,7 +3,7 @@
 //! coefficients' posterior (the form the MAP refinement feeds it) against the textbook
 //! update.
 
-use fastrod_solve::cholesky;
+use fastrod_core::dense as cholesky;
 use fastrod_solve::temporal::{KalmanFilter, RtsSmoother};
 use fastrod_solve::{CoefficientPrior, MotionModel, ProcessNoise};
 use rand::{RngExt, SeedableRng};

@@ -276,18 +276,13 @@ impl<T: Real> Mlp<T> {
         assert_eq!(s.sizes, self.sizes, "scratch made for another network");
         assert_eq!(grad.len(), self.params.len(), "one gradient per parameter");
         #[cfg(target_arch = "x86_64")]
-        if has_fma() {
+        if fastrod_core::cpu::has_avx2_fma() {
             // SAFETY: the CPU has the features the function is compiled for.
             unsafe { backward_batch_fma(self, s, batch, grad) };
             return;
         }
         backward_batch_body::<T, false>(self, s, batch, grad);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn has_fma() -> bool {
-    std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
 }
 
 #[cfg(target_arch = "x86_64")]

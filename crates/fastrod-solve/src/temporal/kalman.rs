@@ -1,9 +1,9 @@
 //! The Kalman filter in coefficient space.
 
-use crate::cholesky;
 use crate::error::SolveError;
 use crate::estimation::{CoefficientPrior, MotionModel, ProcessNoise};
 use crate::temporal::dense::{mat_mul, mat_mul_transposed};
+use fastrod_core::dense as cholesky;
 
 /// A Kalman filter on the basis coefficients `c` (random walk: state `x = c`) or on the
 /// coefficients and their rates (constant velocity: `x = (c, ċ)`), with the process noise of

@@ -17,9 +17,9 @@ mod smoother;
 pub use kalman::KalmanFilter;
 pub use smoother::{Gaussian, RtsSmoother};
 
-use crate::cholesky;
 use crate::error::SolveError;
 use crate::estimation::{CoefficientPrior, FilterOptions};
+use fastrod_core::dense as cholesky;
 
 /// Small dense row-major products.
 pub(crate) mod dense {

@@ -1,9 +1,9 @@
 //! The fixed-interval Rauch–Tung–Striebel smoother over a filtered recording.
 
-use crate::cholesky;
 use crate::error::SolveError;
 use crate::temporal::dense::{mat_mul, mat_mul_transposed};
 use crate::temporal::kalman::KalmanFilter;
+use fastrod_core::dense as cholesky;
 
 /// The filter's prediction and update of one frame, as the smoother needs them.
 #[derive(Clone, Debug, PartialEq)]
