@@ -283,7 +283,7 @@ pub fn sample_with_progress(
         return Err(LearnError::Option {
             option: "SampleOptions::noise",
             problem: format!(
-                "has position {} (fraction of L) and angle {} rad; both must be finite and ≥ 0",
+                "has position {} (fraction of L) and angle {} rad; both must be finite and non-negative",
                 opts.noise.position, opts.noise.angle
             ),
         });
