@@ -156,7 +156,8 @@ pub fn simulate<'py>(
 
 /// Reduces a strain dataset (``.npz``) to a PCA basis per free strain component, as
 /// ``fastrod reduce`` does: ``components`` functions each (an int, or one per free
-/// component; default: the arm's), or as many as explain ``variance`` (e.g. 0.999);
+/// component; default: the arm's recommended basis, its strains and sizes, as
+/// ``fastrod reduce``), or as many as explain ``variance`` (e.g. 0.999);
 /// ``every``: use every N-th frame; ``arm``: the arm when the dataset holds strains only.
 /// Writes ``out`` when given; returns the Basis.
 #[pyfunction]
@@ -191,11 +192,14 @@ pub fn reduce(
                 ));
             }
         }
-        (None, None) => BasisOptions::for_arm(&dataset.arm).components,
+        (None, None) => BasisOptions::recommended(&dataset.arm).components,
     };
+    // as `fastrod reduce`: the arm's recommended basis (its strains and sizes), the counts
+    // replaced when given
     let opts = BasisOptions {
         components,
         frame_stride: stride,
+        ..BasisOptions::recommended(&dataset.arm)
     };
     let basis = py
         .detach(|| StrainBasis::fit_dataset(&dataset, &opts))
