@@ -28,7 +28,32 @@ fn message(e: &(dyn Error + 'static)) -> String {
         }
         source = s.source();
     }
-    text
+    in_python_terms(&text)
+}
+
+/// The library's settings that its messages name, as a Python user passes them (the
+/// command line has its own table, `fastrod::cmd::flags`).
+const PYTHON_TERMS: &[(&str, &str)] = &[
+    (
+        "a trained network (`Inputs::guess`)",
+        "a trained model (a `Model` or a `.fastrod` file)",
+    ),
+    (
+        "a basis (`Inputs::basis`, or a network's through `Inputs::guess`)",
+        "a basis (a `Basis`, or a `Model`, which carries one)",
+    ),
+    ("`Inputs::guess`", "a `Model`"),
+    ("`Inputs::basis`", "a `Basis`"),
+];
+
+fn in_python_terms(message: &str) -> String {
+    let mut out = message.to_string();
+    for (setting, python) in PYTHON_TERMS {
+        if out.contains(setting) {
+            out = out.replace(setting, python);
+        }
+    }
+    out
 }
 
 /// The Python exception for a library error: an `OSError` subclass when an I/O error of

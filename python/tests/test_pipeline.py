@@ -23,18 +23,19 @@ def test_the_pipeline_end_to_end(tmp_path):
     # bending pressure bends the arm
     assert np.abs(data["kappa"][-1]).max() > 0.1
 
+    # the recommended BR2 basis (as `fastrod reduce`): bend, twist and the stretch ν3, 2 each
     basis = fastrod.reduce(tmp_path / "dataset.npz", components=2, out=tmp_path / "basis.npz")
-    assert basis.parameters == 6 and basis.arm.name == "br2"
-    assert fastrod.Basis.load(tmp_path / "basis.npz").parameters == 6
+    assert basis.parameters == 8 and basis.arm.name == "br2"
+    assert fastrod.Basis.load(tmp_path / "basis.npz").parameters == 8
 
     training = fastrod.sample(basis, count=600, seed=3, out=tmp_path / "training.npz", progress=True)
     assert len(training) == 600
-    assert training.coefficients.shape == (600, 6) and training.features.shape == (600, 27)
+    assert training.coefficients.shape == (600, 8) and training.features.shape == (600, 27)
     assert len(fastrod.TrainingSet.load(tmp_path / "training.npz")) == 600
 
     model = fastrod.train(tmp_path / "training.npz", epochs=3, learning_rate=3e-3, out=tmp_path / "model.fastrod")
-    assert model.parameters == 6 and model.training["epochs"] == 3
-    assert fastrod.Model.load(tmp_path / "model.fastrod").parameters == 6
+    assert model.parameters == 8 and model.training["epochs"] == 3
+    assert fastrod.Model.load(tmp_path / "model.fastrod").parameters == 8
     again = fastrod.train(training, epochs=3, learning_rate=3e-3, progress=True)
     assert again.training == model.training  # the same seed, the same run
 
