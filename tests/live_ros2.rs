@@ -37,6 +37,9 @@ fn first_frames(dir: &Path, frames: usize) -> (std::path::PathBuf, std::path::Pa
         path.to_str().unwrap(),
         "--model",
         f.model.to_str().unwrap(),
+        // live runs nn+lm; reconstruct's default with a model that stores its prior is nn+map
+        "--solver",
+        "nn+lm",
         "--out",
         offline.to_str().unwrap(),
     ]);
