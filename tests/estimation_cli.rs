@@ -159,3 +159,74 @@ fn bad_estimation_settings_are_refused() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("noise levels"), "{}", stderr(&o));
 }
+
+/// `reconstruct` without `--solver`: nn+map for a model of an arm whose
+/// `reconstruction.map_refinement` is set (br2), nn+lm for one whose is not (the octopus
+/// preset's setting, measured: docs/estimation.md), nn+map again with `--temporal`.
+#[test]
+fn the_default_solver_follows_the_arms_map_refinement() {
+    let dir = tempfile::tempdir().unwrap();
+    setup(dir.path());
+    let p = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
+    assert!(
+        Arm::preset("br2")
+            .unwrap()
+            .spec()
+            .reconstruction
+            .map_refinement
+    );
+    assert!(
+        !Arm::preset("octopus")
+            .unwrap()
+            .spec()
+            .reconstruction
+            .map_refinement
+    );
+    // the same BR2 rod with the setting off
+    let mut spec = Arm::preset("br2").unwrap().spec().clone();
+    spec.reconstruction.map_refinement = false;
+    let arm = Arm::from_spec(spec).unwrap();
+    let basis =
+        StrainBasis::fit_dataset(&br2_like(&arm, 12, 20, 1), &BasisOptions::for_arm(&arm)).unwrap();
+    let set = sample(
+        &basis,
+        &SampleOptions {
+            count: 500,
+            seed: 1,
+            noise: NOISE,
+            ..SampleOptions::default()
+        },
+    )
+    .unwrap();
+    let model = train(
+        &set,
+        &TrainOptions {
+            epochs: 1,
+            ..TrainOptions::default()
+        },
+    )
+    .unwrap()
+    .model;
+    assert!(model.prior().is_some());
+    model.save(&dir.path().join("plain.fastrod")).unwrap();
+    for (model, temporal, solver) in [
+        ("model.fastrod", "none", "nn+map"),
+        ("plain.fastrod", "none", "nn+lm"),
+        ("plain.fastrod", "filter", "nn+map+filter"),
+    ] {
+        let out = p("default.npz");
+        let o = fastrod(&[
+            "reconstruct",
+            &p("recording.npz"),
+            "--model",
+            &p(model),
+            "--temporal",
+            temporal,
+            "--out",
+            &out,
+        ]);
+        assert!(o.status.success(), "{model} {temporal}: {}", stderr(&o));
+        let r = Reconstruction::read_npz(Path::new(&out)).unwrap();
+        assert_eq!(r.solver, solver, "{model}, --temporal {temporal}");
+    }
+}

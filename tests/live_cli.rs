@@ -68,15 +68,7 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
     let _g = serial();
     let f = fixture();
     let dir = tempfile::tempdir().unwrap();
-    let short = dir.path().join("short.npz");
-    let mut rec = MarkerRecording::read_npz(&f.recording).unwrap();
-    rec.time.truncate(300);
-    rec.frames.truncate(300);
-    rec.truth = rec.truth.map(|mut t| {
-        t.truncate(300);
-        t
-    });
-    rec.write_npz(&short).unwrap();
+    let short = shortened(dir.path(), 300);
     let offline = dir.path().join("offline.npz");
     let o = fastrod(&[
         "reconstruct",
@@ -106,6 +98,94 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
     assert_eq!(stat(&text, "served,"), 300, "{text}");
     assert_eq!(stat(&text, "dropped"), 0, "{text}");
     assert_reproduces(&log, &offline, 1e-12, &[]);
+}
+
+/// The first `frames` frames of the fixture's recording, written to `dir/short.npz`.
+fn shortened(dir: &std::path::Path, frames: usize) -> std::path::PathBuf {
+    let f = fixture();
+    let short = dir.join("short.npz");
+    let mut rec = MarkerRecording::read_npz(&f.recording).unwrap();
+    rec.time.truncate(frames);
+    rec.frames.truncate(frames);
+    rec.truth = rec.truth.map(|mut t| {
+        t.truncate(frames);
+        t
+    });
+    rec.write_npz(&short).unwrap();
+    short
+}
+
+#[test]
+fn udp_with_the_temporal_filter_reproduces_the_offline_filter() {
+    // nn+map with the Kalman filter in coefficient space: the live path predicts over the
+    // stream's time stamps as the offline pass does over the recording's
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let short = shortened(dir.path(), 300);
+    let offline = dir.path().join("offline.npz");
+    let o = fastrod(&[
+        "reconstruct",
+        "--solver",
+        "nn+map",
+        "--temporal",
+        "filter",
+        short.to_str().unwrap(),
+        "--model",
+        f.model.to_str().unwrap(),
+        "--out",
+        offline.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = dir.path().join("live.npz");
+    let live = Live::start(
+        &f.model,
+        &[
+            "--no-filter",
+            "--temporal",
+            "filter",
+            "--log",
+            log.to_str().unwrap(),
+            "--idle-exit",
+            "1",
+            "--max-lag-ms",
+            "25",
+        ],
+    );
+    replay(&short, &live.url(), &["--rate", "100"]);
+    let (status, text) = live.wait();
+    assert!(status.success(), "{text}");
+    assert_eq!(stat(&text, "served,"), 300, "{text}");
+    assert_eq!(stat(&text, "dropped"), 0, "{text}");
+    assert_reproduces(&log, &offline, 1e-12, &[]);
+    let live_rec = Reconstruction::read_npz(&log).unwrap();
+    assert_eq!(live_rec.solver, "nn+map+filter");
+}
+
+#[test]
+fn the_smoother_and_slow_solvers_are_refused_on_a_stream() {
+    let f = fixture();
+    for (extra, says) in [
+        (&["--temporal", "smoother"][..], "needs the whole recording"),
+        (
+            &["--temporal", "filter", "--solver", "nn"][..],
+            "runs on the MAP refinement",
+        ),
+        (&["--solver", "fb"][..], "live reconstruction runs"),
+        (&["--noise-position", "-0.1"][..], "--noise-position"),
+    ] {
+        let mut args = vec![
+            "live",
+            "--model",
+            f.model.to_str().unwrap(),
+            "--input",
+            "udp://127.0.0.1:0",
+        ];
+        args.extend_from_slice(extra);
+        let o = fastrod(&args);
+        assert!(!o.status.success(), "{extra:?} was accepted");
+        assert!(stderr(&o).contains(says), "{extra:?}: {}", stderr(&o));
+    }
 }
 
 #[test]

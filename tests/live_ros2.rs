@@ -47,6 +47,13 @@ fn first_frames(dir: &Path, frames: usize) -> (std::path::PathBuf, std::path::Pa
     (path, offline)
 }
 
+/// Real-time bounds for a test machine busy with other test binaries: the defaults (a
+/// frame 2 ms stale is dropped, an incomplete frame of per-marker messages is served after
+/// 20 ms) are the real-time policy, but a descheduled loop can exceed them, and a test of
+/// reproduction must not turn that into a dropped frame or a marker served as occluded (the
+/// sustained rates with the defaults are measured by the live bench).
+const BUSY_MACHINE: &[&str] = &["--max-lag-ms", "25", "--timeout-ms", "200"];
+
 /// Runs replay → live over DDS; `None` (with the reason printed) when discovery did not
 /// complete on this machine.
 fn dds_round(recording: &Path, log: &Path, rate: &str, format: &[&str]) -> Option<String> {
@@ -64,6 +71,7 @@ fn dds_round(recording: &Path, log: &Path, rate: &str, format: &[&str]) -> Optio
                 "--ros-qos",
                 "reliable",
             ][..],
+            BUSY_MACHINE,
             format,
         ]
         .concat(),
@@ -235,7 +243,11 @@ fn every_output_topic_is_published_with_the_input_stamp() {
     let live = Live::spawn(
         &f.model,
         "ros2",
-        &["--no-filter", "--idle-exit", "2", "--ros-qos", "reliable"],
+        &[
+            &["--no-filter", "--idle-exit", "2", "--ros-qos", "reliable"][..],
+            BUSY_MACHINE,
+        ]
+        .concat(),
     );
     // let the listener discover the live node's publishers before frames flow
     std::thread::sleep(Duration::from_secs(2));
@@ -294,7 +306,11 @@ fn every_output_topic_is_published_with_the_input_stamp() {
         assert!(
             (p.x - tip[0]).abs() < 1e-12
                 && (p.y - tip[1]).abs() < 1e-12
-                && (p.z - tip[2]).abs() < 1e-12
+                && (p.z - tip[2]).abs() < 1e-12,
+            "frame {i}: published tip ({}, {}, {}), offline {tip:?} ({text})",
+            p.x,
+            p.y,
+            p.z
         );
     }
     assert_eq!(path[5].0.poses.len(), n + 1);

@@ -201,7 +201,10 @@ pub fn assert_reproduces(log: &Path, offline: &Path, tol: f64, skip: &[&str]) {
     for name in b.names() {
         assert!(a.has(name), "the log lacks `{name}` of fastrod reconstruct");
     }
-    assert_eq!(a.string("solver", "").unwrap(), "nn+lm");
+    assert_eq!(
+        a.string("solver", "").unwrap(),
+        b.string("solver", "").unwrap()
+    );
     for name in [
         "time",
         "position",

@@ -504,7 +504,15 @@ impl<'a> LiveEngine<'a> {
                 }
             }
         }
-        let result = match self.reconstructor.reconstruct(&self.frame) {
+        // the frame's time: the stream's, else its receipt since the start; the temporal
+        // filter predicts over the time since the previous frame
+        let time = ready.time.unwrap_or_else(|| {
+            ready
+                .received
+                .saturating_duration_since(self.started)
+                .as_secs_f64()
+        });
+        let result = match self.reconstructor.reconstruct_at(&self.frame, time) {
             Ok(r) => r,
             Err(e) => {
                 self.stats.failed += 1;
@@ -512,12 +520,6 @@ impl<'a> LiveEngine<'a> {
                 return Ok(true);
             }
         };
-        let time = ready.time.unwrap_or_else(|| {
-            ready
-                .received
-                .saturating_duration_since(self.started)
-                .as_secs_f64()
-        });
         let stale = self.assembler.counts().stale;
         let dropped_before = stale - self.stale_published;
         self.stale_published = stale;

@@ -1,8 +1,8 @@
 //! Criterion benchmark `solve`: time per frame of `nn`, `nn+lm` (the one-frame
-//! `Reconstructor`, what a user calls), `lm` (warm; the solver alone and through the
+//! `Reconstructor`, what a user calls), `nn+map` and `nn+map` with the temporal filter, `lm` (warm; the solver alone and through the
 //! reconstructor), `lm-full` (warm), FB (cold and warm) and the time of 100 FB iterations,
 //! for both presets, with small models trained here on `fastrod-learn`'s synthetic families
-//! (BR2: 3 markers, p = 9; octopus: 8 markers, p = 24) and held-out noisy frames. One
+//! (BR2: 3 markers, p = 9, and the default model's p = 13; octopus: 8 markers, p = 24) and held-out noisy frames. One
 //! thread.
 
 use std::hint::black_box;
@@ -14,10 +14,10 @@ use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use fastrod_core::Arm;
 use fastrod_io::{MarkerRecording, StrainDataset};
 use fastrod_learn::synthetic::{OCTOPUS_SCALE, br2_like, random_modes};
-use fastrod_learn::{BasisOptions, Model, StrainBasis};
+use fastrod_learn::{BasisOptions, ComponentCount, Model, StrainBasis};
 use fastrod_solve::{
-    Basis, BasisLm, FbOptions, ForwardBackward, FullLm, Inputs, LmOptions, Reconstructor,
-    ReconstructorOptions, SolverKind,
+    Basis, BasisLm, CoefficientPrior, FbOptions, FilterOptions, ForwardBackward, FullLm, Inputs,
+    LmOptions, ProcessNoise, Reconstructor, ReconstructorOptions, SolverKind, Temporal,
 };
 
 // the fixtures of the integration tests (the model trained as theirs are)
@@ -31,9 +31,16 @@ struct Case {
     recording: MarkerRecording,
 }
 
-fn case(name: &str, data: StrainDataset, held: StrainDataset, count: usize, epochs: usize) -> Case {
+fn case(
+    name: &str,
+    data: StrainDataset,
+    held: StrainDataset,
+    count: usize,
+    epochs: usize,
+    options: fn(&Arm) -> BasisOptions,
+) -> Case {
     let arm = data.arm.clone();
-    let basis = StrainBasis::fit_dataset(&data, &BasisOptions::for_arm(&arm)).unwrap();
+    let basis = StrainBasis::fit_dataset(&data, &options(&arm)).unwrap();
     let model = small_model(&basis, count, epochs);
     let recording = MarkerRecording::from_dataset(&held, &HELD_OUT_NOISE, 7);
     Case {
@@ -54,6 +61,21 @@ fn cases() -> Vec<Case> {
             br2_like(&br2, 2, 30, 99),
             4000,
             10,
+            BasisOptions::for_arm,
+        ),
+        // the default model's layout (`fastrod reduce`'s recommended basis, the stretch ν3
+        // too, with the sizes the BR2 protocol's dataset asks for: κ 5/4/3, ν3 1; the demo's
+        // model has p = 13, the name gives the p this synthetic family yields)
+        case(
+            "br2_default",
+            br2_like(&br2, 24, 46, 1),
+            br2_like(&br2, 2, 30, 99),
+            4000,
+            10,
+            |arm| BasisOptions {
+                components: ComponentCount::PerComponent(vec![5, 4, 3, 1]),
+                ..BasisOptions::recommended(arm)
+            },
         ),
         case(
             "octopus",
@@ -62,6 +84,7 @@ fn cases() -> Vec<Case> {
             slow_modes(&octopus, 60, 98),
             8000,
             15,
+            BasisOptions::for_arm,
         ),
     ]
 }
@@ -107,6 +130,60 @@ fn bench(c: &mut Criterion) {
                     r.reconstruct(black_box(&frames[k])).unwrap().terms.value
                 })
             });
+        }
+        // the MAP refinement (nn+map) and the temporal filter on it, with the model's
+        // statistics (its training noise and coefficient prior, the basis' process noise):
+        // the filter's cost per frame over nn+lm is filter − nn+lm (issue 13: ≤ 10 µs)
+        let mut map_options = ReconstructorOptions::new(SolverKind::NnMap)
+            .with_noise(Some(case.model.noise()))
+            .with_prior(case.model.prior().map(|prior| {
+                Arc::new(
+                    CoefficientPrior::new(prior.mean.clone(), prior.covariance.clone()).unwrap(),
+                )
+            }));
+        if let Some(t) = case.model.basis().temporal() {
+            map_options = map_options.with_filter(FilterOptions {
+                process: Some(Arc::new(
+                    ProcessNoise::new(
+                        t.random_walk.clone(),
+                        t.acceleration.clone(),
+                        t.frame_interval,
+                    )
+                    .unwrap(),
+                )),
+                ..FilterOptions::default()
+            });
+        }
+        let mut map = Reconstructor::new(inputs.clone(), map_options.clone()).unwrap();
+        c.bench_function(&format!("nn+map/{tag}"), |b| {
+            b.iter(|| {
+                k = (k + 1) % frames.len();
+                map.reconstruct(black_box(&frames[k])).unwrap().terms.value
+            })
+        });
+        if map_options.filter.process.is_some() {
+            let mut filter =
+                Reconstructor::new(inputs.clone(), map_options.with_temporal(Temporal::Filter))
+                    .unwrap();
+            let times = &case.recording.time;
+            // frames in order, the clock running on over the wrap-around
+            let span = times[times.len() - 1] - times[0] + (times[1] - times[0]);
+            let mut laps = 0.0;
+            c.bench_function(&format!("nn+map_filter/{tag}"), |b| {
+                b.iter(|| {
+                    k = (k + 1) % frames.len();
+                    if k == 0 {
+                        laps += span;
+                    }
+                    filter
+                        .reconstruct_at(black_box(&frames[k]), times[k] + laps)
+                        .unwrap()
+                        .terms
+                        .value
+                })
+            });
+        } else {
+            eprintln!("{tag}: the basis has no temporal statistics (one run); no filter bench");
         }
         let mut through = reconstructor(SolverKind::Lm);
         c.bench_function(&format!("reconstructor_lm_warm/{tag}"), |b| {

@@ -16,7 +16,7 @@ use thiserror::Error;
 
 use fastrod_solve::{
     BenchOptions, BenchReport, ReconstructOptions, ReconstructionOutput, RecordingOptions,
-    SolverKind, bench_reconstruct, format_seconds,
+    SolverKind, Temporal, bench_reconstruct, format_seconds,
 };
 
 use crate::{figures, model_inputs, reconstruct_with_model};
@@ -114,6 +114,11 @@ pub struct DemoOptions {
     /// Compare the solvers (nn, nn+lm, lm, lm-full, fb) on the held-out recording.
     /// (default: `true`)
     pub bench: bool,
+    /// The reference publication's basis (bend and twist, 3 functions each) instead of the
+    /// arm's recommended one, `fastrod reduce`'s default (BR2: bend, twist and the stretch
+    /// ν3, the sizes chosen from the dataset; measured more accurate, docs/estimation.md).
+    /// (default: `false`)
+    pub publication_basis: bool,
     /// Show progress bars. (default: `true`)
     pub progress: bool,
     /// Then the live path as the publication's Testbed II (`--live`): the BR2 inference
@@ -137,6 +142,7 @@ impl Default for DemoOptions {
             noise: MarkerNoise::REFERENCE,
             seed: 0,
             bench: true,
+            publication_basis: false,
             progress: true,
             live: None,
         }
@@ -160,6 +166,10 @@ terms:
   tip          distance of the reconstructed tip from the true tip
   κ RMS        root-mean-square error of the curvatures κ₁ κ₂ κ₃ over the grid [1/m]
   nn           the network alone; nn+lm the network refined by 1–3 Levenberg–Marquardt steps;
+  nn+map       the network refined by the MAP estimator (markers weighed by their stated noise,
+               the basis' Gaussian coefficient prior; the default, docs/estimation.md);
+  filter       nn+map tracking across frames: a causal Kalman filter in coefficient space;
+  smoother     the filter, then a Rauch–Tung–Striebel pass over the whole recording;
   lm           Levenberg–Marquardt in the basis; lm-full on the full strain field;
   fb           the forward–backward gradient baseline of the prior work (Kim et al., ICRA 2022)
   per frame    wall time of one frame on one core (median over the frames)
@@ -179,12 +189,12 @@ pub struct DemoReport {
     pub validation_loss: f64,
     /// The same loss at the true coefficients of the validation samples.
     pub noise_floor: f64,
-    /// Mean over frames of the mean centreline error of the held-out `nn+lm`
-    /// reconstruction \[m\].
+    /// Mean over frames of the mean centreline error of the held-out reconstruction by
+    /// the default solver (`nn+map`) \[m\].
     pub mean_centreline_error: f64,
     /// Mean over frames of the tip error \[m\].
     pub mean_tip_error: f64,
-    /// Median time per reconstructed frame of `nn+lm` \[s\].
+    /// Median time per reconstructed frame of `nn+map` \[s\].
     pub median_latency: f64,
     /// The solver comparison, when it ran.
     pub bench: Option<BenchReport>,
@@ -321,7 +331,12 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
 
     // 2. reduce
     let t = Instant::now();
-    let basis = StrainBasis::fit_dataset(&dataset, &BasisOptions::for_arm(&setup.arm))?;
+    let basis_options = if opts.publication_basis {
+        BasisOptions::for_arm(&setup.arm)
+    } else {
+        BasisOptions::recommended(&setup.arm)
+    };
+    let basis = StrainBasis::fit_dataset(&dataset, &basis_options)?;
     let path = out.join("basis.npz");
     basis.write_npz(&path)?;
     files.push(path);
@@ -432,24 +447,34 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
             recording.len()
         ),
     );
+    // the estimators of docs/estimation.md; the default solver (nn+map, the model stores its
+    // coefficient prior) is the reconstruction the demo writes and plots
     let mut main: Option<ReconstructionOutput> = None;
-    for solver in [SolverKind::Nn, SolverKind::NnLm] {
+    for (label, solver, temporal) in [
+        ("nn", SolverKind::Nn, Temporal::None),
+        ("nn+lm", SolverKind::NnLm, Temporal::None),
+        ("filter", SolverKind::NnMap, Temporal::Filter),
+        ("smoother", SolverKind::NnMap, Temporal::Smoother),
+        // last: the default, the one written
+        ("nn+map", SolverKind::NnMap, Temporal::None),
+    ] {
         // one thread, frames in order: the latencies of a live loop
-        let opts = ReconstructOptions {
+        let mut opts = ReconstructOptions {
             recording: RecordingOptions {
                 parallel: false,
                 ..RecordingOptions::default()
             },
             ..ReconstructOptions::new(solver)
         };
+        opts.frame = opts.frame.with_temporal(temporal);
         let out = reconstruct_with_model(&model, &recording, &opts)?;
         let s = &out.summary;
         let truth_errors = s.truth.as_ref().expect("the recording has ground truth");
         say(
             &mut text,
             format!(
-                "  {:<6} centreline error mean {:.2} mm ({:.2} % of L), tip {:.2} mm ({:.2} % of L), κ RMS {:.3} 1/m; J/(η·N_m) median {:.3e}; {} per frame (median), {:.1} iterations",
-                solver.name(),
+                "  {:<8} centreline error mean {:.2} mm ({:.2} % of L), tip {:.2} mm ({:.2} % of L), κ RMS {:.3} 1/m; J/(η·N_m) median {:.3e}; {} per frame (median), {:.1} iterations",
+                label,
                 truth_errors.centreline.mean * 1e3,
                 100.0 * truth_errors.centreline.mean / l,
                 truth_errors.tip.mean * 1e3,
@@ -462,7 +487,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         );
         main = Some(out);
     }
-    let main = main.expect("nn+lm ran");
+    let main = main.expect("nn+map ran");
     let rec = main.reconstruction;
     let path = out.join("reconstruction.npz");
     rec.write_npz(&path)?;
@@ -504,7 +529,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
     files.extend(figures::error_over_time(&out.join("error"), &rec, &truth)?);
     let view = fastrod_view::write_reconstruction_view(
         &out.join("view.html"),
-        "BR2 demo: held-out trajectory, nn+lm reconstruction",
+        "BR2 demo: held-out trajectory, nn+map reconstruction",
         ("heldout_recording.npz", &recording),
         ("reconstruction.npz", &rec),
     )?;

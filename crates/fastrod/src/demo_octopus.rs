@@ -369,8 +369,15 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         ),
     );
 
-    // 5. reconstruct every reach from noisy markers with the default solver
-    let recon_opts = ReconstructOptions::new(SolverKind::NnLm);
+    // 5. reconstruct every reach from noisy markers with the default solver, `fastrod
+    // reconstruct`'s choice: nn+lm on the octopus arm (its `map_refinement` is off:
+    // measured, the reaches' coefficient prior pulls the MAP refinement off the markers)
+    let default_solver = if model.prior().is_some() && arm.spec().reconstruction.map_refinement {
+        SolverKind::NnMap
+    } else {
+        SolverKind::NnLm
+    };
+    let recon_opts = ReconstructOptions::new(default_solver);
     let mut targets = Vec::new();
     let mut worst: Option<(
         f64,
@@ -457,7 +464,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         &mut text,
         format!(
             "reconstruct {frames_done} frames with the default solver ({}) in {recon_wall:.2} s ({} per frame, frames in parallel)",
-            SolverKind::NnLm.name(),
+            default_solver.name(),
             format_seconds(recon_wall / frames_done.max(1) as f64)
         ),
     );

@@ -80,6 +80,10 @@ pub fn br2() -> ArmSpec {
             // to 0.03 % of L; the publication's 3 per curvature stays one option away
             basis_strains: Some(StrainMask([true, true, true, false, false, true])),
             basis_tolerance: Some(2e-4),
+            // measured on the same schedules: the MAP refinement is no worse than the
+            // network at every noise level and beats nn+lm at the reference noise
+            // (0.57 % against 1.73 % of L at 2 % noise; docs/estimation.md)
+            map_refinement: true,
         },
     }
 }
@@ -134,6 +138,11 @@ pub fn octopus() -> ArmSpec {
             eta: 1e4,
             basis_strains: None,
             basis_tolerance: None,
+            // measured on the octopus demo's out-of-sample reaches (0.02 L, 0.02 rad): the
+            // coefficient prior of the 27 reaches pulls the MAP refinement away from the
+            // markers (2.9 % of L converged, against nn+lm's 2.3 %), so nn+lm stays the
+            // default
+            map_refinement: false,
         },
     }
 }

@@ -166,6 +166,13 @@ pub struct ReconstructionSpec {
     /// none: `basis_functions` each)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub basis_tolerance: Option<f64>,
+    /// Whether reconstruction defaults to the MAP refinement (`nn+map`: the markers weighed
+    /// by their stated noise, the basis' Gaussian coefficient prior; docs/estimation.md)
+    /// for a model of this arm that stores its prior, instead of the plain refinement of
+    /// `J` (`nn+lm`). Set where it is measured more accurate on held-out data. (default:
+    /// `false`)
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub map_refinement: bool,
 }
 
 fn default_basis_functions() -> usize {
@@ -186,6 +193,7 @@ impl Default for ReconstructionSpec {
             eta: default_eta(),
             basis_strains: None,
             basis_tolerance: None,
+            map_refinement: false,
         }
     }
 }

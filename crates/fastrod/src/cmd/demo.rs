@@ -67,6 +67,11 @@ pub struct Args {
     /// Skip the comparison of the solvers (nn, nn+lm, lm, lm-full, fb).
     #[arg(long)]
     no_bench: bool,
+    /// BR2: the reference publication's basis (bend and twist, 3 functions each, as
+    /// `fastrod reduce --publication`) instead of the recommended one (`reduce`'s default:
+    /// the stretch ν3 too, sizes from the dataset).
+    #[arg(long)]
+    publication_basis: bool,
     /// Then the live path as the publication's Testbed II: the BR2 inference motion
     /// (bend, add twist, release, three times) simulated, replayed over loopback UDP into
     /// the live loop at the mocap's rate (24 s), and the Fig. 5 figures from its log.
@@ -100,6 +105,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "br2" => {}
         "octopus" if args.live => anyhow::bail!(
             "--live runs the BR2 arm's live path (the publication's Testbed II); drop --live or --arm octopus"
+        ),
+        "octopus" if args.publication_basis => anyhow::bail!(
+            "--publication-basis chooses the BR2 demo's basis; the octopus demo always reduces to the publication's 4 functions per strain: drop --publication-basis"
         ),
         "octopus" => return run_octopus(args, noise),
         other => anyhow::bail!("--arm must be `br2` or `octopus`, got `{other}`"),
@@ -144,6 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         noise,
         seed: args.seed,
         bench: !args.no_bench,
+        publication_basis: args.publication_basis,
         progress: !args.quiet,
         live,
     };

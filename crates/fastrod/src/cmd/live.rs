@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use fastrod::ReconstructorExt;
-use fastrod_core::Pose;
+use fastrod_core::{MarkerNoise, Pose};
 use fastrod_io::{MarkerMap, Registration};
 use fastrod_learn::Model;
 use fastrod_live::transport::{
@@ -18,7 +18,7 @@ use fastrod_live::{
     AssemblyOptions, FilterGains, LiveEngine, LiveEvent, LiveLog, LiveOptions, LogHeader,
     stream_names,
 };
-use fastrod_solve::{LmOptions, Reconstructor, ReconstructorOptions, SolverKind};
+use fastrod_solve::{LmOptions, Reconstructor, ReconstructorOptions, SolverKind, Temporal};
 
 use super::ros::RosArgs;
 
@@ -49,9 +49,25 @@ pub struct Args {
     /// its log, then exit.
     #[arg(long, value_name = "LOG")]
     recover: Option<PathBuf>,
-    /// The solver: `nn+lm` (network + refinement; serves occluded markers) or `nn`.
+    /// The solver: `nn+lm` (network + refinement; serves occluded markers), `nn+map`
+    /// (network + MAP refinement weighed by the marker noise, with the coefficient prior;
+    /// needed by `--temporal filter`), `nn`, or `lm` (from the basis offset, warm-started).
     #[arg(long, default_value = "nn+lm")]
     solver: SolverKind,
+    /// Tracking across frames: `none` or `filter` (the causal Kalman filter in coefficient
+    /// space, predicting over the frames' time stamps; runs on `nn+map`, which it implies).
+    /// The smoother needs a whole recording: use `fastrod reconstruct --temporal smoother`
+    /// on the log.
+    #[arg(long, default_value_t = Temporal::None)]
+    temporal: Temporal,
+    /// `nn+map` and the filter: the stated marker position noise σ_p as a fraction of L
+    /// (default: the model's training noise).
+    #[arg(long)]
+    noise_position: Option<f64>,
+    /// `nn+map` and the filter: the stated marker orientation noise σ_a in rad (default:
+    /// the model's training noise).
+    #[arg(long)]
+    noise_angle: Option<f64>,
     /// `nn+lm`: refinement steps.
     #[arg(long, default_value_t = LmOptions::refinement().max_iterations)]
     refine_iterations: u32,
@@ -237,17 +253,48 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     options.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
     if !matches!(
         args.solver,
-        SolverKind::Nn | SolverKind::NnLm | SolverKind::Lm
+        SolverKind::Nn | SolverKind::NnLm | SolverKind::NnMap | SolverKind::Lm
     ) {
         bail!(
-            "--solver {}: live reconstruction runs nn+lm, nn or lm (lm-full and fb take milliseconds to seconds per frame)",
+            "--solver {}: live reconstruction runs nn+lm, nn+map, nn or lm (lm-full and fb take milliseconds to seconds per frame)",
             args.solver
         );
     }
-    let reconstructor_options = ReconstructorOptions::new(args.solver).with_refine(LmOptions {
-        max_iterations: args.refine_iterations,
-        ..LmOptions::refinement()
-    });
+    let solver = match args.temporal {
+        Temporal::None => args.solver,
+        Temporal::Filter => match args.solver {
+            // the filter runs on the MAP refinement: the default solver gives way to it
+            SolverKind::NnLm | SolverKind::NnMap => SolverKind::NnMap,
+            other => bail!(
+                "--temporal filter runs on the MAP refinement: use --solver nn+map (or leave --solver out), not {other}"
+            ),
+        },
+        Temporal::Smoother => bail!(
+            "--temporal smoother needs the whole recording, which a stream never is: run `fastrod live --temporal filter`, or smooth the log afterwards with `fastrod reconstruct <log> --temporal smoother`"
+        ),
+    };
+    let noise = match (args.noise_position, args.noise_angle) {
+        (None, None) => None,
+        (p, a) => {
+            let stored = model.noise();
+            let noise = MarkerNoise {
+                position: p.unwrap_or(stored.position),
+                angle: a.unwrap_or(stored.angle),
+            };
+            fastrod_solve::check_noise(&noise)
+                .map_err(|e| anyhow::anyhow!("--noise-position / --noise-angle: {e}"))?;
+            Some(noise)
+        }
+    };
+    let reconstructor_options = ReconstructorOptions::new(solver)
+        .with_refine(LmOptions {
+            max_iterations: args.refine_iterations,
+            ..LmOptions::refinement()
+        })
+        .with_noise(noise)
+        .with_temporal(args.temporal);
+    let reconstructor_options = fastrod::with_model_statistics(&model, reconstructor_options)
+        .context("the model's estimation statistics are unusable")?;
     let parameters = model.basis().parameters();
     let reconstructor = Reconstructor::from_model(model, reconstructor_options)
         .context("cannot set up the reconstruction")?;
@@ -300,7 +347,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => {
             let header = LogHeader {
                 arm: arm.to_json_string(),
-                solver: args.solver.name().to_string(),
+                // as `fastrod reconstruct` names it: `nn+map+filter` with the filter
+                solver: match args.temporal {
+                    Temporal::None => solver.name().to_string(),
+                    temporal => format!("{}+{temporal}", solver.name()),
+                },
                 parameters,
                 marker_names: names.names().to_vec(),
                 settings: serde_json::json!({
@@ -309,6 +360,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "output": output,
                     "filter": filter.map(|g| serde_json::json!({"rotation": g.rotation, "position": g.position})),
                     "refine_iterations": args.refine_iterations,
+                    "temporal": args.temporal.name(),
+                    "noise": noise.map(|n| serde_json::json!({"position": n.position, "angle": n.angle})),
                     "map": args.map.as_ref().map(|p| p.display().to_string()),
                     "base_pose": args.base_pose,
                     "calibrate_rest": args.calibrate_rest,
@@ -371,8 +424,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     if !quiet {
         eprintln!(
-            "live: {} on `{}` ({m} markers: {}), listening on {}, publishing to {}{}; Ctrl-C stops",
-            args.solver,
+            "live: {solver}{} on `{}` ({m} markers: {}), listening on {}, publishing to {}{}; Ctrl-C stops",
+            if args.temporal == Temporal::Filter {
+                " with the temporal filter"
+            } else {
+                ""
+            },
             arm.name(),
             names.names().join(", "),
             source.describe(),

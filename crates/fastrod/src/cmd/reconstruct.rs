@@ -203,8 +203,9 @@ pub struct Args {
     #[arg(long, default_value = "reconstruction.npz")]
     out: PathBuf,
     /// The solver: nn, nn+lm, nn+map, lm, lm-full or fb (default: nn+map with a model
-    /// that stores its coefficient prior — every model trained by this fastrod — or with
-    /// --temporal; nn+lm with an older model or with --huber; lm with --basis; lm-full with
+    /// that stores its coefficient prior — every model trained by this fastrod — of an arm
+    /// whose `reconstruction.map_refinement` is set (br2), or with --temporal; nn+lm
+    /// otherwise, with an older model or with --huber; lm with --basis; lm-full with
     /// --arm).
     #[arg(long)]
     solver: Option<SolverKind>,
@@ -388,7 +389,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let loaded = load(&args.inputs, &recording)?;
     // the library's choice when none is given: nn+map with a model that stores its prior
-    // (or with a temporal model), nn+lm with an older model, lm with a basis, lm-full
+    // on an arm where it is measured better (`reconstruction.map_refinement`: BR2), or
+    // with a temporal model; nn+lm otherwise (and with --huber); lm with a basis, lm-full
     // with an arm alone
     let solver = args
         .solver
@@ -397,7 +399,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             SolverKind::NnLm
                 if args.temporal != Temporal::None
                     || (args.settings.huber.is_none()
-                        && loaded.model.as_ref().is_some_and(|m| m.prior().is_some())) =>
+                        && loaded.model.as_ref().is_some_and(|m| {
+                            m.prior().is_some() && m.arm().spec().reconstruction.map_refinement
+                        })) =>
             {
                 SolverKind::NnMap
             }
