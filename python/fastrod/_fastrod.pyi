@@ -36,7 +36,8 @@ _F64 = npt.NDArray[np.float64]
 _Bool = npt.NDArray[np.bool_]
 _ArrayLike = npt.ArrayLike
 _PathLike = Union[str, "os.PathLike[str]"]
-_Solver = Literal["nn", "nn+lm", "lm", "lm-full", "fb"]
+_Solver = Literal["nn", "nn+lm", "nn+map", "lm", "lm-full", "fb"]
+_Temporal = Literal["none", "filter"]
 
 class FastrodError(ValueError):
     """Bad input to fastrod or a computation it cannot finish; the message names the field
@@ -254,6 +255,9 @@ class Reconstructor:
         fb_iterations: Optional[int] = None,
         fb_step: Optional[float] = None,
         fb_tolerance: Optional[float] = None,
+        temporal: Optional[_Temporal] = None,
+        noise_position: Optional[float] = None,
+        noise_angle: Optional[float] = None,
     ) -> Reconstructor: ...
     def reconstruct(
         self,
@@ -262,9 +266,10 @@ class Reconstructor:
         valid: Optional[_ArrayLike] = None,
         *,
         out: Optional[FrameResult] = None,
+        time: Optional[float] = None,
     ) -> FrameResult:
         """One frame: ``marker_position (M, 3)``, ``marker_director (M, 3, 3)`` (row form),
-        ``valid (M,)``."""
+        ``valid (M,)``; ``time`` [s] for the temporal filter."""
     def reconstruct_recording(
         self,
         recording: Union[Recording, _PathLike, _ArrayLike],

@@ -8,6 +8,7 @@ use fastrod_core::{InitialGuess, Posture};
 use fastrod_io::MarkerRecording;
 use fastrod_solve::{
     FrameResult, FrameStatus, Reconstructor, ReconstructorOptions, RecordingOptions, SolverKind,
+    Temporal,
 };
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -47,10 +48,14 @@ fn status_name(s: FrameStatus) -> &'static str {
 ///
 /// ``Reconstructor(source, solver=None, *, refine_steps=None, warm_start=True, huber=None,
 /// covariance=False, eta=None, lm_iterations=None, lm_tolerance=None, fb_iterations=None,
-/// fb_step=None, fb_tolerance=None)``
+/// fb_step=None, fb_tolerance=None, temporal=None, noise_position=None, noise_angle=None)``
 ///
 /// ``source`` is a ``Model`` (or the path of a model file): ``nn+lm`` by default, also
-/// ``nn``, ``lm`` (in the model's basis), ``lm-full``, ``fb``; a ``Basis``: ``lm`` by
+/// ``nn``, ``nn+map`` (the MAP refinement of docs/estimation.md: markers weighed by the
+/// stated noise ``noise_position`` (fraction of L) and ``noise_angle`` (rad), default the
+/// model's training noise, with the model's coefficient prior), ``lm`` (in the model's
+/// basis), ``lm-full``, ``fb``; ``temporal='filter'`` tracks frames with the Kalman filter in
+/// coefficient space on ``nn+map`` (give each frame's ``time=``); a ``Basis``: ``lm`` by
 /// default, also ``lm-full``, ``fb``; an ``Arm``: ``lm-full`` by default, or ``fb``.
 /// ``refine_steps`` caps the Levenberg–Marquardt steps after the network (``nn+lm``,
 /// default 2); ``warm_start`` starts ``lm``, ``lm-full``, ``fb`` from the previous frame's
@@ -443,6 +448,9 @@ impl PyReconstructor {
         fb_iterations = None,
         fb_step = None,
         fb_tolerance = None,
+        temporal = None,
+        noise_position = None,
+        noise_angle = None,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -459,6 +467,9 @@ impl PyReconstructor {
         fb_iterations: Option<i64>,
         fb_step: Option<f64>,
         fb_tolerance: Option<f64>,
+        temporal: Option<&str>,
+        noise_position: Option<f64>,
+        noise_angle: Option<f64>,
     ) -> PyResult<PyReconstructor> {
         let mut options = ReconstructorOptions::default()
             .with_warm_start(warm_start)
@@ -468,6 +479,33 @@ impl PyReconstructor {
         if let Some(s) = solver {
             options = options.with_solver(s.parse::<SolverKind>().map_err(invalid)?);
         }
+        if let Some(t) = temporal {
+            let temporal = t.parse::<Temporal>().map_err(invalid)?;
+            if temporal == Temporal::Smoother {
+                return Err(invalid(
+                    "temporal='smoother' needs the whole recording, which a Reconstructor serving frames as they come never has: use temporal='filter', or smooth a recording with `fastrod reconstruct --temporal smoother`",
+                ));
+            }
+            // the filter runs on the MAP refinement, which it implies
+            if temporal == Temporal::Filter && solver.is_none() {
+                options = options.with_solver(SolverKind::NnMap);
+            }
+            options = options.with_temporal(temporal);
+        }
+        let noise = match (noise_position, noise_angle) {
+            (None, None) => None,
+            (Some(position), Some(angle)) => Some(fastrod_core::MarkerNoise { position, angle }),
+            _ => {
+                return Err(invalid(
+                    "give both noise_position and noise_angle (the stated marker noise of solver='nn+map'), or neither for the model's training noise",
+                ));
+            }
+        };
+        if let Some(n) = &noise {
+            fastrod_solve::check_noise(n)
+                .map_err(|e| invalid(format!("noise_position / noise_angle: {e}")))?;
+        }
+        options = options.with_noise(noise);
         if let Some(k) = count(refine_steps, "refine_steps")? {
             options = options.with_refine_steps(k);
         }
@@ -487,6 +525,9 @@ impl PyReconstructor {
             options.fb.tolerance = t;
         }
         let inner = if let Ok(m) = source.cast::<PyModel>() {
+            // the model's noise, coefficient prior and process noise, for nn+map and the
+            // filter (as `fastrod reconstruct` resolves them)
+            let options = fastrod::with_model_statistics(&m.get().model, options).or_raise()?;
             let guess: Arc<dyn InitialGuess> = m.get().model.clone();
             Reconstructor::with_guess(guess, options).or_raise()?
         } else if let Ok(b) = source.cast::<PyBasis>() {
@@ -503,6 +544,7 @@ impl PyReconstructor {
             let model = py
                 .detach(|| fastrod::Model::load(&path))
                 .or_raise_at(&path)?;
+            let options = fastrod::with_model_statistics(&model, options).or_raise()?;
             Reconstructor::with_guess(Arc::new(model), options).or_raise()?
         };
         Ok(PyReconstructor::wrap(inner))
@@ -514,6 +556,10 @@ impl PyReconstructor {
     /// marker holding NaN is occluded, every other one valid). Float64 arrays are read as
     /// they are; float32 and integer arrays and nested lists are converted.
     ///
+    /// ``time=`` [s]: when the frame was taken; the temporal filter (``temporal='filter'``)
+    /// predicts over the time since the previous frame (None: one frame interval of the
+    /// model's dataset); other solvers ignore it.
+    ///
     /// Warm-started from the previous frame (see ``reset``). A frame without any valid
     /// marker (or, for ``nn``, with an occluded one) is flagged, not refused. With
     /// ``out=`` a FrameResult of this reconstructor, its arrays are overwritten in place
@@ -521,7 +567,7 @@ impl PyReconstructor {
     ///
     /// Raises FastrodError for arrays of the wrong shape or dtype, NaN or infinity in a
     /// valid marker, directors that are not orthonormal, or a solver that failed.
-    #[pyo3(signature = (marker_position, marker_director, valid = None, *, out = None))]
+    #[pyo3(signature = (marker_position, marker_director, valid = None, *, out = None, time = None))]
     fn reconstruct<'py>(
         &mut self,
         py: Python<'py>,
@@ -529,7 +575,15 @@ impl PyReconstructor {
         marker_director: &Bound<'py, PyAny>,
         valid: Option<&Bound<'py, PyAny>>,
         out: Option<Bound<'py, PyFrameResult>>,
+        time: Option<f64>,
     ) -> PyResult<Bound<'py, PyFrameResult>> {
+        if let Some(t) = time
+            && !t.is_finite()
+        {
+            return Err(invalid(format!(
+                "time = {t}: a frame's time must be finite (seconds)"
+            )));
+        }
         let inner = self
             .inner
             .get_mut()
@@ -544,7 +598,12 @@ impl PyReconstructor {
         );
         let s = &self.scratch;
         let result = inner
-            .reconstruct_arrays(&s.position, &s.director, has_valid.then_some(&s.valid[..]))
+            .reconstruct_arrays_at(
+                &s.position,
+                &s.director,
+                has_valid.then_some(&s.valid[..]),
+                time,
+            )
             .or_raise()?;
         let out = match out {
             Some(o) => o,
@@ -631,7 +690,7 @@ impl PyReconstructor {
         }
     }
 
-    /// The solver: ``"nn"``, ``"nn+lm"``, ``"lm"``, ``"lm-full"`` or ``"fb"``.
+    /// The solver: ``"nn"``, ``"nn+lm"``, ``"nn+map"``, ``"lm"``, ``"lm-full"`` or ``"fb"``.
     #[getter]
     fn solver(&self) -> &'static str {
         self.lock().solver().name()

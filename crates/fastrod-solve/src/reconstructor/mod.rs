@@ -566,12 +566,28 @@ impl Reconstructor {
         director: &[f64],
         valid: Option<&[bool]>,
     ) -> Result<&FrameResult, SolveError> {
+        self.reconstruct_arrays_at(position, director, valid, None)
+    }
+
+    /// [`reconstruct_arrays`](Self::reconstruct_arrays) of a frame taken at `time` \[s\]
+    /// (`None`: one frame interval after the previous), as
+    /// [`reconstruct_at`](Self::reconstruct_at). Allocation-free.
+    ///
+    /// # Errors
+    /// As [`reconstruct_arrays`](Self::reconstruct_arrays).
+    pub fn reconstruct_arrays_at(
+        &mut self,
+        position: &[f64],
+        director: &[f64],
+        valid: Option<&[bool]>,
+        time: Option<f64>,
+    ) -> Result<&FrameResult, SolveError> {
         let start = Instant::now();
         let index = self.frames;
         self.frames += 1;
         let mut frame = std::mem::replace(&mut self.frame, MarkerFrame::empty(0));
         let outcome = match frame.fill_from_arrays(position, director, valid) {
-            Ok(()) => self.solve(&frame, None, start),
+            Ok(()) => self.solve(&frame, time, start),
             Err(source) => Err(SolveError::Frame { frame: 0, source }),
         };
         self.frame = frame;
