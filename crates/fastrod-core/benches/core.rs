@@ -108,6 +108,26 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // the p × p SPD inverse the temporal filter takes twice per frame (BR2's default model:
+    // p = 13; the octopus: 24), from its Cholesky factor
+    for p in [13usize, 24] {
+        let mut a = vec![0.0; p * p];
+        for i in 0..p {
+            for j in 0..p {
+                a[i * p + j] =
+                    1.0 / (1.0 + (i as f64 - j as f64).abs()) + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let mut l = a.clone();
+        fastrod_core::dense::factor_in_place(&mut l, p).unwrap();
+        let (mut column, mut inverse) = (vec![0.0; p], vec![0.0; p * p]);
+        c.bench_function(&format!("spd_inverse_p{p}"), |b| {
+            b.iter(|| {
+                fastrod_core::dense::inverse_into(black_box(&l), p, &mut column, &mut inverse);
+                inverse[0]
+            })
+        });
+    }
 }
 
 criterion_group! {

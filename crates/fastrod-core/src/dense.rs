@@ -115,16 +115,52 @@ pub fn solve_in_place(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
-/// `A⁻¹` (row-major, symmetric) from the factor of [`factor_in_place`], column by column
-/// through `column` (scratch of length `n`).
+/// `A⁻¹` (row-major, symmetric) from the factor `L` of [`factor_in_place`] (`A = L·Lᵀ`), as
+/// `A⁻¹ = L⁻ᵀ·L⁻¹ = WᵀW` with `W = L⁻¹` (Golub & Van Loan, *Matrix Computations*, 4th ed.,
+/// §4.2.9 and §3.1): `W` by forward substitution into the lower triangle of `out`, then the
+/// upper triangle of `WᵀW` over it row by row — `(WᵀW)_ij = Σ_{k ≥ j} W_ki·W_kj` for `i ≤ j`
+/// only reads rows `k ≥ j` of `W`, and the diagonal entry of row `i` is written last, after
+/// the rest of row `i` no longer needs `W_ii` — and the lower triangle by symmetry: about
+/// `n³/3` multiply–adds and `n` divisions, where `n` triangular solve pairs take about `n³`
+/// and `2n²` divisions (the filter inverts two `p × p` matrices per frame). The result is
+/// exactly symmetric. `column` (length `n`) holds the reciprocal diagonal of `L`.
 pub fn inverse_into(l: &[f64], n: usize, column: &mut [f64], out: &mut [f64]) {
     debug_assert_eq!(out.len(), n * n);
-    for j in 0..n {
-        column.fill(0.0);
-        column[j] = 1.0;
-        solve_in_place(l, n, column);
-        for i in 0..n {
-            out[i * n + j] = column[i];
+    debug_assert!(column.len() >= n);
+    let inv_diag = &mut column[..n];
+    for (i, d) in inv_diag.iter_mut().enumerate() {
+        *d = 1.0 / l[i * n + i];
+    }
+    // W = L⁻¹: W_ii = 1/L_ii, W_ij = −(Σ_{j ≤ k < i} L_ik·W_kj)/L_ii for j < i
+    for i in 0..n {
+        for j in 0..i {
+            let mut s = 0.0;
+            for k in j..i {
+                s += l[i * n + k] * out[k * n + j];
+            }
+            out[i * n + j] = -s * inv_diag[i];
+        }
+        out[i * n + i] = inv_diag[i];
+    }
+    // the upper triangle of WᵀW, row by row, the diagonal last
+    for i in 0..n {
+        for j in i + 1..n {
+            let mut s = 0.0;
+            for k in j..n {
+                s += out[k * n + i] * out[k * n + j];
+            }
+            out[i * n + j] = s;
+        }
+        let mut s = 0.0;
+        for k in i..n {
+            let w = out[k * n + i];
+            s += w * w;
+        }
+        out[i * n + i] = s;
+    }
+    for i in 0..n {
+        for j in 0..i {
+            out[i * n + j] = out[j * n + i];
         }
     }
 }
@@ -187,6 +223,50 @@ mod tests {
                 let e: f64 = (0..n).map(|k| a[i * n + k] * inv[k * n + j]).sum();
                 let want = if i == j { 1.0 } else { 0.0 };
                 assert!((e - want).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn the_inverse_is_symmetric_and_inverts_at_every_size() {
+        for n in [1usize, 2, 3, 5, 13, 24] {
+            // A = BᵀB + n·I, well conditioned, with a pseudo-random B
+            let b: Vec<f64> = (0..n * n)
+                .map(|k| (((k * 7919 + 13) % 101) as f64 - 50.0) / 25.0)
+                .collect();
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    a[i * n + j] = (0..n).map(|k| b[k * n + i] * b[k * n + j]).sum::<f64>()
+                        + if i == j { n as f64 } else { 0.0 };
+                }
+            }
+            let mut l = a.clone();
+            factor_in_place(&mut l, n).unwrap();
+            let mut inv = vec![f64::NAN; n * n];
+            let mut col = vec![f64::NAN; n];
+            inverse_into(&l, n, &mut col, &mut inv);
+            // against the column-by-column solves
+            for j in 0..n {
+                let mut e = vec![0.0; n];
+                e[j] = 1.0;
+                solve_in_place(&l, n, &mut e);
+                for i in 0..n {
+                    assert!(
+                        (inv[i * n + j] - e[i]).abs() <= 1e-12 * e[i].abs().max(1e-3),
+                        "n = {n}: ({i}, {j}) {} vs {}",
+                        inv[i * n + j],
+                        e[i]
+                    );
+                    assert_eq!(inv[i * n + j], inv[j * n + i], "n = {n}: symmetric");
+                }
+            }
+            for i in 0..n {
+                for j in 0..n {
+                    let e: f64 = (0..n).map(|k| a[i * n + k] * inv[k * n + j]).sum();
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    assert!((e - want).abs() < 1e-12, "n = {n}: (A·A⁻¹)_{i}{j} = {e}");
+                }
             }
         }
     }
