@@ -329,7 +329,11 @@ impl RosSource {
         input: &RosInput,
     ) -> Result<RosSource, TransportError> {
         let (tx, rx) = channel::<Sample>();
-        let qos = input.qos.profile(32);
+        // a history deep enough that a reader thread descheduled by a busy machine loses
+        // nothing (256 messages per marker: 2.5 s at 100 Hz, 0.26 s at 1 kHz); staleness is
+        // the live loop's business (it drops stale frames and counts them), not the DDS
+        // reader's
+        let qos = input.qos.profile(256);
         let mut topics = Vec::new();
         for (marker, name) in names.names().iter().enumerate() {
             let topic = input.format.topic(name);
