@@ -787,8 +787,11 @@ impl<'n> RosSender<'n> {
                 }
             };
             if all {
-                // let the subscriber's side of the match settle too
-                std::thread::sleep(Duration::from_millis(200));
+                // let the subscriber's side of the match settle too: a volatile reader drops
+                // what a writer it has not matched yet sends, and on a busy machine that side
+                // has been seen to lag the writer's by more than 200 ms (2 of 900 messages
+                // lost)
+                std::thread::sleep(Duration::from_millis(1000));
                 return true;
             }
             if Instant::now() >= deadline {
