@@ -143,11 +143,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         stop.load(Ordering::Relaxed)
     })
     .context("the replay stopped")?;
-    drop(sender);
     if node.is_some() {
-        // let reliable DDS delivery finish (repeats of lost samples) before leaving
-        std::thread::sleep(Duration::from_millis(500));
+        // let reliable DDS delivery finish (the last samples, repeats of lost ones) while
+        // the writers still exist: a writer dropped first takes its unsent samples with it
+        // (the last frame's messages were seen lost that way)
+        std::thread::sleep(Duration::from_millis(1000));
     }
+    drop(sender);
     if !args.quiet {
         eprintln!(
             "replay: sent {} messages for {} frames to {} in {:.2} s ({} dropped, {} markers occluded by the faults, {} sent late)",
