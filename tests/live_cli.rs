@@ -62,42 +62,53 @@ fn udp_round(rate: &str, frames: usize) {
     }
 }
 
-#[test]
-fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
-    // 300 frames at 100 Hz: 3 s
-    let _g = serial();
+/// `fastrod reconstruct <offline>` of the fixture's first 300 frames, and the same frames
+/// replayed at 100 Hz into `fastrod live --no-filter <live>`: every frame served, none
+/// dropped, the log equal to the offline file to 1e-12. Returns the live log (in `dir`).
+fn reproduces_at_100_hz(
+    dir: &std::path::Path,
+    offline_args: &[&str],
+    live_args: &[&str],
+) -> std::path::PathBuf {
     let f = fixture();
-    let dir = tempfile::tempdir().unwrap();
-    let short = shortened(dir.path(), 300);
-    let offline = dir.path().join("offline.npz");
-    let o = fastrod(&[
-        "reconstruct",
-        "--solver",
-        "nn+lm",
+    let short = shortened(dir, 300);
+    let offline = dir.join("offline.npz");
+    let mut args = vec!["reconstruct"];
+    args.extend_from_slice(offline_args);
+    args.extend_from_slice(&[
         short.to_str().unwrap(),
         "--model",
         f.model.to_str().unwrap(),
         "--out",
         offline.to_str().unwrap(),
     ]);
+    let o = fastrod(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    let log = dir.path().join("live.npz");
-    let live = Live::start(
-        &f.model,
-        &[
-            "--no-filter",
-            "--log",
-            log.to_str().unwrap(),
-            "--idle-exit",
-            "1",
-        ],
-    );
+    let log = dir.join("live.npz");
+    let mut args = vec![
+        "--no-filter",
+        "--log",
+        log.to_str().unwrap(),
+        "--idle-exit",
+        "1",
+    ];
+    args.extend_from_slice(live_args);
+    let live = Live::start(&f.model, &args);
     replay(&short, &live.url(), &["--rate", "100"]);
     let (status, text) = live.wait();
     assert!(status.success(), "{text}");
     assert_eq!(stat(&text, "served,"), 300, "{text}");
     assert_eq!(stat(&text, "dropped"), 0, "{text}");
     assert_reproduces(&log, &offline, 1e-12, &[]);
+    log
+}
+
+#[test]
+fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
+    // 300 frames at 100 Hz: 3 s
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    reproduces_at_100_hz(dir.path(), &["--solver", "nn+lm"], &[]);
 }
 
 /// The first `frames` frames of the fixture's recording, written to `dir/short.npz`.
@@ -120,44 +131,12 @@ fn udp_with_the_temporal_filter_reproduces_the_offline_filter() {
     // nn+map with the Kalman filter in coefficient space: the live path predicts over the
     // stream's time stamps as the offline pass does over the recording's
     let _g = serial();
-    let f = fixture();
     let dir = tempfile::tempdir().unwrap();
-    let short = shortened(dir.path(), 300);
-    let offline = dir.path().join("offline.npz");
-    let o = fastrod(&[
-        "reconstruct",
-        "--solver",
-        "nn+map",
-        "--temporal",
-        "filter",
-        short.to_str().unwrap(),
-        "--model",
-        f.model.to_str().unwrap(),
-        "--out",
-        offline.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let log = dir.path().join("live.npz");
-    let live = Live::start(
-        &f.model,
-        &[
-            "--no-filter",
-            "--temporal",
-            "filter",
-            "--log",
-            log.to_str().unwrap(),
-            "--idle-exit",
-            "1",
-            "--max-lag-ms",
-            "25",
-        ],
+    let log = reproduces_at_100_hz(
+        dir.path(),
+        &["--solver", "nn+map", "--temporal", "filter"],
+        &["--temporal", "filter", "--max-lag-ms", "25"],
     );
-    replay(&short, &live.url(), &["--rate", "100"]);
-    let (status, text) = live.wait();
-    assert!(status.success(), "{text}");
-    assert_eq!(stat(&text, "served,"), 300, "{text}");
-    assert_eq!(stat(&text, "dropped"), 0, "{text}");
-    assert_reproduces(&log, &offline, 1e-12, &[]);
     let live_rec = Reconstruction::read_npz(&log).unwrap();
     assert_eq!(live_rec.solver, "nn+map+filter");
 }

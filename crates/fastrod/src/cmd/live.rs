@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use anyhow::{Context, bail};
 use fastrod::ReconstructorExt;
-use fastrod_core::{MarkerNoise, Pose};
+use fastrod_core::Pose;
 use fastrod_io::{MarkerMap, Registration};
 use fastrod_learn::Model;
 use fastrod_live::transport::{
@@ -273,19 +273,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--temporal smoother needs the whole recording, which a stream never is: run `fastrod live --temporal filter`, or smooth the log afterwards with `fastrod reconstruct <log> --temporal smoother`"
         ),
     };
-    let noise = match (args.noise_position, args.noise_angle) {
-        (None, None) => None,
-        (p, a) => {
-            let stored = model.noise();
-            let noise = MarkerNoise {
-                position: p.unwrap_or(stored.position),
-                angle: a.unwrap_or(stored.angle),
-            };
-            fastrod_solve::check_noise(&noise)
-                .map_err(|e| anyhow::anyhow!("--noise-position / --noise-angle: {e}"))?;
-            Some(noise)
-        }
-    };
+    let noise =
+        super::reconstruct::stated_noise(args.noise_position, args.noise_angle, Some(&model))?;
     let reconstructor_options = ReconstructorOptions::new(solver)
         .with_refine(LmOptions {
             max_iterations: args.refine_iterations,

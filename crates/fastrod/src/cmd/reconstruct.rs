@@ -32,6 +32,37 @@ pub struct InputArgs {
     pub arm: Option<String>,
 }
 
+/// The stated marker noise of `--noise-position`/`--noise-angle` (`None`: neither given, the
+/// model's; one given alone takes the other from the model), checked.
+pub fn stated_noise(
+    position: Option<f64>,
+    angle: Option<f64>,
+    model: Option<&Model>,
+) -> anyhow::Result<Option<MarkerNoise>> {
+    let stored = model.map(Model::noise);
+    let noise = match (position, angle, stored) {
+        (None, None, _) => return Ok(None),
+        (Some(p), Some(a), _) => MarkerNoise {
+            position: p,
+            angle: a,
+        },
+        (Some(p), None, Some(s)) => MarkerNoise {
+            position: p,
+            angle: s.angle,
+        },
+        (None, Some(a), Some(s)) => MarkerNoise {
+            position: s.position,
+            angle: a,
+        },
+        _ => bail!(
+            "give both --noise-position and --noise-angle (there is no model to take the other from)"
+        ),
+    };
+    fastrod_solve::check_noise(&noise)
+        .map_err(|e| anyhow::anyhow!("--noise-position / --noise-angle: {e}"))?;
+    Ok(Some(noise))
+}
+
 /// Settings of the solvers.
 #[derive(clap::Args, Clone, Debug)]
 pub struct SolverArgs {
@@ -155,31 +186,9 @@ impl SolverArgs {
         (lm, refine, fb)
     }
 
-    /// The stated noise of `--noise-position`/`--noise-angle` (`None` for the model's;
-    /// one given alone takes the other from the model).
+    /// The stated noise of `--noise-position`/`--noise-angle` ([`stated_noise`]).
     pub fn noise(&self, model: Option<&Model>) -> anyhow::Result<Option<MarkerNoise>> {
-        let stored = model.map(Model::noise);
-        let noise = match (self.noise_position, self.noise_angle, stored) {
-            (None, None, _) => return Ok(None),
-            (Some(p), Some(a), _) => MarkerNoise {
-                position: p,
-                angle: a,
-            },
-            (Some(p), None, Some(s)) => MarkerNoise {
-                position: p,
-                angle: s.angle,
-            },
-            (None, Some(a), Some(s)) => MarkerNoise {
-                position: s.position,
-                angle: a,
-            },
-            _ => bail!(
-                "give both --noise-position and --noise-angle (there is no model to take the other from)"
-            ),
-        };
-        fastrod_solve::check_noise(&noise)
-            .map_err(|e| anyhow::anyhow!("--noise-position / --noise-angle: {e}"))?;
-        Ok(Some(noise))
+        stated_noise(self.noise_position, self.noise_angle, model)
     }
 
     /// The filter's settings.
