@@ -195,6 +195,9 @@ fn reconstruct_with_every_solver_and_bench_them() {
         "fb (cold)",
         "fb (warm)",
         "fb (cold) / nn:",
+        // the model stores its prior: the MAP refinement runs, in turns with nn+lm
+        "nn+map ",
+        "nn+map − nn+lm:",
     ] {
         assert!(table.contains(label), "{label}: {table}");
     }

@@ -4,7 +4,11 @@
 //! figure.
 //!
 //! Every solver runs on one thread, frames in order, after a short warm-up (a few frames
-//! solved and discarded), so the times are one core's.
+//! solved and discarded), so the times are one core's. The solvers that run on every frame
+//! take turns frame by frame (frame 1 through each, then frame 2, …; each keeps its own
+//! warm start and filter state, so the answers are those of a run alone): a machine whose
+//! speed drifts over the run slows them alike, and the paired differences of their times
+//! per frame ([`BenchReport::paired`]) measure what one solver costs over another.
 
 use std::fmt::Write as _;
 
@@ -12,11 +16,12 @@ use fastrod_core::MarkerFrame;
 use fastrod_io::{GroundTruth, MarkerRecording, ReconstructedFrame, Reconstruction};
 
 use crate::error::{SolveError, check_option};
+use crate::estimation::{FilterOptions, MapOptions, Temporal};
 use crate::fb::{FbOptions, fb_names};
 use crate::lm::{LmOptions, lm_names};
 use crate::pipeline::{blank_frame, check_recording, write_frame};
 use crate::reconstructor::{Inputs, Reconstructor, ReconstructorOptions, SolverKind, at_frame};
-use crate::stats::{Summary, format_seconds};
+use crate::stats::{Distribution, Summary, format_seconds};
 
 /// A solver as the benchmark runs it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -25,6 +30,11 @@ pub enum BenchSolver {
     Nn,
     /// The network with its refinement.
     NnLm,
+    /// The network with the MAP refinement (needs the coefficient prior).
+    NnMap,
+    /// `nn+map` tracked by the temporal filter over the recording's time stamps (needs
+    /// the prior and the process noise).
+    NnMapFilter,
     /// Levenberg–Marquardt in the basis, warm-started.
     Lm,
     /// Levenberg–Marquardt on the full strain, warm-started.
@@ -37,9 +47,11 @@ pub enum BenchSolver {
 
 impl BenchSolver {
     /// All of them, in table order.
-    pub const ALL: [BenchSolver; 6] = [
+    pub const ALL: [BenchSolver; 8] = [
         BenchSolver::Nn,
         BenchSolver::NnLm,
+        BenchSolver::NnMap,
+        BenchSolver::NnMapFilter,
         BenchSolver::Lm,
         BenchSolver::LmFull,
         BenchSolver::FbCold,
@@ -52,6 +64,8 @@ impl BenchSolver {
         match self {
             BenchSolver::Nn => "nn",
             BenchSolver::NnLm => "nn+lm",
+            BenchSolver::NnMap => "nn+map",
+            BenchSolver::NnMapFilter => "nn+map+filter",
             BenchSolver::Lm => "lm (warm)",
             BenchSolver::LmFull => "lm-full (warm)",
             BenchSolver::FbCold => "fb (cold)",
@@ -59,12 +73,15 @@ impl BenchSolver {
         }
     }
 
-    /// The command-line name: `nn`, `nn+lm`, `lm`, `lm-full`, `fb-cold`, `fb-warm`.
+    /// The command-line name: `nn`, `nn+lm`, `nn+map`, `nn+map+filter`, `lm`, `lm-full`,
+    /// `fb-cold`, `fb-warm`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             BenchSolver::Nn => "nn",
             BenchSolver::NnLm => "nn+lm",
+            BenchSolver::NnMap => "nn+map",
+            BenchSolver::NnMapFilter => "nn+map+filter",
             BenchSolver::Lm => "lm",
             BenchSolver::LmFull => "lm-full",
             BenchSolver::FbCold => "fb-cold",
@@ -81,7 +98,9 @@ impl BenchSolver {
             .into_iter()
             .find(|b| b.name() == s)
             .ok_or_else(|| {
-                format!("unknown solver `{s}`: use nn, nn+lm, lm, lm-full, fb-cold, fb-warm")
+                format!(
+                    "unknown solver `{s}`: use nn, nn+lm, nn+map, nn+map+filter, lm, lm-full, fb-cold, fb-warm"
+                )
             })
     }
 
@@ -89,6 +108,7 @@ impl BenchSolver {
         match self {
             BenchSolver::Nn => SolverKind::Nn,
             BenchSolver::NnLm => SolverKind::NnLm,
+            BenchSolver::NnMap | BenchSolver::NnMapFilter => SolverKind::NnMap,
             BenchSolver::Lm => SolverKind::Lm,
             BenchSolver::LmFull => SolverKind::LmFull,
             BenchSolver::FbCold | BenchSolver::FbWarm => SolverKind::Fb,
@@ -97,6 +117,23 @@ impl BenchSolver {
 
     fn warm(self) -> bool {
         self != BenchSolver::FbCold
+    }
+
+    /// Runs on every frame of the recording (all but the FB baseline's two rows).
+    fn every_frame(self) -> bool {
+        !matches!(self, BenchSolver::FbCold | BenchSolver::FbWarm)
+    }
+
+    /// Whether `options` give what the solver needs beyond the inputs: the coefficient
+    /// prior for `nn+map`, and the process noise too for the filter.
+    fn configured(self, options: &BenchOptions) -> bool {
+        match self {
+            BenchSolver::NnMap => options.map.prior.is_some(),
+            BenchSolver::NnMapFilter => {
+                options.map.prior.is_some() && options.filter.process.is_some()
+            }
+            _ => true,
+        }
     }
 }
 
@@ -121,6 +158,12 @@ pub struct BenchOptions {
     pub refine: LmOptions,
     /// FB settings.
     pub fb: FbOptions,
+    /// The MAP refinement's noise and prior (`nn+map`, `nn+map+filter`; without a prior
+    /// neither runs by default, and asking for them fails).
+    pub map: MapOptions,
+    /// The temporal filter's settings (`nn+map+filter`; without the process noise it does
+    /// not run by default, and asking for it fails).
+    pub filter: FilterOptions,
 }
 
 impl Default for BenchOptions {
@@ -134,6 +177,8 @@ impl Default for BenchOptions {
             lm: LmOptions::default(),
             refine: LmOptions::refinement(),
             fb: FbOptions::default(),
+            map: MapOptions::default(),
+            filter: FilterOptions::default(),
         }
     }
 }
@@ -218,12 +263,11 @@ pub fn bench_reconstruct(
         Some(s) => s.clone(),
         None => BenchSolver::ALL
             .into_iter()
-            .filter(|s| inputs.allows(s.kind()))
+            .filter(|s| inputs.allows(s.kind()) && s.configured(options))
             .collect(),
     };
-    let mut rows = Vec::new();
-    let mut parameters = 0;
-    for solver in solvers {
+    let mut runs = Vec::with_capacity(solvers.len());
+    for &solver in &solvers {
         let frames: Vec<usize> = match solver {
             BenchSolver::FbCold => {
                 let k = options.fb_cold_frames.min(total);
@@ -232,22 +276,46 @@ pub fn bench_reconstruct(
             BenchSolver::FbWarm => (0..options.fb_warm_frames.min(total)).collect(),
             _ => (0..total).collect(),
         };
-        let frame_options = ReconstructorOptions::new(solver.kind())
+        let temporal = if solver == BenchSolver::NnMapFilter {
+            Temporal::Filter
+        } else {
+            Temporal::None
+        };
+        let mut frame_options = ReconstructorOptions::new(solver.kind())
             .with_lm(options.lm)
             .with_refine(options.refine)
             .with_fb(options.fb)
-            .with_warm_start(solver.warm());
-        let mut reconstructor = Reconstructor::new(inputs.clone(), frame_options)?;
-        parameters = parameters.max(reconstructor.parameters());
-        let row = run_solver(
-            &mut reconstructor,
+            .with_warm_start(solver.warm())
+            .with_temporal(temporal)
+            .with_filter(options.filter.clone());
+        frame_options.map = options.map.clone();
+        let reconstructor = Reconstructor::new(inputs.clone(), frame_options)?;
+        runs.push(Run::new(
+            reconstructor,
             solver,
-            recording,
-            &frames,
+            frames,
             options.warmup,
-        )?;
-        rows.push(row);
+            recording,
+        )?);
     }
+    // the solvers of every frame take turns frame by frame; the FB baseline's rows (other
+    // frames, seconds each) run alone after them
+    for t in 0..total {
+        for run in runs.iter_mut().filter(|r| r.solver.every_frame()) {
+            run.step(t, t, recording)?;
+        }
+    }
+    for run in runs.iter_mut().filter(|r| !r.solver.every_frame()) {
+        for i in 0..run.frames.len() {
+            run.step(i, run.frames[i], recording)?;
+        }
+    }
+    let parameters = runs
+        .iter()
+        .map(|r| r.reconstructor.parameters())
+        .max()
+        .unwrap_or(0);
+    let rows = runs.into_iter().map(|r| r.finish(recording)).collect();
     Ok(BenchReport {
         arm: arm.name().to_string(),
         frames: total,
@@ -257,74 +325,116 @@ pub fn bench_reconstruct(
     })
 }
 
-fn run_solver(
-    reconstructor: &mut Reconstructor,
+/// One solver's run through the benchmark.
+struct Run {
+    reconstructor: Reconstructor,
     solver: BenchSolver,
-    recording: &MarkerRecording,
-    frames: &[usize],
-    warmup: usize,
-) -> Result<BenchRow, SolveError> {
-    for &t in frames.iter().take(warmup) {
-        reconstructor
-            .reconstruct(&recording.frames[t])
-            .map_err(|e| at_frame(e, t))?;
+    frames: Vec<usize>,
+    out: Vec<ReconstructedFrame>,
+}
+
+impl Run {
+    /// The solver warmed up on its first `warmup` frames, then reset.
+    fn new(
+        mut reconstructor: Reconstructor,
+        solver: BenchSolver,
+        frames: Vec<usize>,
+        warmup: usize,
+        recording: &MarkerRecording,
+    ) -> Result<Run, SolveError> {
+        for &t in frames.iter().take(warmup) {
+            reconstructor
+                .reconstruct_at(&recording.frames[t], recording.time[t])
+                .map_err(|e| at_frame(e, t))?;
+        }
+        reconstructor.reset();
+        let (n, p) = (reconstructor.arm().elements(), reconstructor.parameters());
+        let out = frames.iter().map(|_| blank_frame(n, p)).collect();
+        Ok(Run {
+            reconstructor,
+            solver,
+            frames,
+            out,
+        })
     }
-    reconstructor.reset();
-    let arm = reconstructor.arm().clone();
-    let (n, p) = (arm.elements(), reconstructor.parameters());
-    let mut out: Vec<ReconstructedFrame> = frames.iter().map(|_| blank_frame(n, p)).collect();
-    for (o, &t) in out.iter_mut().zip(frames) {
-        let result = reconstructor
-            .reconstruct(&recording.frames[t])
+
+    /// Its `i`-th frame, recording frame `t` (at its time stamp: the filter predicts over
+    /// it, the others do not use it).
+    fn step(&mut self, i: usize, t: usize, recording: &MarkerRecording) -> Result<(), SolveError> {
+        let result = self
+            .reconstructor
+            .reconstruct_at(&recording.frames[t], recording.time[t])
             .map_err(|e| at_frame(e, t))?;
-        write_frame(result, o, &mut []);
+        write_frame(result, &mut self.out[i], &mut []);
+        Ok(())
     }
-    let reconstruction = Reconstruction {
-        arm: arm.clone(),
-        time: frames.iter().map(|&t| recording.time[t]).collect(),
-        frames: out,
-        solver: solver.label().to_string(),
-    };
-    let valid: Vec<usize> = frames
-        .iter()
-        .map(|&t| MarkerFrame::valid_count(&recording.frames[t]))
-        .collect();
-    let truth: Option<Vec<GroundTruth>> = recording
-        .truth
-        .as_ref()
-        .map(|tr| frames.iter().map(|&t| tr[t].clone()).collect());
-    let summary = Summary::of(&reconstruction, &valid, truth.as_deref());
-    let centreline = truth.as_ref().map_or_else(Vec::new, |tr| {
-        reconstruction
-            .frames
+
+    fn finish(self, recording: &MarkerRecording) -> BenchRow {
+        let Run {
+            reconstructor,
+            solver,
+            frames,
+            out,
+        } = self;
+        let arm = reconstructor.arm().clone();
+        let reconstruction = Reconstruction {
+            arm: arm.clone(),
+            time: frames.iter().map(|&t| recording.time[t]).collect(),
+            frames: out,
+            solver: solver.label().to_string(),
+        };
+        let valid: Vec<usize> = frames
             .iter()
-            .zip(tr)
-            .filter(|(f, _)| !f.flagged)
-            .map(|(f, g)| {
-                let x = &f.posture.position;
-                x.iter()
-                    .zip(&g.posture.position)
-                    .map(|(a, b)| (*a - *b).norm())
-                    .sum::<f64>()
-                    / x.len() as f64
-            })
-            .collect()
-    });
-    let eta = arm.eta();
-    Ok(BenchRow {
-        solver,
-        frames: frames.to_vec(),
-        latency: reconstruction.frames.iter().map(|f| f.latency_s).collect(),
-        normalized_loss: reconstruction
-            .frames
-            .iter()
-            .zip(&valid)
-            .filter(|(f, _)| !f.flagged)
-            .map(|(f, m)| f.objective / (eta * *m as f64))
-            .collect(),
-        centreline,
-        summary,
-    })
+            .map(|&t| MarkerFrame::valid_count(&recording.frames[t]))
+            .collect();
+        let truth: Option<Vec<GroundTruth>> = recording
+            .truth
+            .as_ref()
+            .map(|tr| frames.iter().map(|&t| tr[t].clone()).collect());
+        let summary = Summary::of(&reconstruction, &valid, truth.as_deref());
+        let centreline = truth.as_ref().map_or_else(Vec::new, |tr| {
+            reconstruction
+                .frames
+                .iter()
+                .zip(tr)
+                .filter(|(f, _)| !f.flagged)
+                .map(|(f, g)| {
+                    let x = &f.posture.position;
+                    x.iter()
+                        .zip(&g.posture.position)
+                        .map(|(a, b)| (*a - *b).norm())
+                        .sum::<f64>()
+                        / x.len() as f64
+                })
+                .collect()
+        });
+        let eta = arm.eta();
+        BenchRow {
+            solver,
+            frames,
+            latency: reconstruction.frames.iter().map(|f| f.latency_s).collect(),
+            normalized_loss: reconstruction
+                .frames
+                .iter()
+                .zip(&valid)
+                .filter(|(f, _)| !f.flagged)
+                .map(|(f, m)| f.objective / (eta * *m as f64))
+                .collect(),
+            centreline,
+            summary,
+        }
+    }
+}
+
+/// The paired difference of two solvers' times on the same frames.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Paired {
+    /// The solver whose extra time is measured.
+    pub solver: BenchSolver,
+    /// The one it is measured against.
+    pub baseline: BenchSolver,
+    /// Per frame, `time(solver) − time(baseline)` \[s\].
+    pub difference: Distribution,
 }
 
 /// A ratio of median times per frame.
@@ -343,6 +453,28 @@ impl BenchReport {
     #[must_use]
     pub fn row(&self, solver: BenchSolver) -> Option<&BenchRow> {
         self.rows.iter().find(|r| r.solver == solver)
+    }
+
+    /// `time(solver) − time(baseline)` frame by frame, when both ran on the same frames
+    /// (the solvers of every frame do: they took turns frame by frame).
+    #[must_use]
+    pub fn paired(&self, solver: BenchSolver, baseline: BenchSolver) -> Option<Paired> {
+        let (a, b) = (self.row(solver)?, self.row(baseline)?);
+        (a.frames == b.frames).then(|| Paired {
+            solver,
+            baseline,
+            difference: Distribution::of(a.latency.iter().zip(&b.latency).map(|(x, y)| x - y)),
+        })
+    }
+
+    /// The paired differences of interest: what the MAP refinement and the filter cost
+    /// over `nn+lm`, where they ran.
+    #[must_use]
+    pub fn costs(&self) -> Vec<Paired> {
+        [BenchSolver::NnMap, BenchSolver::NnMapFilter]
+            .into_iter()
+            .filter_map(|s| self.paired(s, BenchSolver::NnLm))
+            .collect()
     }
 
     /// The speed-ups of interest: `fb (cold)` and `fb (warm)` over `nn`, `nn+lm` and
@@ -416,6 +548,19 @@ impl BenchReport {
                 tip
             );
         }
+        for c in self.costs() {
+            let d = &c.difference;
+            let _ = writeln!(
+                s,
+                "{} − {}: {} median per frame, mean {}, [p5, p95] [{}, {}] (same frames, in turns)",
+                c.solver.label(),
+                c.baseline.label(),
+                format_signed_seconds(d.median),
+                format_signed_seconds(d.mean),
+                format_signed_seconds(d.p5),
+                format_signed_seconds(d.p95)
+            );
+        }
         for ratio in self.ratios() {
             let _ = writeln!(
                 s,
@@ -426,5 +571,16 @@ impl BenchReport {
             );
         }
         s
+    }
+}
+
+/// A time difference with its sign (`+1.2 µs`, `−300 ns`).
+fn format_signed_seconds(t: f64) -> String {
+    if !t.is_finite() {
+        "–".into()
+    } else if t < 0.0 {
+        format!("−{}", format_seconds(-t))
+    } else {
+        format!("+{}", format_seconds(t))
     }
 }

@@ -71,7 +71,9 @@ mod refine;
 mod stats;
 pub mod temporal;
 
-pub use bench::{BenchOptions, BenchReport, BenchRow, BenchSolver, Ratio, bench_reconstruct};
+pub use bench::{
+    BenchOptions, BenchReport, BenchRow, BenchSolver, Paired, Ratio, bench_reconstruct,
+};
 pub use error::SolveError;
 pub use estimation::{
     CoefficientPrior, FilterOptions, MapOptions, MotionModel, ProcessNoise, Temporal, check_noise,

@@ -86,3 +86,130 @@ fn bench_compares_every_solver_and_writes_its_files() {
     assert_eq!(BenchSolver::parse("fb-warm").unwrap(), BenchSolver::FbWarm);
     assert!(BenchSolver::parse("fb").unwrap_err().contains("fb-cold"));
 }
+
+/// `nn+map` and `nn+map+filter` run when the options give their prior and process noise,
+/// take turns with `nn+lm` frame by frame without changing any answer (each row equals its
+/// solver run alone through `reconstruct`), and the table gives their cost over `nn+lm`
+/// frame by frame; asked for without a prior, they fail naming it.
+#[test]
+fn the_map_refinement_and_the_filter_are_benchmarked_against_nn_lm_frame_by_frame() {
+    use fastrod_solve::{
+        FilterOptions, ProcessNoise, ReconstructOptions, ReconstructorOptions, SolverKind,
+        Temporal, reconstruct,
+    };
+    use std::sync::Arc;
+
+    let model = Arc::new(br2_model());
+    let rec = br2_held_out(1, 12, 41);
+    let p = 9;
+    let mut identity = vec![0.0; p * p];
+    for j in 0..p {
+        identity[j * p + j] = 1.0;
+    }
+    let filter = FilterOptions {
+        process: Some(Arc::new(
+            ProcessNoise::new(identity.clone(), identity, 0.01).unwrap(),
+        )),
+        ..FilterOptions::default()
+    };
+    let map = with_map_prior(ReconstructorOptions::new(SolverKind::NnMap), p).map;
+    let inputs = Inputs::with_guess(model.clone());
+    let options = BenchOptions {
+        solvers: Some(vec![
+            BenchSolver::NnLm,
+            BenchSolver::NnMap,
+            BenchSolver::NnMapFilter,
+        ]),
+        warmup: 2,
+        map: map.clone(),
+        filter: filter.clone(),
+        ..BenchOptions::default()
+    };
+    let report = bench_reconstruct(&inputs, &rec, &options).unwrap();
+    let table = report.table();
+    eprintln!("{table}");
+    assert!(table.contains("nn+map+filter − nn+lm:"), "{table}");
+    assert!(table.contains("nn+map − nn+lm:"), "{table}");
+    let costs = report.costs();
+    assert_eq!(costs.len(), 2);
+    for c in &costs {
+        assert_eq!(c.baseline, BenchSolver::NnLm);
+        assert_eq!(c.difference.count, 12, "{:?}", c.solver);
+        assert!(c.difference.median.is_finite());
+    }
+    // every row as its solver alone
+    for (solver, temporal) in [
+        (BenchSolver::NnMap, Temporal::None),
+        (BenchSolver::NnMapFilter, Temporal::Filter),
+    ] {
+        let mut alone = ReconstructOptions::new(SolverKind::NnMap);
+        alone.frame = with_map_prior(alone.frame, p)
+            .with_temporal(temporal)
+            .with_filter(filter.clone());
+        let out = reconstruct(&inputs, &rec, &alone).unwrap();
+        let row = report.row(solver).unwrap();
+        let eta = inputs.arm.eta();
+        assert_eq!(row.normalized_loss.len(), 12);
+        for (t, (a, f)) in row
+            .normalized_loss
+            .iter()
+            .zip(&out.reconstruction.frames)
+            .enumerate()
+        {
+            let b = f.objective / (eta * 3.0);
+            assert!(
+                (a - b).abs() <= 1e-12 * b.abs(),
+                "{solver:?} frame {t}: {a} in the bench, {b} alone"
+            );
+        }
+    }
+    // by default with a prior and a process noise; without them left out …
+    let everything = bench_reconstruct(
+        &inputs,
+        &rec,
+        &BenchOptions {
+            solvers: None,
+            fb_cold_frames: 1,
+            fb_warm_frames: 1,
+            fb: FbOptions {
+                max_iterations: 50,
+                ..FbOptions::default()
+            },
+            ..options.clone()
+        },
+    )
+    .unwrap();
+    assert!(everything.row(BenchSolver::NnMapFilter).is_some());
+    let plain = bench_reconstruct(
+        &inputs,
+        &rec,
+        &BenchOptions {
+            solvers: None,
+            fb_cold_frames: 1,
+            fb_warm_frames: 1,
+            fb: FbOptions {
+                max_iterations: 50,
+                ..FbOptions::default()
+            },
+            ..BenchOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(plain.row(BenchSolver::NnMap).is_none());
+    assert!(plain.costs().is_empty());
+    // … and asked for, refused with what is missing
+    let e = bench_reconstruct(
+        &inputs,
+        &rec,
+        &BenchOptions {
+            solvers: Some(vec![BenchSolver::NnMap]),
+            ..BenchOptions::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("prior"), "{e}");
+    assert_eq!(
+        BenchSolver::parse("nn+map+filter").unwrap(),
+        BenchSolver::NnMapFilter
+    );
+}

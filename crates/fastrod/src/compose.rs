@@ -117,6 +117,25 @@ pub fn with_model_statistics(
     Ok(options)
 }
 
+/// `options` with what `model` stores for `nn+map` and `nn+map+filter` filled in where
+/// they leave it open, as [`with_model_statistics`] fills a reconstructor's.
+///
+/// # Errors
+/// [`SolveError::InvalidPrior`] when a stored prior or process noise is unusable.
+pub fn bench_with_model_statistics(
+    model: &Model,
+    mut options: fastrod_solve::BenchOptions,
+) -> Result<fastrod_solve::BenchOptions, SolveError> {
+    let mut frame = ReconstructorOptions::new(fastrod_solve::SolverKind::NnMap)
+        .with_temporal(fastrod_solve::Temporal::Filter)
+        .with_filter(options.filter.clone());
+    frame.map = options.map.clone();
+    let frame = with_model_statistics(model, frame)?;
+    options.map = frame.map;
+    options.filter = frame.filter;
+    Ok(options)
+}
+
 /// The solvers' inputs of a trained model: its arm and network (its basis serves `lm`).
 #[must_use]
 pub fn model_inputs(model: Model) -> Inputs {

@@ -498,11 +498,14 @@ pub fn run(opts: &DemoOptions) -> Result<DemoReport, DemoError> {
         let b = bench_reconstruct(
             &model_inputs(model.clone()),
             &recording,
-            &BenchOptions {
-                fb_cold_frames: 3,
-                fb_warm_frames: 5,
-                ..BenchOptions::default()
-            },
+            &crate::bench_with_model_statistics(
+                &model,
+                BenchOptions {
+                    fb_cold_frames: 3,
+                    fb_warm_frames: 5,
+                    ..BenchOptions::default()
+                },
+            )?,
         )?;
         let path = out.join("bench.csv");
         crate::tables::write_bench_csv(&b, &path)?;

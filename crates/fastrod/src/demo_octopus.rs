@@ -598,11 +598,14 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         let b = bench_reconstruct(
             &model_inputs(model.clone()),
             &wrecording,
-            &BenchOptions {
-                fb_cold_frames: 2,
-                fb_warm_frames: 3,
-                ..BenchOptions::default()
-            },
+            &crate::bench_with_model_statistics(
+                &model,
+                BenchOptions {
+                    fb_cold_frames: 2,
+                    fb_warm_frames: 3,
+                    ..BenchOptions::default()
+                },
+            )?,
         )?;
         let path = out.join("bench.csv");
         crate::tables::write_bench_csv(&b, &path)?;

@@ -79,8 +79,11 @@ pub struct ReconstructArgs {
     /// Output stem: writes `<stem>.csv`, `<stem>.png` and `<stem>.svg`.
     #[arg(long, default_value = "bench-reconstruct")]
     out: PathBuf,
-    /// The solvers, comma-separated: nn, nn+lm, lm, lm-full, fb-cold, fb-warm (default:
-    /// all the inputs allow).
+    /// The solvers, comma-separated: nn, nn+lm, nn+map, nn+map+filter, lm, lm-full,
+    /// fb-cold, fb-warm (default: all the inputs allow; nn+map and the filter with a model
+    /// that stores its prior and process noise). The solvers of every frame take turns
+    /// frame by frame, and the table gives what nn+map and the filter cost over nn+lm
+    /// frame by frame.
     #[arg(long, value_delimiter = ',', value_parser = BenchSolver::parse)]
     solvers: Option<Vec<BenchSolver>>,
     /// Use only the first N frames.
@@ -117,6 +120,16 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         lm,
         refine,
         fb,
+        map: fastrod_solve::MapOptions {
+            noise: args.settings.noise(loaded.model.as_deref())?,
+            prior: None,
+        },
+        filter: args.settings.filter(),
+    };
+    let options = match &loaded.model {
+        Some(model) => fastrod::bench_with_model_statistics(model, options)
+            .context("the model's estimation statistics are unusable")?,
+        None => options,
     };
     let report = bench_reconstruct(&loaded.inputs(), &recording, &options)
         .with_context(|| format!("cannot benchmark on `{}`", args.recording.display()))?;
