@@ -3,7 +3,8 @@
 //! Gauss–Newton steps), encoded as JSON and sent on; the engine's own clock times it from
 //! the moment `recv` returns to the moment `send` returns. Criterion reports the mean;
 //! the percentiles over 20 000 frames and a sustained 1 kHz stream (a sender thread paced
-//! at 1 kHz, the log on) are printed after it.
+//! at 1 kHz, the log on) are printed after it; `json_output` times the JSON encoding of
+//! one reconstructed frame alone.
 //!
 //! `cargo bench -p fastrod-live --bench live`
 
@@ -144,6 +145,26 @@ fn bench(c: &mut Criterion) {
             Duration::from_secs_f64(total)
         });
     });
+    // the JSON output of one frame alone (101 nodes: positions, κ, ν; the coefficients)
+    let result = engine.last_result().clone();
+    let markers = fastrod_core::MarkerFrame::exact(&arm, arm.rest_strain());
+    let published = fastrod_live::transport::Published {
+        frame: Some(12),
+        time: 0.12,
+        stamp: (0, 0),
+        received: Instant::now(),
+        result: &result,
+        markers: &markers,
+        dropped_before: 0,
+    };
+    let mut encoder = fastrod_live::json::OutputEncoder::default();
+    g.bench_function("json_output/br2_nn+lm", |b| {
+        b.iter(|| encoder.encode(std::hint::black_box(&published)).len())
+    });
+    println!(
+        "live/json_output/br2_nn+lm: {} bytes per frame",
+        encoder.encode(&published).len()
+    );
     g.finish();
     let latencies: Vec<f64> = (0..20_000).map(|_| one(&mut engine, &mut frame)).collect();
     let q = Quantiles::of(&latencies);
