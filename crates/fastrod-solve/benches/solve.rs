@@ -133,7 +133,9 @@ fn bench(c: &mut Criterion) {
         }
         // the MAP refinement (nn+map) and the temporal filter on it, with the model's
         // statistics (its training noise and coefficient prior, the basis' process noise):
-        // the filter's cost per frame over nn+lm is filter − nn+lm (issue 13: ≤ 10 µs)
+        // the filter's cost per frame over nn+lm is filter − nn+lm; criterion times each
+        // alone, seconds apart, so on a machine whose speed drifts the paired measurement of
+        // `fastrod bench reconstruct` (the solvers in turns frame by frame) is the sharper one
         let mut map_options = ReconstructorOptions::new(SolverKind::NnMap)
             .with_noise(Some(case.model.noise()))
             .with_prior(case.model.prior().map(|prior| {
