@@ -161,8 +161,8 @@ fn bad_estimation_settings_are_refused() {
 }
 
 /// `reconstruct` without `--solver`: nn+map for a model of an arm whose
-/// `reconstruction.map_refinement` is set (br2), nn+lm for one whose is not (the octopus
-/// preset's setting, measured: docs/estimation.md), nn+map again with `--temporal`.
+/// `reconstruction.map_refinement` is set (br2 and octopus, measured: docs/estimation.md),
+/// nn+lm for one whose is not, nn+map again with `--temporal`.
 #[test]
 fn the_default_solver_follows_the_arms_map_refinement() {
     let dir = tempfile::tempdir().unwrap();
@@ -176,7 +176,7 @@ fn the_default_solver_follows_the_arms_map_refinement() {
             .map_refinement
     );
     assert!(
-        !Arm::preset("octopus")
+        Arm::preset("octopus")
             .unwrap()
             .spec()
             .reconstruction

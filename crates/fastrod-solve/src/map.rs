@@ -316,6 +316,9 @@ impl MapObjective {
     }
 }
 
+/// `k` of the MAP refinement's starting box `μ ± k·√diag(Σ)` ([`MapLm::start_in_prior`]).
+pub(crate) const START_BOX: f64 = 3.0;
+
 /// Levenberg–Marquardt (in practice 1–3 Gauss–Newton steps from the network's answer) on
 /// `V(c)`, with all its scratch space; the prior may change between solves.
 #[derive(Clone, Debug)]
@@ -326,6 +329,8 @@ pub(crate) struct MapLm {
     ne: MapNormalEquations,
     mean: Vec<f64>,
     precision: Vec<f64>,
+    /// The prior's marginal standard deviations `√Σ_jj` (the start's box).
+    spread: Vec<f64>,
     trial: Vec<f64>,
     step: Vec<f64>,
     factor: Vec<f64>,
@@ -359,6 +364,9 @@ impl MapLm {
             ne: MapNormalEquations::new(m, p),
             mean: prior.mean().to_vec(),
             precision: prior.precision().to_vec(),
+            spread: (0..p)
+                .map(|j| prior.covariance()[j * p + j].sqrt())
+                .collect(),
             trial: vec![0.0; p],
             step: vec![0.0; p],
             factor: vec![0.0; p * p],
@@ -370,10 +378,58 @@ impl MapLm {
         })
     }
 
-    /// Sets the prior of the next solves: mean and precision (`p × p`).
-    pub(crate) fn set_prior(&mut self, mean: &[f64], precision: &[f64]) {
+    /// Sets the prior of the next solves: mean, precision and covariance (`p × p`).
+    pub(crate) fn set_prior(&mut self, mean: &[f64], precision: &[f64], covariance: &[f64]) {
+        let p = mean.len();
         self.mean.copy_from_slice(mean);
         self.precision.copy_from_slice(precision);
+        for (j, s) in self.spread.iter_mut().enumerate() {
+            *s = covariance[j * p + j].sqrt();
+        }
+    }
+
+    /// The start of the solve: the initial guess `c`, or `c` with every coefficient
+    /// clamped into the prior's box `μ_j ± k·√Σ_jj` (`k` = [`START_BOX`]) when that is
+    /// the lower `V`. A network trained on the plain `J` can answer far outside the prior
+    /// where `J` hardly tells (the octopus arm's shear and stretch: hundreds of standard
+    /// deviations out, measured on its demo), and a few Gauss–Newton steps of the strongly
+    /// nonlinear `V` from there end in another basin; from the box they reach the
+    /// posterior's. Inside the box the guess is kept as it is (no evaluation). Returns
+    /// whether the start was clamped.
+    pub(crate) fn start_in_prior(
+        &mut self,
+        frame: &MarkerFrame,
+        coefficients: &mut [f64],
+    ) -> Result<bool, SolveError> {
+        let mut clamped = false;
+        for (j, t) in self.trial.iter_mut().enumerate() {
+            let (lo, hi) = (
+                self.mean[j] - START_BOX * self.spread[j],
+                self.mean[j] + START_BOX * self.spread[j],
+            );
+            // NaN stays NaN (the solve refuses it with its message)
+            *t = if coefficients[j] < lo {
+                lo
+            } else if coefficients[j] > hi {
+                hi
+            } else {
+                coefficients[j]
+            };
+            clamped |= *t != coefficients[j] && coefficients[j].is_finite();
+        }
+        if !clamped {
+            return Ok(false);
+        }
+        let trial = std::mem::take(&mut self.trial);
+        let inside = self.evaluate(frame, &trial).map(|(_, v)| v);
+        let outside = self.evaluate(frame, coefficients).map(|(_, v)| v);
+        self.trial = trial;
+        let (inside, outside) = (inside?, outside?);
+        let better = inside < outside || (inside.is_finite() && !outside.is_finite());
+        if better {
+            coefficients.copy_from_slice(&self.trial);
+        }
+        Ok(better)
     }
 
     pub(crate) fn workspace(&self) -> &Workspace {
@@ -732,8 +788,8 @@ impl MapEngine {
         let p = self.basis.parameters();
         if let Some(f) = &mut self.filter {
             f.predict(time);
-            let (mean, precision) = f.coefficient_prior();
-            self.lm.set_prior(mean, precision);
+            let (mean, precision, covariance) = f.coefficient_prior();
+            self.lm.set_prior(mean, precision, covariance);
         }
         if frame.valid_count() == 0 {
             // nothing measured: the filter's prediction (without a filter the caller
@@ -794,6 +850,7 @@ impl MapEngine {
         };
         self.session.coefficients_into(input, coefficients);
         self.network.copy_from_slice(coefficients);
+        self.lm.start_in_prior(frame, coefficients)?;
         let want_exact = self.covariance_wanted;
         let report = self.lm.solve(frame, coefficients, want_exact)?;
         let ws = self.lm.workspace();

@@ -203,6 +203,119 @@ fn the_map_refinement_is_no_worse_than_the_network_at_the_reference_noise() {
     assert!(map <= nn, "nn+map {map} worse than nn {nn}");
 }
 
+/// A network that answers far outside the prior in some coefficients (as the octopus
+/// network does in its shears): the model's answer with the last coefficients moved
+/// `offset` prior standard deviations out.
+struct Wild {
+    model: Arc<fastrod_learn::Model>,
+    shift: Vec<f64>,
+}
+
+struct WildSession {
+    inner: Box<dyn fastrod_core::GuessSession>,
+    shift: Vec<f64>,
+}
+
+impl fastrod_core::InitialGuess for Wild {
+    fn arm(&self) -> &Arm {
+        self.model.arm()
+    }
+    fn map(&self) -> &fastrod_core::LinearStrainMap {
+        self.model.basis().map()
+    }
+    fn session(self: Arc<Self>) -> Box<dyn fastrod_core::GuessSession> {
+        Box::new(WildSession {
+            inner: Arc::clone(&self.model).session(),
+            shift: self.shift.clone(),
+        })
+    }
+}
+
+impl fastrod_core::GuessSession for WildSession {
+    fn coefficients_into(&mut self, frame: &fastrod_core::MarkerFrame, out: &mut [f64]) {
+        self.inner.coefficients_into(frame, out);
+        for (o, s) in out.iter_mut().zip(&self.shift) {
+            *o += s;
+        }
+    }
+}
+
+/// The refinement starts in the prior's box: from a guess 200 prior standard deviations
+/// out in three coefficients (about 10 cm off on average), nn+map iterated to convergence
+/// lands where it lands from the network's own answer (to a fraction of a millimetre on
+/// average).
+#[test]
+fn the_map_refinement_starts_inside_the_prior_box() {
+    let model = Arc::new(br2_model());
+    let rec = br2_held_out(2, 20, 17);
+    let truth = rec.truth.as_ref().expect("ground truth");
+    let arm = model.arm().clone();
+    let prior = model
+        .prior()
+        .expect("a model trained by this fastrod stores its prior");
+    let p = prior.mean.len();
+    let shift: Vec<f64> = (0..p)
+        .map(|j| {
+            if j + 3 >= p {
+                200.0 * prior.covariance[j * p + j].sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let prior =
+        Arc::new(CoefficientPrior::new(prior.mean.clone(), prior.covariance.clone()).unwrap());
+    let run = |guess: Arc<dyn fastrod_core::InitialGuess>, solver: SolverKind| {
+        let inputs = Inputs {
+            arm: arm.clone(),
+            basis: Some(Basis::new(&arm, model.basis().map()).unwrap()),
+            guess: Some(guess),
+        };
+        let options = ReconstructorOptions::new(solver)
+            .with_noise(Some(model.noise()))
+            .with_prior(Some(prior.clone()))
+            .with_refine(fastrod_solve::LmOptions {
+                max_iterations: 30,
+                ..fastrod_solve::LmOptions::refinement()
+            });
+        let mut r = Reconstructor::new(inputs, options).unwrap();
+        rec.frames
+            .iter()
+            .zip(truth)
+            .map(|(f, t)| {
+                r.reset();
+                let out = r.reconstruct(f).unwrap();
+                let (x, xt) = (&out.posture.position, &t.posture.position);
+                x.iter().zip(xt).map(|(a, b)| (*a - *b).norm()).sum::<f64>() / x.len() as f64
+            })
+            .collect::<Vec<f64>>()
+    };
+    let wild: Arc<dyn fastrod_core::InitialGuess> = Arc::new(Wild {
+        model: model.clone(),
+        shift,
+    });
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let clean = run(model.clone(), SolverKind::NnMap);
+    let rescued = run(wild.clone(), SolverKind::NnMap);
+    let guessed = run(wild, SolverKind::Nn);
+    eprintln!(
+        "mean centreline error: nn+map {:.3} mm, from the wild guess {:.3} mm (the guess {:.1} mm)",
+        1e3 * mean(&clean),
+        1e3 * mean(&rescued),
+        1e3 * mean(&guessed)
+    );
+    assert!(
+        mean(&guessed) > 20.0 * mean(&clean),
+        "the guess is not wild"
+    );
+    assert!(
+        mean(&rescued) < mean(&clean) + 5e-4,
+        "from the wild guess {} m, from the network {} m",
+        mean(&rescued),
+        mean(&clean)
+    );
+}
+
 #[test]
 fn bad_estimation_settings_are_refused_with_the_fix() {
     let arm = Arm::preset("br2").unwrap();

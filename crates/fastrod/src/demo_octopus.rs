@@ -37,7 +37,7 @@ pub struct OctopusDemoOptions {
     /// (default: all 27)
     pub targets: Option<usize>,
     /// Out-of-sample reaches: grid targets outside `W` (5, 17, 20: one coordinate at
-    /// 0.3 L), then random points of `W`. (default: `5`)
+    /// 0.3 L), then random points of `W`. (default: `6`)
     pub heldout: usize,
     /// Time limit of every reach \[s\]. (default: `15.0001`, COOMM's)
     pub duration: f64,
@@ -66,7 +66,7 @@ impl Default for OctopusDemoOptions {
         OctopusDemoOptions {
             out: PathBuf::from("fastrod-demo-octopus"),
             targets: None,
-            heldout: 5,
+            heldout: 6,
             duration: 15.0001,
             samples: 100_000,
             epochs: 100,
@@ -370,8 +370,8 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
     );
 
     // 5. reconstruct every reach from noisy markers with the default solver, `fastrod
-    // reconstruct`'s choice: nn+lm on the octopus arm (its `map_refinement` is off:
-    // measured, the reaches' coefficient prior pulls the MAP refinement off the markers)
+    // reconstruct`'s choice: nn+map with a model that stores its prior on an arm whose
+    // `map_refinement` is on (the octopus preset), nn+lm otherwise
     let default_solver = if model.prior().is_some() && arm.spec().reconstruction.map_refinement {
         SolverKind::NnMap
     } else {
@@ -546,6 +546,31 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             100.0 * oc_max
         ),
     );
+    // the out-of-sample reaches apart: inside W (the protocol's workspace, which the prior
+    // of its 27 reaches describes) and outside (extrapolation)
+    let inside_w = |t: &TargetErrors| {
+        t.spec
+            .target
+            .0
+            .iter()
+            .all(|&x| (0.6 * l - 1e-12..=1.2 * l + 1e-12).contains(&x))
+    };
+    for (inside, what) in [(true, "inside W"), (false, "outside W (extrapolation)")] {
+        let part: Vec<&TargetErrors> = group(false).filter(|t| inside_w(t) == inside).collect();
+        if part.is_empty() {
+            continue;
+        }
+        say(
+            &mut text,
+            format!(
+                "    {what} ({} reaches): e_t mean {:.3e}, centreline error mean {:.3} % of L (max {:.3} %)",
+                part.len(),
+                mean(part.iter().map(|t| t.e_t)),
+                100.0 * mean(part.iter().map(|t| t.centreline)),
+                100.0 * part.iter().map(|t| t.centreline).fold(f64::NAN, f64::max)
+            ),
+        );
+    }
     let path = out.join("targets.csv");
     fastrod_io::atomic::write_bytes(&path, csv.as_bytes())?;
     files.push(path);

@@ -138,11 +138,10 @@ pub fn octopus() -> ArmSpec {
             eta: 1e4,
             basis_strains: None,
             basis_tolerance: None,
-            // measured on the octopus demo's out-of-sample reaches (0.02 L, 0.02 rad): the
-            // coefficient prior of the 27 reaches pulls the MAP refinement away from the
-            // markers (2.9 % of L converged, against nn+lm's 2.3 %), so nn+lm stays the
-            // default
-            map_refinement: false,
+            // measured on the octopus demo (0.02 L, 0.02 rad): with its start in the prior's
+            // box the MAP refinement gives 0.77 % of L on the 27 reaches and 0.67–0.72 % on
+            // reaches to other points of W, against nn+lm's 2.3 % (docs/estimation.md)
+            map_refinement: true,
         },
     }
 }

@@ -147,10 +147,14 @@ impl FrameFilter {
         }
     }
 
-    /// The prior of this frame's refinement: `x⁻_c` and `(P⁻_cc)⁻¹`.
-    pub(crate) fn coefficient_prior(&self) -> (&[f64], &[f64]) {
+    /// The prior of this frame's refinement: `x⁻_c`, `(P⁻_cc)⁻¹` and `P⁻_cc`.
+    pub(crate) fn coefficient_prior(&self) -> (&[f64], &[f64], &[f64]) {
         let p = self.kalman.parameters();
-        (&self.kalman.predicted_state()[..p], &self.prior_precision)
+        (
+            &self.kalman.predicted_state()[..p],
+            &self.prior_precision,
+            &self.prior_covariance,
+        )
     }
 
     /// The update with the frame's posterior `N(ĉ, P̂)`.

@@ -22,8 +22,9 @@ pub struct Args {
     /// Octopus: use only this many of the 27 reaching targets (a quick check).
     #[arg(long)]
     targets: Option<usize>,
-    /// Octopus: out-of-sample reaches (grid targets outside W, then random points of W).
-    #[arg(long, default_value_t = 5)]
+    /// Octopus: out-of-sample reaches (the grid targets 5, 17, 20 outside W, then random
+    /// points of W; the report gives both groups apart).
+    #[arg(long, default_value_t = 6)]
     heldout: usize,
     /// Octopus: time limit of every reach [s] (COOMM's 15.0001 s).
     #[arg(long, default_value_t = 15.0001)]
