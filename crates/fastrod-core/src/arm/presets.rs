@@ -139,7 +139,7 @@ pub fn octopus() -> ArmSpec {
             basis_strains: None,
             basis_tolerance: None,
             // measured on the octopus demo (0.02 L, 0.02 rad): with its start in the prior's
-            // box the MAP refinement gives 0.77 % of L on the 27 reaches and 0.67–0.72 % on
+            // box the MAP refinement gives 0.77 % of L on the 27 reaches and 0.66 % on
             // reaches to other points of W, against nn+lm's 2.3 % (docs/estimation.md)
             map_refinement: true,
         },
