@@ -148,6 +148,12 @@ fn octopus_demo_quick() {
     let report = text(&o.stdout);
     assert!(report.contains("in-sample (2 reaches)"), "{report}");
     assert!(report.contains("out-of-sample (1 reaches)"), "{report}");
+    // two 0.2 s reaches give fewer frames than coefficients: a degenerate prior, so the
+    // default MAP refinement gives way to nn+lm, and says why
+    assert!(
+        report.contains("reconstruct with nn+lm: the MAP refinement cannot use the prior"),
+        "{report}"
+    );
     for f in [
         "dataset.npz",
         "heldout_dataset.npz",

@@ -117,6 +117,26 @@ pub fn with_model_statistics(
     Ok(options)
 }
 
+/// Whether `nn+map` is the default solver for `model`: its arm's description sets
+/// `reconstruction.map_refinement` and the model stores a usable coefficient prior.
+/// `Err` with the reason when the arm asks for it but the stored prior cannot serve
+/// (degenerate: a dataset of fewer frames than coefficients), so that the caller can say
+/// why it refines with `nn+lm` instead.
+///
+/// # Errors
+/// The prior's problem, as text.
+pub fn map_by_default(model: &Model) -> Result<bool, String> {
+    if !model.arm().spec().reconstruction.map_refinement {
+        return Ok(false);
+    }
+    let Some(prior) = model.prior() else {
+        return Ok(false);
+    };
+    CoefficientPrior::new(prior.mean.clone(), prior.covariance.clone())
+        .map(|_| true)
+        .map_err(|e| e.to_string())
+}
+
 /// `options` with what `model` stores for `nn+map` and `nn+map+filter` filled in where
 /// they leave it open, as [`with_model_statistics`] fills a reconstructor's.
 ///

@@ -372,10 +372,16 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
     // 5. reconstruct every reach from noisy markers with the default solver, `fastrod
     // reconstruct`'s choice: nn+map with a model that stores its prior on an arm whose
     // `map_refinement` is on (the octopus preset), nn+lm otherwise
-    let default_solver = if model.prior().is_some() && arm.spec().reconstruction.map_refinement {
-        SolverKind::NnMap
-    } else {
-        SolverKind::NnLm
+    let default_solver = match crate::map_by_default(&model) {
+        Ok(true) => SolverKind::NnMap,
+        Ok(false) => SolverKind::NnLm,
+        Err(why) => {
+            say(
+                &mut text,
+                format!("reconstruct with nn+lm: the MAP refinement cannot use the prior ({why})"),
+            );
+            SolverKind::NnLm
+        }
     };
     let recon_opts = ReconstructOptions::new(default_solver);
     let mut targets = Vec::new();

@@ -65,8 +65,8 @@ use fastrod_io::{StrainDataset, StrainFrame};
 use thiserror::Error;
 
 pub use compose::{
-    ReconstructorExt, basis_of, bench_with_model_statistics, model_inputs, reconstruct_with_basis,
-    reconstruct_with_model, with_model_statistics,
+    ReconstructorExt, basis_of, bench_with_model_statistics, map_by_default, model_inputs,
+    reconstruct_with_basis, reconstruct_with_model, with_model_statistics,
 };
 pub use fastrod_core::{Arm, InitialGuess, MarkerFrame, Posture, Strain};
 pub use fastrod_io::{MarkerRecording, Reconstruction};

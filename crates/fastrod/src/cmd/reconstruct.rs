@@ -397,23 +397,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let loaded = load(&args.inputs, &recording)?;
-    // the library's choice when none is given: nn+map with a model that stores its prior
-    // on an arm where it is measured better (`reconstruction.map_refinement`: BR2), or
-    // with a temporal model; nn+lm otherwise (and with --huber); lm with a basis, lm-full
-    // with an arm alone
+    // the library's choice when none is given: nn+map with a model that stores a usable
+    // prior on an arm where it is measured better (`reconstruction.map_refinement`: br2,
+    // octopus), or with a temporal model; nn+lm otherwise (and with --huber, or with a
+    // degenerate prior, said); lm with a basis, lm-full with an arm alone
+    let map_default = match (&loaded.model, args.settings.huber) {
+        (Some(m), None) if args.solver.is_none() => fastrod::map_by_default(m).unwrap_or_else(|why| {
+            eprintln!(
+                "refining with nn+lm: the model's coefficient prior cannot serve the MAP refinement ({why})"
+            );
+            false
+        }),
+        _ => false,
+    };
     let solver = args
         .solver
         .unwrap_or_else(|| match loaded.inputs().best_solver() {
             // Huber weights (--huber) belong to the plain refinement
-            SolverKind::NnLm
-                if args.temporal != Temporal::None
-                    || (args.settings.huber.is_none()
-                        && loaded.model.as_ref().is_some_and(|m| {
-                            m.prior().is_some() && m.arm().spec().reconstruction.map_refinement
-                        })) =>
-            {
-                SolverKind::NnMap
-            }
+            SolverKind::NnLm if args.temporal != Temporal::None || map_default => SolverKind::NnMap,
             best => best,
         });
     if args.covariance.is_some() && matches!(solver, SolverKind::Nn | SolverKind::Fb) {
