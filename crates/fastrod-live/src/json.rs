@@ -203,7 +203,7 @@ pub fn encode_frame(
 /// serde_json's writer (a call per token into the buffer) took more time per frame than
 /// the reconstruction (perf on the live bench: 35 % of the loop in the encoder, 30 % in
 /// the solve). The numbers are the shortest round-trip decimals of `zmij`, serde_json's
-/// own float writer, so the bytes are serde_json's (a test compares them).
+/// own float writer, so the bytes are serde_json's (tests/json_output.rs compares them).
 #[derive(Default)]
 pub struct OutputEncoder {
     buffer: Vec<u8>,
@@ -213,7 +213,7 @@ impl OutputEncoder {
     /// The frame as one JSON document.
     pub fn encode(&mut self, p: &Published<'_>) -> &[u8] {
         let latency = p.received.elapsed().as_secs_f64();
-        self.encode_with_latency(p, latency);
+        self.write(p, latency);
         &self.buffer
     }
 
@@ -224,7 +224,7 @@ impl OutputEncoder {
         &self.buffer
     }
 
-    fn encode_with_latency(&mut self, p: &Published<'_>, latency: f64) {
+    fn write(&mut self, p: &Published<'_>, latency: f64) {
         let r = p.result;
         let mut w = Writer {
             out: &mut self.buffer,
@@ -431,133 +431,5 @@ mod tests {
         assert_eq!(m.unknown, vec!["wand".to_string()]);
         assert_eq!(m.readings.len(), 1);
         assert_eq!(m.readings[0].marker, 1);
-    }
-
-    /// The reference: what serde_json writes for the schema of docs/live.md.
-    #[derive(Serialize)]
-    struct OutResult<'a> {
-        frame: Option<i64>,
-        time: f64,
-        latency_s: f64,
-        solve_latency_s: f64,
-        flagged: bool,
-        #[serde(rename = "J")]
-        objective: f64,
-        error: f64,
-        iterations: u32,
-        dropped_before: u64,
-        valid: &'a [bool],
-        position: &'a [Vec3],
-        kappa: &'a [Vec3],
-        nu: &'a [Vec3],
-        coefficients: &'a [f64],
-    }
-
-    fn reference(p: &Published<'_>, latency: f64) -> Vec<u8> {
-        let r = p.result;
-        serde_json::to_vec(&OutResult {
-            frame: p.frame,
-            time: p.time,
-            latency_s: latency,
-            solve_latency_s: r.latency.as_secs_f64(),
-            flagged: r.flagged(),
-            objective: r.objective(),
-            error: r.error(),
-            iterations: r.iterations,
-            dropped_before: p.dropped_before,
-            valid: &p.markers.valid,
-            position: &r.posture.position,
-            kappa: &r.strain.kappa,
-            nu: &r.strain.nu,
-            coefficients: &r.coefficients,
-        })
-        .unwrap()
-    }
-
-    /// The hand-written output encoder writes serde_json's bytes: a reconstructed frame,
-    /// a flagged one (every marker occluded: `J` is NaN, written `null`), without a frame
-    /// number, with extreme numbers; and its output parses back to the same values.
-    #[test]
-    fn the_output_is_serde_jsons_to_the_byte() {
-        use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, StrainComponent};
-        use fastrod_solve::{Basis, Reconstructor, ReconstructorOptions, SolverKind};
-        let arm = Arm::preset("br2").unwrap();
-        let n = arm.elements();
-        let columns: Vec<_> = [StrainComponent::Kappa1, StrainComponent::Kappa2]
-            .into_iter()
-            .flat_map(|c| {
-                (0..2).map(move |j| {
-                    (
-                        c,
-                        (0..n - 1)
-                            .map(|i| (j as f64 * i as f64 / n as f64).cos())
-                            .collect(),
-                    )
-                })
-            })
-            .collect();
-        let map =
-            LinearStrainMap::from_component_profiles(arm.rest_strain().clone(), &columns).unwrap();
-        let mut r = Reconstructor::with_basis(
-            Basis::new(&arm, &map).unwrap(),
-            ReconstructorOptions::new(SolverKind::Lm),
-        )
-        .unwrap();
-        let mut bent = arm.rest_strain().clone();
-        for (i, k) in bent.kappa.iter_mut().enumerate() {
-            *k = Vec3::new(3.0 + 0.01 * i as f64, -1.0 / 3.0, 0.0);
-        }
-        let frame = MarkerFrame::exact(&arm, &bent);
-        let mut occluded = frame.clone();
-        occluded.valid.fill(false);
-        let mut encoder = OutputEncoder::default();
-        for (markers, number, time, latency, dropped) in [
-            (&frame, Some(12), 0.12, 2.1e-5, 0),
-            (&frame, None, 1e-300, 1.0 / 3.0, u64::MAX),
-            (&occluded, Some(-7), 123_456.789, 0.0, 3),
-        ] {
-            let result = r.reconstruct(markers).unwrap().clone();
-            let p = Published {
-                frame: number,
-                time,
-                stamp: (0, 0),
-                received: std::time::Instant::now(),
-                result: &result,
-                markers,
-                dropped_before: dropped,
-            };
-            encoder.encode_with_latency(&p, latency);
-            let ours = encoder.buffer.clone();
-            assert_eq!(
-                String::from_utf8(ours.clone()).unwrap(),
-                String::from_utf8(reference(&p, latency)).unwrap()
-            );
-            let v: serde_json::Value = serde_json::from_slice(&ours).unwrap();
-            assert_eq!(v["flagged"], result.flagged());
-            // numbers read back exactly, NaN as null
-            let back = |x: f64| x.is_finite().then_some(x);
-            assert_eq!(
-                v["position"][n][2].as_f64(),
-                back(result.posture.position[n][2])
-            );
-            assert_eq!(v["coefficients"][3].as_f64(), back(result.coefficients[3]));
-            if result.flagged() {
-                assert!(v["J"].is_null());
-            }
-        }
-        // the line form ends with its newline
-        let result = r.reconstruct(&frame).unwrap().clone();
-        let p = Published {
-            frame: Some(1),
-            time: 0.0,
-            stamp: (0, 0),
-            received: std::time::Instant::now(),
-            result: &result,
-            markers: &frame,
-            dropped_before: 0,
-        };
-        let line = encoder.encode_line(&p).to_vec();
-        assert_eq!(line.last(), Some(&b'\n'));
-        assert_eq!(line.iter().filter(|b| **b == b'\n').count(), 1);
     }
 }

@@ -6,7 +6,10 @@ use std::collections::VecDeque;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, Pose, StrainComponent, Vec3, so3};
+mod common;
+
+use common::cosine_curvature_basis;
+use fastrod_core::{Arm, MarkerFrame, Pose, Vec3, so3};
 use fastrod_io::{MarkerMap, Registration};
 use fastrod_live::transport::{Published, Receipt, Sink, Source, TransportError};
 use fastrod_live::{LiveEngine, LiveOptions, Message, Reading, stream_names};
@@ -44,26 +47,7 @@ impl Sink for Keep {
 }
 
 fn reconstructor(arm: &Arm) -> Reconstructor {
-    let n = arm.elements();
-    let columns: Vec<_> = [
-        StrainComponent::Kappa1,
-        StrainComponent::Kappa2,
-        StrainComponent::Kappa3,
-    ]
-    .into_iter()
-    .flat_map(|c| {
-        (0..2).map(move |j| {
-            (
-                c,
-                (0..n - 1)
-                    .map(|i| (j as f64 * i as f64 / n as f64).cos())
-                    .collect(),
-            )
-        })
-    })
-    .collect();
-    let map =
-        LinearStrainMap::from_component_profiles(arm.rest_strain().clone(), &columns).unwrap();
+    let map = cosine_curvature_basis(arm, 2);
     Reconstructor::with_basis(
         Basis::new(arm, &map).unwrap(),
         ReconstructorOptions::new(SolverKind::Lm),

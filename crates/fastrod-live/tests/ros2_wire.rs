@@ -8,7 +8,10 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
-use fastrod_core::{Arm, LinearStrainMap, MarkerFrame, StrainComponent, Vec3};
+mod common;
+
+use common::cosine_curvature_basis;
+use fastrod_core::{Arm, MarkerFrame, Vec3};
 use fastrod_live::ros2::{cdr, frame_messages, msgs};
 use fastrod_live::transport::Published;
 use fastrod_solve::{Basis, Reconstructor, ReconstructorOptions, SolverKind};
@@ -19,26 +22,7 @@ use serde::de::DeserializeOwned;
 /// small smooth basis, 9 coefficients, on the exact markers of a bent, twisted arm).
 fn published_messages() -> fastrod_live::ros2::FrameMessages {
     let arm = Arm::preset("br2").unwrap();
-    let n = arm.elements();
-    let columns: Vec<_> = [
-        StrainComponent::Kappa1,
-        StrainComponent::Kappa2,
-        StrainComponent::Kappa3,
-    ]
-    .into_iter()
-    .flat_map(|c| {
-        (0..3).map(move |j| {
-            (
-                c,
-                (0..n - 1)
-                    .map(|i| (j as f64 * i as f64 / n as f64).cos())
-                    .collect(),
-            )
-        })
-    })
-    .collect();
-    let map =
-        LinearStrainMap::from_component_profiles(arm.rest_strain().clone(), &columns).unwrap();
+    let map = cosine_curvature_basis(&arm, 3);
     let basis = Basis::new(&arm, &map).unwrap();
     let mut strain = arm.rest_strain().clone();
     for (i, k) in strain.kappa.iter_mut().enumerate() {

@@ -164,37 +164,19 @@ fn the_map_refinement_and_the_filter_are_benchmarked_against_nn_lm_frame_by_fram
         }
     }
     // by default with a prior and a process noise; without them left out …
-    let everything = bench_reconstruct(
-        &inputs,
-        &rec,
-        &BenchOptions {
-            solvers: None,
-            fb_cold_frames: 1,
-            fb_warm_frames: 1,
-            fb: FbOptions {
-                max_iterations: 50,
-                ..FbOptions::default()
-            },
-            ..options.clone()
+    let every_solver = |base: BenchOptions| BenchOptions {
+        solvers: None,
+        fb_cold_frames: 1,
+        fb_warm_frames: 1,
+        fb: FbOptions {
+            max_iterations: 50,
+            ..FbOptions::default()
         },
-    )
-    .unwrap();
+        ..base
+    };
+    let everything = bench_reconstruct(&inputs, &rec, &every_solver(options.clone())).unwrap();
     assert!(everything.row(BenchSolver::NnMapFilter).is_some());
-    let plain = bench_reconstruct(
-        &inputs,
-        &rec,
-        &BenchOptions {
-            solvers: None,
-            fb_cold_frames: 1,
-            fb_warm_frames: 1,
-            fb: FbOptions {
-                max_iterations: 50,
-                ..FbOptions::default()
-            },
-            ..BenchOptions::default()
-        },
-    )
-    .unwrap();
+    let plain = bench_reconstruct(&inputs, &rec, &every_solver(BenchOptions::default())).unwrap();
     assert!(plain.row(BenchSolver::NnMap).is_none());
     assert!(plain.costs().is_empty());
     // … and asked for, refused with what is missing

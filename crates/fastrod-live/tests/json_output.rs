@@ -1,0 +1,127 @@
+//! The JSON output of the plain transports (docs/live.md), written by hand for speed, is
+//! serde_json's to the byte: a reconstructed frame, a flagged one (every marker occluded:
+//! `J` is NaN, written `null`), one without a frame number, extreme values; and it parses
+//! back to the same numbers.
+
+mod common;
+
+use std::time::Instant;
+
+use common::cosine_curvature_basis;
+use fastrod_core::{Arm, MarkerFrame, Vec3};
+use fastrod_live::json::OutputEncoder;
+use fastrod_live::transport::Published;
+use fastrod_solve::{Basis, Reconstructor, ReconstructorOptions, SolverKind};
+use serde::Serialize;
+
+/// The schema of docs/live.md as serde_json writes it.
+#[derive(Serialize)]
+struct Reference<'a> {
+    frame: Option<i64>,
+    time: f64,
+    latency_s: f64,
+    solve_latency_s: f64,
+    flagged: bool,
+    #[serde(rename = "J")]
+    objective: f64,
+    error: f64,
+    iterations: u32,
+    dropped_before: u64,
+    valid: &'a [bool],
+    position: &'a [Vec3],
+    kappa: &'a [Vec3],
+    nu: &'a [Vec3],
+    coefficients: &'a [f64],
+}
+
+fn reference(p: &Published<'_>, latency: f64) -> String {
+    let r = p.result;
+    serde_json::to_string(&Reference {
+        frame: p.frame,
+        time: p.time,
+        latency_s: latency,
+        solve_latency_s: r.latency.as_secs_f64(),
+        flagged: r.flagged(),
+        objective: r.objective(),
+        error: r.error(),
+        iterations: r.iterations,
+        dropped_before: p.dropped_before,
+        valid: &p.markers.valid,
+        position: &r.posture.position,
+        kappa: &r.strain.kappa,
+        nu: &r.strain.nu,
+        coefficients: &r.coefficients,
+    })
+    .unwrap()
+}
+
+#[test]
+fn the_output_is_serde_jsons_to_the_byte() {
+    let arm = Arm::preset("br2").unwrap();
+    let n = arm.elements();
+    let map = cosine_curvature_basis(&arm, 2);
+    let mut r = Reconstructor::with_basis(
+        Basis::new(&arm, &map).unwrap(),
+        ReconstructorOptions::new(SolverKind::Lm),
+    )
+    .unwrap();
+    let mut bent = arm.rest_strain().clone();
+    for (i, k) in bent.kappa.iter_mut().enumerate() {
+        *k = Vec3::new(3.0 + 0.01 * i as f64, -1.0 / 3.0, 0.0);
+    }
+    let frame = MarkerFrame::exact(&arm, &bent);
+    let mut occluded = frame.clone();
+    occluded.valid.fill(false);
+    let mut encoder = OutputEncoder::default();
+    let mut flagged = 0;
+    for (markers, number, time, dropped) in [
+        (&frame, Some(12), 0.12, 0),
+        (&frame, None, 1e-300, u64::MAX),
+        (&occluded, Some(-7), 123_456.789, 3),
+    ] {
+        let result = r.reconstruct(markers).unwrap().clone();
+        let p = Published {
+            frame: number,
+            time,
+            stamp: (0, 0),
+            received: Instant::now(),
+            result: &result,
+            markers,
+            dropped_before: dropped,
+        };
+        let ours = String::from_utf8(encoder.encode(&p).to_vec()).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&ours).unwrap();
+        // the latency is the encoder's own clock: the reference takes the value it wrote
+        let latency = v["latency_s"].as_f64().unwrap();
+        assert!(latency >= 0.0);
+        assert_eq!(ours, reference(&p, latency));
+        assert_eq!(v["flagged"], result.flagged());
+        // numbers read back exactly, NaN as null
+        let back = |x: f64| x.is_finite().then_some(x);
+        assert_eq!(
+            v["position"][n][2].as_f64(),
+            back(result.posture.position[n][2])
+        );
+        assert_eq!(v["coefficients"][3].as_f64(), back(result.coefficients[3]));
+        if result.flagged() {
+            flagged += 1;
+            assert!(v["J"].is_null());
+        }
+    }
+    assert_eq!(flagged, 1, "the occluded frame is flagged");
+    // the line form: the document and one newline
+    let result = r.reconstruct(&frame).unwrap().clone();
+    let p = Published {
+        frame: Some(1),
+        time: 0.0,
+        stamp: (0, 0),
+        received: Instant::now(),
+        result: &result,
+        markers: &frame,
+        dropped_before: 0,
+    };
+    let line = encoder.encode_line(&p).to_vec();
+    assert_eq!(line.last(), Some(&b'\n'));
+    assert_eq!(line.iter().filter(|b| **b == b'\n').count(), 1);
+    serde_json::from_slice::<serde_json::Value>(&line).unwrap();
+}
