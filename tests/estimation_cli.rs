@@ -18,32 +18,38 @@ const NOISE: MarkerNoise = MarkerNoise {
     angle: 0.01,
 };
 
-/// A small model (with its prior and process noise) and a held-out recording with ground
-/// truth (frame 3 with one marker occluded, frame 5 with all), and its truth as a dataset.
-fn setup(dir: &Path) {
-    let arm = Arm::preset("br2").unwrap();
-    let ds = br2_like(&arm, 12, 20, 1);
-    let basis = StrainBasis::fit_dataset(&ds, &BasisOptions::for_arm(&arm)).unwrap();
+/// A small model of `arm` (with its prior and process noise): the `br2_like` family's basis,
+/// `samples` noisy training samples, `epochs` epochs.
+fn trained(arm: &Arm, samples: usize, epochs: usize, learning_rate: f64) -> fastrod_learn::Model {
+    let basis =
+        StrainBasis::fit_dataset(&br2_like(arm, 12, 20, 1), &BasisOptions::for_arm(arm)).unwrap();
     let set = sample(
         &basis,
         &SampleOptions {
-            count: 2000,
+            count: samples,
             seed: 1,
             noise: NOISE,
             ..SampleOptions::default()
         },
     )
     .unwrap();
-    let model = train(
+    train(
         &set,
         &TrainOptions {
-            epochs: 5,
-            learning_rate: 3e-3,
+            epochs,
+            learning_rate,
             ..TrainOptions::default()
         },
     )
     .unwrap()
-    .model;
+    .model
+}
+
+/// A small model (with its prior and process noise) and a held-out recording with ground
+/// truth (frame 3 with one marker occluded, frame 5 with all), and its truth as a dataset.
+fn setup(dir: &Path) {
+    let arm = Arm::preset("br2").unwrap();
+    let model = trained(&arm, 2000, 5, 3e-3);
     assert!(model.prior().is_some(), "a trained model stores its prior");
     model.save(&dir.join("model.fastrod")).unwrap();
     let held = br2_like(&arm, 2, 10, 42);
@@ -186,27 +192,7 @@ fn the_default_solver_follows_the_arms_map_refinement() {
     let mut spec = Arm::preset("br2").unwrap().spec().clone();
     spec.reconstruction.map_refinement = false;
     let arm = Arm::from_spec(spec).unwrap();
-    let basis =
-        StrainBasis::fit_dataset(&br2_like(&arm, 12, 20, 1), &BasisOptions::for_arm(&arm)).unwrap();
-    let set = sample(
-        &basis,
-        &SampleOptions {
-            count: 500,
-            seed: 1,
-            noise: NOISE,
-            ..SampleOptions::default()
-        },
-    )
-    .unwrap();
-    let model = train(
-        &set,
-        &TrainOptions {
-            epochs: 1,
-            ..TrainOptions::default()
-        },
-    )
-    .unwrap()
-    .model;
+    let model = trained(&arm, 500, 1, TrainOptions::default().learning_rate);
     assert!(model.prior().is_some());
     model.save(&dir.path().join("plain.fastrod")).unwrap();
     for (model, temporal, solver) in [
