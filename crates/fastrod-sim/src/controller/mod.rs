@@ -310,17 +310,22 @@ impl EnergyShapingController {
                 self.kappa[a][i] = rod.kappa[i][a];
             }
         }
+        // (every array sliced to its length first, so that these loops of divisions
+        // vectorise: scalar, they took a tenth of an iteration)
+        let (e, ev) = (&rod.dilatation[..n], &rod.voronoi_dilatation[..n - 1]);
+        let d0 = &rod.rest_voronoi_lengths[..n - 1];
+        let ie = &mut self.inv_dilatation[..n];
         for k in 0..n {
-            self.inv_dilatation[k] = 1.0 / rod.dilatation[k];
+            ie[k] = 1.0 / e[k];
         }
+        let ivs = &mut self.inv_voronoi_scale[..n - 1];
         for i in 0..n - 1 {
-            self.inv_voronoi_scale[i] =
-                1.0 / (rod.rest_voronoi_lengths[i] * rod.voronoi_dilatation[i]);
+            ivs[i] = 1.0 / (d0[i] * ev[i]);
         }
         for a in 0..3 {
             let (is, sh) = (&mut self.inv_shear[a][..n], &self.shear[a][..n]);
             for k in 0..n {
-                is[k] = 1.0 / (sh[k] / rod.dilatation[k]);
+                is[k] = 1.0 / (sh[k] / e[k]);
             }
             let (b1, b3, bd) = (
                 &mut self.inv_bend1[a][..n - 1],
@@ -328,7 +333,7 @@ impl EnergyShapingController {
                 &self.bend[a][..n - 1],
             );
             for i in 0..n - 1 {
-                let ev = rod.voronoi_dilatation[i];
+                let ev = ev[i];
                 b1[i] = 1.0 / (bd[i] / ev);
                 b3[i] = 1.0 / (bd[i] / (ev * ev * ev));
             }

@@ -9,6 +9,14 @@
 //! the results differ from the scalar path at round-off only (tested below).
 //! Why by hand: 11 muscles × 100 elements per step dominate the octopus step (a scalar
 //! version ran at 10 k steps/s).
+//!
+//! The loops are bound by the latency of the chain from `ν_m` to `f` more than by their
+//! instruction count (measured on Zen 3: replacing the square root and division by
+//! multiplications saved only 15 %), so the chain is kept short: the cubic of the
+//! force–length curve in Estrin's form with fused multiply-adds, and the factors that do
+//! not wait for the square root (`a σ_max A / e`) multiplied first. (An explicit-lane
+//! version, one pass over the elements with every muscle summed in registers and `q` made
+//! where it is used, was 10–15 % slower than these loops and was not kept.)
 
 // index loops over several arrays of one length: the form the vectoriser takes
 #![allow(clippy::needless_range_loop)]
@@ -153,8 +161,11 @@ impl MuscleSet {
                 continue;
             }
             let a = &activation(m.group)[..n];
-            if a.iter().all(|&x| x == 0.0) {
-                continue; // an idle muscle adds exact zeros
+            // an idle muscle (±0 everywhere) adds exact zeros: the OR of the values' bits
+            // without their signs vectorises, where an early-exit test ran at several
+            // cycles an element (a tenth of the reach-like step; perf)
+            if a.iter().fold(0u64, |acc, x| acc | x.to_bits()) << 1 == 0 {
+                continue;
             }
             let sa = &m.stress_area[..n];
             let irl = &m.inv_rest_length[..n];
@@ -167,9 +178,9 @@ impl MuscleSet {
                     let inv = 1.0 / norm;
                     let length = if transverse { inv.sqrt() } else { norm };
                     let lt = length * irl[k];
-                    let w = c[0] + lt * (c[1] + lt * (c[2] + lt * c[3]));
+                    let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
                     let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
-                    let scale = a[k] * sa[k] * w * ie[k] * inv;
+                    let scale = (a[k] * sa[k] * ie[k]) * inv * w;
                     fx[k] += scale * nx;
                     fy[k] += scale * ny;
                     fz[k] += scale * nz;
@@ -204,9 +215,9 @@ impl MuscleSet {
                             let inv = 1.0 / norm;
                             let length: f64 = $length(norm, inv);
                             let lt = length * irl[k];
-                            let w = c[0] + lt * (c[1] + lt * (c[2] + lt * c[3]));
+                            let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
                             let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
-                            let scale = a[k] * sa[k] * w * ie[k] * inv;
+                            let scale = (a[k] * sa[k] * ie[k]) * inv * w;
                             let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                             fx[k] += f0;
                             fy[k] += f1;
@@ -258,9 +269,9 @@ impl MuscleSet {
                         let inv = 1.0 / norm;
                         let length: f64 = $length(norm, inv);
                         let lt = length * irl[k];
-                        let w = c[0] + lt * (c[1] + lt * (c[2] + lt * c[3]));
+                        let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
                         let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
-                        let scale = a[k] * sa[k] * w * ie[k] * inv;
+                        let scale = (a[k] * sa[k] * ie[k]) * inv * w;
                         let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                         fx[k] += f0;
                         fy[k] += f1;
