@@ -39,6 +39,10 @@ pub struct ReconstructedFrame {
     /// network alone, or no valid marker): its posture is then the rest posture and its
     /// `J`, `error` are NaN.
     pub flagged: bool,
+    /// Whether `nn+map`'s answer lay beyond its prior's `χ²` threshold, so that `nn+lm`
+    /// served the frame (a posture outside the training motions; `false` for the other
+    /// solvers).
+    pub beyond_prior: bool,
 }
 
 /// A reconstructed trajectory.
@@ -56,7 +60,8 @@ pub struct Reconstruction {
 
 impl Reconstruction {
     /// Writes `time`, `position`, `director`, `kappa`, `nu`, `coefficients`, `J`, `error`,
-    /// `latency_s`, and the extras `iterations`, `converged`, `flagged`, `rejected (T, M)`,
+    /// `latency_s`, and the extras `iterations`, `converged`, `flagged`, `beyond_prior`,
+    /// `rejected (T, M)`,
     /// `normalized_loss`, `solver`, plus the rod (`rest_lengths`, …, `arm`).
     ///
     /// # Errors
@@ -110,6 +115,11 @@ impl Reconstruction {
             "flagged",
             &[t],
             self.frames.iter().map(|f| f.flagged).collect(),
+        )?;
+        out.bool(
+            "beyond_prior",
+            &[t],
+            self.frames.iter().map(|f| f.beyond_prior).collect(),
         )?;
         let m = self.arm.marker_count();
         let mut rejected = Vec::with_capacity(t * m);
@@ -181,6 +191,11 @@ impl Reconstruction {
         } else {
             None
         };
+        let beyond = if npz.has("beyond_prior") {
+            Some(npz.bool("beyond_prior", "")?)
+        } else {
+            None
+        };
         // files without the array: J over all markers (what it is when none is occluded)
         let all_markers = arm.eta() * arm.marker_count() as f64;
         let nl = if npz.has("normalized_loss") {
@@ -195,6 +210,7 @@ impl Reconstruction {
         };
         let frames = (0..t)
             .map(|i| ReconstructedFrame {
+                beyond_prior: beyond.as_ref().is_some_and(|a| a[i]),
                 posture: posture_at(&x, &d, i),
                 strain: strain_at(&k, &nu, i),
                 coefficients: (0..p).map(|q| c[[i, q]]).collect(),

@@ -151,6 +151,7 @@ fn reconstruction_round_trips() {
     let arm = Arm::preset("br2").unwrap();
     let s = bent(&arm, 3.0);
     let frame = ReconstructedFrame {
+        beyond_prior: false,
         posture: integrate(&arm, &s),
         strain: s,
         coefficients: vec![0.1, -0.2, 0.3],

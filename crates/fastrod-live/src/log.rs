@@ -31,7 +31,7 @@ use fastrod_io::npz::NpzOut;
 use fastrod_solve::{FrameResult, MarkerStatus};
 use serde::{Deserialize, Serialize};
 
-const MAGIC: &[u8; 8] = b"FRLIVEJ2";
+const MAGIC: &[u8; 8] = b"FRLIVEJ3";
 
 /// Why the log could not be written or recovered.
 #[derive(Debug, thiserror::Error)]
@@ -127,7 +127,7 @@ struct Layout {
 }
 
 impl Layout {
-    const SCALARS: usize = 12; // frame, time, receipt, latency, solve, dropped, iterations, flagged, J, error, loss, converged
+    const SCALARS: usize = 13; // frame, time, receipt, latency, solve, dropped, iterations, flagged, J, error, loss, converged, beyond_prior
     fn valid(&self) -> usize {
         Self::SCALARS
     }
@@ -287,6 +287,7 @@ impl LiveLog {
         f(b, r.result.error());
         f(b, r.result.normalized_loss());
         b.extend_from_slice(&u64::from(r.result.converged).to_le_bytes());
+        b.extend_from_slice(&u64::from(r.result.beyond_prior).to_le_bytes());
         for m in 0..l.m {
             b.extend_from_slice(&u64::from(r.raw[m].is_some()).to_le_bytes());
         }
@@ -595,6 +596,11 @@ pub fn finalize(
             "converged",
             &[t],
             col(11, 1)?.into_iter().map(|w| w != 0).collect(),
+        )?;
+        out.bool(
+            "beyond_prior",
+            &[t],
+            col(12, 1)?.into_iter().map(|w| w != 0).collect(),
         )?;
         out.bool(
             "rejected",

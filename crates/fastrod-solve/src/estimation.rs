@@ -189,6 +189,117 @@ pub struct MapOptions {
     /// The coefficient prior. `None`: the one stored with the model (its training set's
     /// Gaussian). (default: `None`)
     pub prior: Option<Arc<CoefficientPrior>>,
+    /// Trust the prior everywhere. `false` (the default): an answer whose squared
+    /// Mahalanobis distance from the static prior exceeds the `χ²_p` quantile of tail
+    /// [`PRIOR_TAIL`] (a posture the prior gives odds of 1 in 100,000 of lying that far) is
+    /// a posture the prior does not describe, and the frame is solved again by `nn+lm`
+    /// (flagged [`beyond_prior`](crate::FrameResult::beyond_prior); docs/estimation.md,
+    /// "Where the prior does not hold"). Without the temporal filter only: the filter's
+    /// prior is its own prediction. `true`: always the MAP answer.
+    pub trust_prior: bool,
+}
+
+/// The tail probability of the prior check ([`MapOptions::trust_prior`]): measured on the
+/// octopus demo, 5 of its 12,142 in-sample frames and 743 of the 859 frames of its reaches
+/// outside `W` lie beyond it (none of the BR2 demo's).
+pub const PRIOR_TAIL: f64 = 1e-5;
+
+/// The upper quantile `x` of `χ²_p` with `P(χ²_p > x) = tail`, by bisection on the
+/// regularised upper incomplete gamma function `Q(p/2, x/2)` ([`gamma_q`]).
+#[must_use]
+pub fn chi_square_quantile(p: usize, tail: f64) -> f64 {
+    let a = 0.5 * p as f64;
+    let mut hi = 2.0 * p as f64 + 10.0;
+    while gamma_q(a, 0.5 * hi) > tail {
+        hi *= 2.0;
+    }
+    let mut lo = 0.0;
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if gamma_q(a, 0.5 * mid) > tail {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The regularised upper incomplete gamma function `Q(a, x) = Γ(a, x)/Γ(a)`: its series for
+/// `x < a + 1`, the continued fraction (modified Lentz) otherwise (Press, Teukolsky,
+/// Vetterling & Flannery, *Numerical Recipes*, 3rd ed., §6.2). Why by hand: one function
+/// of a few lines, where a statistics crate would be a dependency for it alone.
+fn gamma_q(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let front = (-x + a * x.ln() - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        // P(a, x) = e^{−x} x^a / Γ(a) · Σ x^n / (a (a+1) … (a+n))
+        let (mut term, mut sum, mut n) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..1000 {
+            n += 1.0;
+            term *= x / n;
+            sum += term;
+            if term.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        1.0 - front * sum
+    } else {
+        const TINY: f64 = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / TINY;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..1000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < TINY {
+                d = TINY;
+            }
+            c = b + an / c;
+            if c.abs() < TINY {
+                c = TINY;
+            }
+            d = 1.0 / d;
+            let delta = d * c;
+            h *= delta;
+            if (delta - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        front * h
+    }
+}
+
+/// `ln Γ(a)` for `a > 0` (Lanczos' approximation with `g = 7`, nine coefficients, relative
+/// error below 1e-15; Press et al., §6.1).
+fn ln_gamma(a: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if a < 0.5 {
+        // reflection: Γ(a)Γ(1 − a) = π / sin(πa)
+        let pi = core::f64::consts::PI;
+        return (pi / (pi * a).sin()).ln() - ln_gamma(1.0 - a);
+    }
+    let a = a - 1.0;
+    let mut x = G[0];
+    for (i, g) in G.iter().enumerate().skip(1) {
+        x += g / (a + i as f64);
+    }
+    let t = a + 7.5;
+    0.5 * (2.0 * core::f64::consts::PI).ln() + (a + 0.5) * t.ln() - t + x.ln()
 }
 
 /// How the coefficients move between frames (the process model of the filter).
@@ -431,6 +542,31 @@ impl FilterOptions {
 
 #[cfg(test)]
 mod tests {
+
+    /// The χ² quantiles against exact values (R's `qchisq(1 − tail, p)`), and `ln Γ` at
+    /// points where `Γ` is known.
+    #[test]
+    fn chi_square_quantiles_match_the_tables() {
+        for (p, q3, q5) in [
+            (1, 10.828, 19.511),
+            (5, 20.515, 30.856),
+            (9, 27.877, 39.341),
+            (13, 34.528, 46.912),
+            (24, 51.179, 65.581),
+            (50, 86.661, 104.542),
+        ] {
+            let (a, b) = (
+                super::chi_square_quantile(p, 1e-3),
+                super::chi_square_quantile(p, 1e-5),
+            );
+            assert!((a - q3).abs() < 2e-3, "p = {p}: {a} vs {q3}");
+            assert!((b - q5).abs() < 2e-3, "p = {p}: {b} vs {q5}");
+        }
+        assert!((super::ln_gamma(5.0) - 24.0_f64.ln()).abs() < 1e-13);
+        assert!((super::ln_gamma(0.5) - core::f64::consts::PI.sqrt().ln()).abs() < 1e-13);
+        assert!((super::ln_gamma(12.5) - 18.734_347_511_936_445).abs() < 1e-12);
+    }
+
     use super::*;
 
     #[test]

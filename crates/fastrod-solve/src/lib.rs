@@ -76,7 +76,8 @@ pub use bench::{
 };
 pub use error::SolveError;
 pub use estimation::{
-    CoefficientPrior, FilterOptions, MapOptions, MotionModel, ProcessNoise, Temporal, check_noise,
+    CoefficientPrior, FilterOptions, MapOptions, MotionModel, PRIOR_TAIL, ProcessNoise, Temporal,
+    check_noise, chi_square_quantile,
 };
 pub use fastrod_core::{GuessSession, InitialGuess};
 pub use fb::{FbOptions, FbReport, ForwardBackward};

@@ -36,7 +36,7 @@ use crate::error::SolveError;
 use crate::estimation::{CoefficientPrior, check_noise, quadratic};
 use crate::input::{check_coefficients, check_fit_frame, check_frame, diverged_at_start};
 use crate::lm::iteration::{LmProblem, iterate};
-use crate::lm::{Basis, LmOptions, LmReport, copy_posture, copy_strain};
+use crate::lm::{Basis, BasisLm, LmOptions, LmReport, copy_posture, copy_strain};
 use fastrod_core::dense as cholesky;
 
 /// The MAP objective of the refinement `nn+map` on a basis, with the marker weights of a
@@ -388,6 +388,11 @@ impl MapLm {
         }
     }
 
+    /// The squared Mahalanobis distance `d² = (c − μ)ᵀΛ(c − μ)` of `c` from the prior.
+    pub(crate) fn prior_distance(&self, coefficients: &[f64]) -> f64 {
+        2.0 * quadratic(&self.precision, &self.mean, coefficients)
+    }
+
     /// The start of the solve: the initial guess `c`, or `c` with every coefficient
     /// clamped into the prior's box `μ_j ± k·√Σ_jj` (`k` = [`START_BOX`]) when that is
     /// the lower `V`. A network trained on the plain `J` can answer far outside the prior
@@ -653,6 +658,11 @@ pub(crate) struct MapReport {
     /// The solve's report (`None` for a frame without valid markers under the filter:
     /// the prediction).
     pub lm: Option<LmReport>,
+    /// `d²` of the MAP answer from the static prior (NaN under the filter).
+    pub prior_distance: f64,
+    /// Whether that answer lay beyond the prior's threshold, so that `nn+lm` served the
+    /// frame ([`MapOptions::trust_prior`](crate::MapOptions::trust_prior)).
+    pub beyond_prior: bool,
 }
 
 /// The engine of `nn+map`: the network's coefficients (occluded markers filled from the
@@ -662,6 +672,11 @@ pub(crate) struct MapEngine {
     session: Box<dyn GuessSession>,
     basis: Basis,
     lm: MapLm,
+    /// The prior check (no filter, prior not trusted): `nn+lm` for the frames whose MAP
+    /// answer lies beyond `χ²_p` at [`PRIOR_TAIL`](crate::PRIOR_TAIL), and that threshold.
+    check: Option<(Box<BasisLm>, f64)>,
+    /// Whether the last frame was served by the check's `nn+lm`.
+    served_by_check: bool,
     filter: Option<crate::temporal::FrameFilter>,
     /// The covariance `H⁻¹` at the answer is wanted (every frame).
     covariance_wanted: bool,
@@ -688,6 +703,7 @@ impl MapEngine {
         prior: &CoefficientPrior,
         refine: LmOptions,
         filter: Option<crate::temporal::FrameFilter>,
+        trust_prior: bool,
     ) -> Result<MapEngine, SolveError> {
         if guess.map().parameters() != basis.parameters() {
             return Err(SolveError::BasisMismatch {
@@ -706,10 +722,30 @@ impl MapEngine {
         let rest_posture = fastrod_core::integrate(arm, rest_strain);
         let mut rest = vec![Pose::IDENTITY; arm.marker_count()];
         marker_poses_into(arm, rest_strain, &rest_posture, &mut rest);
+        let check = if trust_prior || filter.is_some() {
+            None
+        } else {
+            let mut lm = Box::new(BasisLm::new(basis, refine)?);
+            // one solve now (the rest posture's markers), so that the buffers it makes on
+            // first use exist before the first frame: frames stay allocation-free
+            let mut at_rest = MarkerFrame::empty(arm.marker_count());
+            for (m, pose) in rest.iter().enumerate() {
+                at_rest.position[m] = pose.position;
+                at_rest.lab_from_material[m] = pose.lab_from_material;
+                at_rest.valid[m] = true;
+            }
+            let _ = lm.solve(&at_rest, &mut vec![0.0; p]);
+            Some((
+                lm,
+                crate::estimation::chi_square_quantile(p, crate::estimation::PRIOR_TAIL),
+            ))
+        };
         Ok(MapEngine {
             session: Arc::clone(guess).session(),
             basis: basis.clone(),
             lm,
+            check,
+            served_by_check: false,
             filter,
             covariance_wanted: refine.covariance,
             covariance: vec![0.0; p * p],
@@ -755,7 +791,10 @@ impl MapEngine {
     }
 
     pub(crate) fn workspace(&self) -> &Workspace {
-        self.lm.workspace()
+        match &self.check {
+            Some((lm, _)) if self.served_by_check => lm.workspace(),
+            _ => self.lm.workspace(),
+        }
     }
 
     pub(crate) fn covariance(&self) -> Option<&[f64]> {
@@ -785,6 +824,7 @@ impl MapEngine {
         check_coefficients(coefficients, self.basis.parameters())?;
         check_frame(frame, arm)?;
         self.has_covariance = false;
+        self.served_by_check = false;
         let p = self.basis.parameters();
         if let Some(f) = &mut self.filter {
             f.predict(time);
@@ -814,6 +854,8 @@ impl MapEngine {
                 terms,
                 network_objective: f64::NAN,
                 lm: None,
+                prior_distance: f64::NAN,
+                beyond_prior: false,
             });
         }
         // the network's input: every marker; occluded ones from the prediction (filter) or
@@ -853,6 +895,41 @@ impl MapEngine {
         self.lm.start_in_prior(frame, coefficients)?;
         let want_exact = self.covariance_wanted;
         let report = self.lm.solve(frame, coefficients, want_exact)?;
+        if let Some((lm, threshold)) = &mut self.check {
+            let distance = self.lm.prior_distance(coefficients);
+            if distance > *threshold {
+                // a posture the prior does not describe: the markers alone, through J
+                coefficients.copy_from_slice(&self.network);
+                let report = lm.solve(frame, coefficients)?;
+                let ws = lm.workspace();
+                copy_strain(strain, &ws.strain);
+                copy_posture(posture, &ws.posture);
+                self.previous.copy_from_slice(&ws.marker_pose);
+                self.has_previous = true;
+                self.served_by_check = true;
+                if self.covariance_wanted {
+                    if let Some(c) = lm.covariance() {
+                        self.covariance.copy_from_slice(c);
+                        self.has_covariance = true;
+                    }
+                    if let Some(i) = lm.information() {
+                        self.information.copy_from_slice(i);
+                    }
+                }
+                return Ok(MapReport {
+                    terms: report.terms,
+                    network_objective: report.start_objective,
+                    lm: Some(report),
+                    prior_distance: distance,
+                    beyond_prior: true,
+                });
+            }
+        }
+        let prior_distance = if self.filter.is_none() {
+            self.lm.prior_distance(coefficients)
+        } else {
+            f64::NAN
+        };
         let ws = self.lm.workspace();
         copy_strain(strain, &ws.strain);
         copy_posture(posture, &ws.posture);
@@ -885,6 +962,8 @@ impl MapEngine {
             terms: report.terms,
             network_objective: report.start_objective,
             lm: Some(report),
+            prior_distance,
+            beyond_prior: false,
         })
     }
 }

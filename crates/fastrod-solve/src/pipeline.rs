@@ -315,6 +315,7 @@ impl Reconstructor {
 /// rod, zero coefficients, NaN objective and errors.
 pub(crate) fn blank_frame(n: usize, p: usize) -> ReconstructedFrame {
     ReconstructedFrame {
+        beyond_prior: false,
         posture: Posture::new(n),
         strain: Strain::straight(n),
         coefficients: vec![0.0; p],
@@ -354,6 +355,7 @@ pub(crate) fn write_frame(
             .map(|s| *s == crate::MarkerStatus::Rejected),
     );
     out.flagged = result.flagged();
+    out.beyond_prior = result.beyond_prior;
     let source = result.covariance().or(result.strain_variance());
     if let Some(v) = source
         && v.len() == uncertainty.len()

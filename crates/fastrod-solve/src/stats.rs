@@ -107,6 +107,9 @@ pub struct Summary {
     pub rejected_markers: usize,
     /// Frames with at least one rejected marker.
     pub frames_with_rejections: usize,
+    /// Frames whose `nn+map` answer lay beyond the prior's `χ²` threshold, served by
+    /// `nn+lm` (postures outside the training motions).
+    pub beyond_prior: usize,
     /// Time per frame \[s\].
     pub latency: Distribution,
     /// Normalised loss `J/(η·N_m)` per frame (valid markers).
@@ -152,6 +155,7 @@ impl Summary {
                 .iter()
                 .filter(|f| f.rejected.iter().any(|r| *r))
                 .count(),
+            beyond_prior: frames.iter().filter(|f| f.beyond_prior).count(),
             latency: Distribution::of(frames.iter().map(|f| f.latency_s)),
             normalized_loss: Distribution::of(
                 frames
@@ -207,6 +211,12 @@ impl Summary {
             s += &format!(
                 "\noutlier test: {} markers rejected in {} frames (their misfit after the fit lay beyond the threshold; the frames were solved again without them; per frame and marker in `rejected`)",
                 self.rejected_markers, self.frames_with_rejections
+            );
+        }
+        if self.beyond_prior > 0 {
+            s += &format!(
+                "\nbeyond the prior: {} of {done} frames had a MAP answer beyond the prior's χ² quantile of tail 1e-5 (postures outside the training motions) and were solved by nn+lm (per frame in `beyond_prior`; `--trust-prior` keeps the MAP answer); a dataset that covers these postures would serve them better",
+                self.beyond_prior
             );
         }
         if self.unconverged > 0 {

@@ -316,6 +316,104 @@ fn the_map_refinement_starts_inside_the_prior_box() {
     );
 }
 
+/// Where the prior does not hold: with the model's prior moved 10 standard deviations
+/// along every other coefficient, the held-out postures lie far outside it. Trusted, the
+/// prior pulls the MAP answers toward its wrong mean; checked (the default), every frame's
+/// answer lies beyond its χ² threshold, is flagged `beyond_prior` and is served by nn+lm,
+/// whose answers it then equals. With the model's own prior no frame is beyond it and
+/// the check changes nothing.
+#[test]
+fn answers_beyond_the_prior_are_served_by_the_refinement() {
+    let model = Arc::new(br2_model());
+    let rec = br2_held_out(2, 20, 23);
+    let truth = rec.truth.as_ref().expect("ground truth");
+    let arm = model.arm().clone();
+    let stored = model.prior().expect("the model's prior");
+    let p = stored.mean.len();
+    let moved: Vec<f64> = (0..p)
+        .map(|j| {
+            let shift = if j % 2 == 1 { 10.0 } else { 0.0 };
+            stored.mean[j] + shift * stored.covariance[j * p + j].sqrt()
+        })
+        .collect();
+    let inputs = || Inputs {
+        arm: arm.clone(),
+        basis: Some(Basis::new(&arm, model.basis().map()).unwrap()),
+        guess: Some(model.clone() as Arc<dyn fastrod_core::InitialGuess>),
+    };
+    // (mean centreline error, frames beyond the prior, answers)
+    let run = |options: ReconstructorOptions, with_prior: bool| {
+        let mut r = Reconstructor::new(inputs(), options).unwrap();
+        let mut beyond = 0;
+        let mut answers = Vec::new();
+        let errors: Vec<f64> = rec
+            .frames
+            .iter()
+            .zip(truth)
+            .map(|(f, t)| {
+                let out = r.reconstruct(f).unwrap();
+                beyond += usize::from(out.beyond_prior);
+                assert_eq!(
+                    out.prior_distance.is_finite(),
+                    with_prior,
+                    "d² only for nn+map"
+                );
+                answers.push(out.coefficients.clone());
+                let (x, xt) = (&out.posture.position, &t.posture.position);
+                x.iter().zip(xt).map(|(a, b)| (*a - *b).norm()).sum::<f64>() / x.len() as f64
+            })
+            .collect();
+        (
+            errors.iter().sum::<f64>() / errors.len() as f64,
+            beyond,
+            answers,
+        )
+    };
+    let map = |mean: &[f64], trust: bool| {
+        let prior =
+            Arc::new(CoefficientPrior::new(mean.to_vec(), stored.covariance.clone()).unwrap());
+        ReconstructorOptions::new(SolverKind::NnMap)
+            .with_noise(Some(model.noise()))
+            .with_prior(Some(prior))
+            .with_trust_prior(trust)
+    };
+    let (own_checked, own_beyond, own_answers) = run(map(&stored.mean, false), true);
+    let (own_trusted, _, own_trusted_answers) = run(map(&stored.mean, true), true);
+    let (moved_checked, moved_beyond, moved_answers) = run(map(&moved, false), true);
+    let (moved_trusted, _, _) = run(map(&moved, true), true);
+    let (lm, _, lm_answers) = run(ReconstructorOptions::new(SolverKind::NnLm), false);
+    eprintln!(
+        "mean centreline error [mm]: own prior {:.3} (trusted {:.3}, {own_beyond} frames beyond); moved prior checked {:.3} ({moved_beyond} of {} beyond), trusted {:.3}; nn+lm {:.3}",
+        1e3 * own_checked,
+        1e3 * own_trusted,
+        1e3 * moved_checked,
+        rec.frames.len(),
+        1e3 * moved_trusted,
+        1e3 * lm
+    );
+    assert_eq!(
+        own_beyond, 0,
+        "the held-out frames lie inside the model's own prior"
+    );
+    assert_eq!(
+        own_answers, own_trusted_answers,
+        "inside the prior the check changes nothing"
+    );
+    assert_eq!(
+        moved_beyond,
+        rec.frames.len(),
+        "every frame lies beyond the moved prior"
+    );
+    assert_eq!(
+        moved_answers, lm_answers,
+        "beyond the prior nn+lm serves the frame"
+    );
+    assert!(
+        moved_trusted > 3.0 * moved_checked,
+        "the trusted moved prior misleads the MAP answer ({moved_trusted} vs {moved_checked} m)"
+    );
+}
+
 #[test]
 fn bad_estimation_settings_are_refused_with_the_fix() {
     let arm = Arm::preset("br2").unwrap();

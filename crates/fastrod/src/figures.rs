@@ -353,6 +353,7 @@ mod tests {
                 strain: s,
             });
             frames.push(ReconstructedFrame {
+                beyond_prior: false,
                 posture: integrate(&arm, &est),
                 strain: est,
                 coefficients: vec![],

@@ -152,7 +152,13 @@ impl Setup {
                     )?),
                 };
                 Engine::Map(Box::new(MapEngine::new(
-                    guess, basis, noise, prior, o.refine, filter,
+                    guess,
+                    basis,
+                    noise,
+                    prior,
+                    o.refine,
+                    filter,
+                    o.map.trust_prior,
                 )?))
             }
             SolverKind::Lm => {
@@ -699,6 +705,8 @@ impl Reconstructor {
         }
         let warm = setup.options.warm_start && self.has_previous;
         out.clear_uncertainty();
+        out.prior_distance = f64::NAN;
+        out.beyond_prior = false;
         let (terms, iterations, converged, network): (ObjectiveTerms, u32, bool, f64) =
             match &mut self.engine {
                 Engine::Network(r) => {
@@ -728,6 +736,8 @@ impl Reconstructor {
                     )?;
                     out.covariance.set(m.covariance());
                     out.information.set(m.information());
+                    out.prior_distance = report.prior_distance;
+                    out.beyond_prior = report.beyond_prior;
                     let converged = report.lm.is_none_or(|l| l.stop.converged());
                     (
                         report.terms,

@@ -332,6 +332,15 @@ impl ReconstructorOptions {
         self
     }
 
+    /// [`MapOptions::trust_prior`](crate::MapOptions::trust_prior): keep the MAP answer
+    /// also beyond the prior's threshold (`true`), or solve such frames by `nn+lm` (`false`,
+    /// the default).
+    #[must_use]
+    pub fn with_trust_prior(mut self, trust: bool) -> ReconstructorOptions {
+        self.map.trust_prior = trust;
+        self
+    }
+
     /// With tracking across frames.
     #[must_use]
     pub fn with_temporal(mut self, temporal: Temporal) -> ReconstructorOptions {

@@ -86,6 +86,14 @@ pub struct FrameResult {
     /// `Φ_m = |x(s_m) − x_m|²/L² + ‖R(s_m) − R_m‖²_F/8` (NaN for occluded markers and
     /// flagged frames).
     pub marker_misfit: Vec<f64>,
+    /// `nn+map` without the filter: the squared Mahalanobis distance
+    /// `d² = (ĉ − μ)ᵀΣ⁻¹(ĉ − μ)` of its MAP answer from the static prior (NaN otherwise).
+    pub prior_distance: f64,
+    /// Whether that `d²` lay beyond the prior's threshold (`χ²_p` at
+    /// [`PRIOR_TAIL`](crate::PRIOR_TAIL)), so that `nn+lm` served the frame: the posture is
+    /// one the prior (the training motions) does not describe
+    /// ([`MapOptions::trust_prior`](crate::MapOptions::trust_prior)).
+    pub beyond_prior: bool,
     pub(crate) covariance: Optional,
     pub(crate) information: Optional,
     pub(crate) strain_variance: Optional,
@@ -142,6 +150,8 @@ impl FrameResult {
             status: FrameStatus::NoValidMarkers,
             markers: vec![MarkerStatus::Occluded; m],
             marker_misfit: vec![f64::NAN; m],
+            prior_distance: f64::NAN,
+            beyond_prior: false,
             covariance: Optional::new(p * p),
             information: Optional::new(p * p),
             strain_variance: Optional::new(variances),
@@ -227,6 +237,8 @@ impl FrameResult {
         self.status = status;
         self.set_markers(frame);
         self.marker_misfit.fill(f64::NAN);
+        self.prior_distance = f64::NAN;
+        self.beyond_prior = false;
         self.clear_uncertainty();
     }
 

@@ -60,6 +60,7 @@ pub fn trajectory(
             let posture = integrate(arm, &s);
             let terms = objective.value_at_posture(arm, &s, &posture, markers, &mut ws);
             ReconstructedFrame {
+                beyond_prior: false,
                 posture,
                 strain: s,
                 coefficients: vec![],

@@ -123,6 +123,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<()> {
         map: fastrod_solve::MapOptions {
             noise: args.settings.noise(loaded.model.as_deref())?,
             prior: None,
+            trust_prior: args.settings.trust_prior,
         },
         filter: args.settings.filter(),
     };

@@ -111,6 +111,12 @@ pub struct SolverArgs {
     /// in rad (default: the model's training noise).
     #[arg(long)]
     pub noise_angle: Option<f64>,
+    /// `nn+map` without the filter: always keep the MAP answer. By default a frame whose
+    /// MAP answer lies beyond the prior's χ²_p quantile of tail 1e-5 (a posture outside
+    /// the training motions) is solved by nn+lm instead and counted in the summary
+    /// (docs/estimation.md, "Where the prior does not hold").
+    #[arg(long)]
+    pub trust_prior: bool,
     /// The filter's motion model: random-walk or constant-velocity (default: random-walk
     /// for the filter, constant-velocity for the smoother).
     #[arg(long)]
@@ -432,6 +438,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_fb(fb)
         .with_warm_start(!args.cold)
         .with_noise(stated)
+        .with_trust_prior(args.settings.trust_prior)
         .with_temporal(args.temporal)
         .with_filter(args.settings.filter())
         .with_outliers(args.settings.outliers(loaded.model.as_deref(), stated));
