@@ -233,6 +233,8 @@ class FrameResult:
     latency: float
     status: Literal["reconstructed", "no_valid_markers", "occluded"]
     flagged: bool
+    prior_distance: float
+    beyond_prior: bool
     @property
     def tip(self) -> _F64: ...
 
@@ -258,6 +260,7 @@ class Reconstructor:
         temporal: Optional[_Temporal] = None,
         noise_position: Optional[float] = None,
         noise_angle: Optional[float] = None,
+        trust_prior: bool = False,
     ) -> Reconstructor: ...
     def reconstruct(
         self,

@@ -48,12 +48,14 @@ fn status_name(s: FrameStatus) -> &'static str {
 ///
 /// ``Reconstructor(source, solver=None, *, refine_steps=None, warm_start=True, huber=None,
 /// covariance=False, eta=None, lm_iterations=None, lm_tolerance=None, fb_iterations=None,
-/// fb_step=None, fb_tolerance=None, temporal=None, noise_position=None, noise_angle=None)``
+/// fb_step=None, fb_tolerance=None, temporal=None, noise_position=None, noise_angle=None,
+/// trust_prior=False)``
 ///
 /// ``source`` is a ``Model`` (or the path of a model file): ``nn+lm`` by default, also
 /// ``nn``, ``nn+map`` (the MAP refinement of docs/estimation.md: markers weighed by the
 /// stated noise ``noise_position`` (fraction of L) and ``noise_angle`` (rad), default the
-/// model's training noise, with the model's coefficient prior), ``lm`` (in the model's
+/// model's training noise, with the model's coefficient prior; an answer beyond the
+/// prior's χ² threshold is served by ``nn+lm`` unless ``trust_prior``), ``lm`` (in the model's
 /// basis), ``lm-full``, ``fb``; ``temporal='filter'`` tracks frames with the Kalman filter in
 /// coefficient space on ``nn+map`` (give each frame's ``time=``); a ``Basis``: ``lm`` by
 /// default, also ``lm-full``, ``fb``; an ``Arm``: ``lm-full`` by default, or ``fb``.
@@ -86,8 +88,10 @@ pub struct PyReconstructor {
 /// markers), ``fitted (M,)`` bool. Scalars: ``J``, ``U``, ``Phi``, ``error``
 /// (``e_t = Φ/N_m``), ``normalized_loss`` (``J/(η·N_m)``), ``network_J`` (``J`` at the
 /// network's answer before refinement), ``iterations``, ``converged``, ``latency`` [s],
-/// ``status`` (``"reconstructed"``, ``"no_valid_markers"``, ``"occluded"``) and
-/// ``flagged``. ``covariance (P, P)`` and ``information (P, P)`` (solvers in a basis) or
+/// ``status`` (``"reconstructed"``, ``"no_valid_markers"``, ``"occluded"``),
+/// ``flagged``, and for ``nn+map`` ``prior_distance`` (``d²`` of its answer from the prior)
+/// and ``beyond_prior`` (the answer lay beyond the prior's χ² threshold and ``nn+lm``
+/// served the frame). ``covariance (P, P)`` and ``information (P, P)`` (solvers in a basis) or
 /// ``strain_variance (N,)`` (``lm-full``) when asked for with ``covariance=True``, else
 /// None. A flagged frame holds the rest posture and NaN for everything computed.
 ///
@@ -144,6 +148,14 @@ pub struct PyFrameResult {
     /// Whether the frame was flagged (not reconstructed).
     #[pyo3(get)]
     flagged: bool,
+    /// ``nn+map`` without the filter: the squared Mahalanobis distance of its MAP answer
+    /// from the prior (NaN otherwise).
+    #[pyo3(get)]
+    prior_distance: f64,
+    /// Whether that answer lay beyond the prior's χ² threshold, so that ``nn+lm`` served the
+    /// frame (a posture outside the training motions; docs/estimation.md).
+    #[pyo3(get)]
+    beyond_prior: bool,
 }
 
 /// The float fields of a [`PyFrameResult`] in `values`: position, director, kappa, nu,
@@ -203,6 +215,8 @@ impl PyFrameResult {
             latency: 0.0,
             status: "no_valid_markers",
             flagged: true,
+            prior_distance: f64::NAN,
+            beyond_prior: false,
         }
     }
 
@@ -323,6 +337,8 @@ impl PyFrameResult {
         self.latency = r.latency.as_secs_f64();
         self.status = status_name(r.status);
         self.flagged = r.flagged();
+        self.prior_distance = r.prior_distance;
+        self.beyond_prior = r.beyond_prior;
         Ok(())
     }
 
@@ -451,6 +467,7 @@ impl PyReconstructor {
         temporal = None,
         noise_position = None,
         noise_angle = None,
+        trust_prior = false,
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -470,8 +487,10 @@ impl PyReconstructor {
         temporal: Option<&str>,
         noise_position: Option<f64>,
         noise_angle: Option<f64>,
+        trust_prior: bool,
     ) -> PyResult<PyReconstructor> {
         let mut options = ReconstructorOptions::default()
+            .with_trust_prior(trust_prior)
             .with_warm_start(warm_start)
             .with_huber(huber)
             .with_covariance(covariance)

@@ -36,12 +36,21 @@ def test_map_and_the_filter_match_the_command_line(small, cli):
         assert str(ref["solver"]) == solver
         r = fastrod.Reconstructor(model, "nn+map", temporal=temporal)
         assert r.solver == "nn+map"
-        coefficients = np.array([r.reconstruct(x[k], d[k], v[k], time=t[k]).coefficients for k in range(len(t))])
+        results = [r.reconstruct(x[k], d[k], v[k], time=t[k]) for k in range(len(t))]
+        coefficients = np.array([res.coefficients for res in results])
         np.testing.assert_allclose(coefficients, ref["coefficients"], rtol=0, atol=1e-12)
+        # the prior check: per frame as in the file; d² only without the filter
+        beyond = np.array([res.beyond_prior for res in results])
+        np.testing.assert_array_equal(beyond, ref["beyond_prior"])
+        distances = np.array([res.prior_distance for res in results])
+        assert np.isfinite(distances).all() == (temporal == "none")
         # the whole recording at once, as the command line
         batch = fastrod.Reconstructor(model, "nn+map", temporal=temporal).reconstruct_recording(recording)
         assert batch.solver == solver
         np.testing.assert_allclose(batch.coefficients, ref["coefficients"], rtol=0, atol=1e-12)
+    # trusted, the prior is never left
+    trusted = fastrod.Reconstructor(model, "nn+map", trust_prior=True)
+    assert not any(trusted.reconstruct(x[k], d[k], v[k]).beyond_prior for k in range(len(t)))
     # the filter implies nn+map; the stated noise changes the MAP answer
     assert fastrod.Reconstructor(model, temporal="filter").solver == "nn+map"
     loose = fastrod.Reconstructor(model, "nn+map", noise_position=0.05, noise_angle=0.1)

@@ -205,7 +205,8 @@ pub struct MapOptions {
 pub const PRIOR_TAIL: f64 = 1e-5;
 
 /// The upper quantile `x` of `χ²_p` with `P(χ²_p > x) = tail`, by bisection on the
-/// regularised upper incomplete gamma function `Q(p/2, x/2)` ([`gamma_q`]).
+/// regularised upper incomplete gamma function `Q(p/2, x/2)` (series and continued
+/// fraction, Press et al., *Numerical Recipes*, 3rd ed., §6.2).
 #[must_use]
 pub fn chi_square_quantile(p: usize, tail: f64) -> f64 {
     let a = 0.5 * p as f64;
