@@ -728,13 +728,7 @@ impl MapEngine {
             let mut lm = Box::new(BasisLm::new(basis, refine)?);
             // one solve now (the rest posture's markers), so that the buffers it makes on
             // first use exist before the first frame: frames stay allocation-free
-            let mut at_rest = MarkerFrame::empty(arm.marker_count());
-            for (m, pose) in rest.iter().enumerate() {
-                at_rest.position[m] = pose.position;
-                at_rest.lab_from_material[m] = pose.lab_from_material;
-                at_rest.valid[m] = true;
-            }
-            let _ = lm.solve(&at_rest, &mut vec![0.0; p]);
+            let _ = lm.solve(&MarkerFrame::from_poses(&rest), &mut vec![0.0; p]);
             Some((
                 lm,
                 crate::estimation::chi_square_quantile(p, crate::estimation::PRIOR_TAIL),
@@ -895,41 +889,41 @@ impl MapEngine {
         self.lm.start_in_prior(frame, coefficients)?;
         let want_exact = self.covariance_wanted;
         let report = self.lm.solve(frame, coefficients, want_exact)?;
-        if let Some((lm, threshold)) = &mut self.check {
-            let distance = self.lm.prior_distance(coefficients);
-            if distance > *threshold {
-                // a posture the prior does not describe: the markers alone, through J
-                coefficients.copy_from_slice(&self.network);
-                let report = lm.solve(frame, coefficients)?;
-                let ws = lm.workspace();
-                copy_strain(strain, &ws.strain);
-                copy_posture(posture, &ws.posture);
-                self.previous.copy_from_slice(&ws.marker_pose);
-                self.has_previous = true;
-                self.served_by_check = true;
-                if self.covariance_wanted {
-                    if let Some(c) = lm.covariance() {
-                        self.covariance.copy_from_slice(c);
-                        self.has_covariance = true;
-                    }
-                    if let Some(i) = lm.information() {
-                        self.information.copy_from_slice(i);
-                    }
-                }
-                return Ok(MapReport {
-                    terms: report.terms,
-                    network_objective: report.start_objective,
-                    lm: Some(report),
-                    prior_distance: distance,
-                    beyond_prior: true,
-                });
-            }
-        }
+        // d² from the static prior (under the filter the prior is its prediction)
         let prior_distance = if self.filter.is_none() {
             self.lm.prior_distance(coefficients)
         } else {
             f64::NAN
         };
+        if let Some((lm, threshold)) = &mut self.check
+            && prior_distance > *threshold
+        {
+            // a posture the prior does not describe: the markers alone, through J
+            coefficients.copy_from_slice(&self.network);
+            let report = lm.solve(frame, coefficients)?;
+            let ws = lm.workspace();
+            copy_strain(strain, &ws.strain);
+            copy_posture(posture, &ws.posture);
+            self.previous.copy_from_slice(&ws.marker_pose);
+            self.has_previous = true;
+            self.served_by_check = true;
+            if self.covariance_wanted {
+                if let Some(c) = lm.covariance() {
+                    self.covariance.copy_from_slice(c);
+                    self.has_covariance = true;
+                }
+                if let Some(i) = lm.information() {
+                    self.information.copy_from_slice(i);
+                }
+            }
+            return Ok(MapReport {
+                terms: report.terms,
+                network_objective: report.start_objective,
+                lm: Some(report),
+                prior_distance,
+                beyond_prior: true,
+            });
+        }
         let ws = self.lm.workspace();
         copy_strain(strain, &ws.strain);
         copy_posture(posture, &ws.posture);
