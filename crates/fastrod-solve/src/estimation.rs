@@ -543,6 +543,7 @@ impl FilterOptions {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
 
     /// The χ² quantiles against exact values (R's `qchisq(1 − tail, p)`), and `ln Γ` at
     /// points where `Γ` is known.
@@ -556,19 +557,14 @@ mod tests {
             (24, 51.179, 65.581),
             (50, 86.661, 104.542),
         ] {
-            let (a, b) = (
-                super::chi_square_quantile(p, 1e-3),
-                super::chi_square_quantile(p, 1e-5),
-            );
+            let (a, b) = (chi_square_quantile(p, 1e-3), chi_square_quantile(p, 1e-5));
             assert!((a - q3).abs() < 2e-3, "p = {p}: {a} vs {q3}");
             assert!((b - q5).abs() < 2e-3, "p = {p}: {b} vs {q5}");
         }
-        assert!((super::ln_gamma(5.0) - 24.0_f64.ln()).abs() < 1e-13);
-        assert!((super::ln_gamma(0.5) - core::f64::consts::PI.sqrt().ln()).abs() < 1e-13);
-        assert!((super::ln_gamma(12.5) - 18.734_347_511_936_445).abs() < 1e-12);
+        assert!((ln_gamma(5.0) - 24.0_f64.ln()).abs() < 1e-13);
+        assert!((ln_gamma(0.5) - core::f64::consts::PI.sqrt().ln()).abs() < 1e-13);
+        assert!((ln_gamma(12.5) - 18.734_347_511_936_445).abs() < 1e-12);
     }
-
-    use super::*;
 
     #[test]
     fn prior_inverts_its_covariance() {

@@ -215,8 +215,9 @@ impl Summary {
         }
         if self.beyond_prior > 0 {
             s += &format!(
-                "\nbeyond the prior: {} of {done} frames had a MAP answer beyond the prior's χ² quantile of tail 1e-5 (postures outside the training motions) and were solved by nn+lm (per frame in `beyond_prior`; `--trust-prior` keeps the MAP answer); a dataset that covers these postures would serve them better",
-                self.beyond_prior
+                "\nbeyond the prior: {} of {done} frames had a MAP answer beyond the prior's χ² quantile of tail {:e} (postures outside the training motions) and were solved by nn+lm (per frame in `beyond_prior`; `--trust-prior` keeps the MAP answer); a dataset that covers these postures would serve them better",
+                self.beyond_prior,
+                crate::PRIOR_TAIL
             );
         }
         if self.unconverged > 0 {

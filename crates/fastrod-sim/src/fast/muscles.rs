@@ -23,7 +23,7 @@
 
 use fastrod_core::Vec3;
 
-use crate::actuators::{MuscleGroup, MuscleKind, force_length_weight};
+use crate::actuators::{FORCE_LENGTH_COEFFICIENTS, MuscleGroup, MuscleKind};
 
 /// One muscle's constants, split by coordinate.
 #[derive(Clone, Debug)]
@@ -155,7 +155,6 @@ impl MuscleSet {
         let [cx, cy, cz] = couple.map(|v| &mut v[..n]);
         let [rx, ry, rz] = self.r.each_mut().map(|v| &mut v[..n]);
         let [qx, qy, qz] = self.q.each_mut().map(|v| &mut v[..n + 1]);
-        let c = crate::actuators::FORCE_LENGTH_COEFFICIENTS;
         for m in &self.muscles {
             if group.is_some_and(|g| g != m.group) {
                 continue;
@@ -177,10 +176,7 @@ impl MuscleSet {
                     let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                     let inv = 1.0 / norm;
                     let length = if transverse { inv.sqrt() } else { norm };
-                    let lt = length * irl[k];
-                    let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
-                    let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
-                    let scale = (a[k] * sa[k] * ie[k]) * inv * w;
+                    let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
                     fx[k] += scale * nx;
                     fy[k] += scale * ny;
                     fz[k] += scale * nz;
@@ -214,10 +210,7 @@ impl MuscleSet {
                             let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                             let inv = 1.0 / norm;
                             let length: f64 = $length(norm, inv);
-                            let lt = length * irl[k];
-                            let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
-                            let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
-                            let scale = (a[k] * sa[k] * ie[k]) * inv * w;
+                            let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
                             let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                             fx[k] += f0;
                             fy[k] += f1;
@@ -268,10 +261,7 @@ impl MuscleSet {
                         let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                         let inv = 1.0 / norm;
                         let length: f64 = $length(norm, inv);
-                        let lt = length * irl[k];
-                        let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
-                        let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
-                        let scale = (a[k] * sa[k] * ie[k]) * inv * w;
+                        let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
                         let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                         fx[k] += f0;
                         fy[k] += f1;
@@ -287,8 +277,20 @@ impl MuscleSet {
                 MuscleKind::Transverse => element_loads!(|_norm: f64, inv: f64| inv.sqrt()),
             }
         }
-        let _ = force_length_weight; // the same curve as the scalar path
     }
+}
+
+/// `f/ν_m = a σ_max A w(ℓ/ℓ_rest) / (e |ν_m|)` from `lt = ℓ/ℓ_rest`, `pre = a σ_max A / e`
+/// and `inv = 1/|ν_m|`: the force–length curve of
+/// [`force_length_weight`](crate::actuators::force_length_weight) (zero below 0 and past
+/// `lt = 2`), its cubic in Estrin's form with fused multiply-adds, and `pre`, which does
+/// not wait for the square root, multiplied first (the short chain of the module's note).
+#[inline(always)]
+fn force_scale(lt: f64, pre: f64, inv: f64) -> f64 {
+    let c = FORCE_LENGTH_COEFFICIENTS;
+    let w = c[1].mul_add(lt, c[0]) + (lt * lt) * c[3].mul_add(lt, c[2]);
+    let w = if w < 0.0 || lt > 2.0 { 0.0 } else { w };
+    pre * inv * w
 }
 
 #[cfg(test)]
