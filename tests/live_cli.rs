@@ -141,6 +141,114 @@ fn udp_with_the_temporal_filter_reproduces_the_offline_filter() {
     assert_eq!(live_rec.solver, "nn+map+filter");
 }
 
+/// `--output udp://…?format=binary --busy-poll`: every served frame arrives as one binary
+/// datagram (docs/live.md §7.2) whose numbers are the log's, bit for bit, and the log
+/// still reproduces the offline reconstruction.
+#[test]
+fn binary_output_with_busy_poll_carries_the_logged_frames_bit_for_bit() {
+    let _g = serial();
+    let f = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let short = shortened(dir.path(), 300);
+    let listener = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let output = format!("udp://{}?format=binary", listener.local_addr().unwrap());
+    listener
+        .set_read_timeout(Some(Duration::from_secs(4)))
+        .unwrap();
+    // collects until 4 s pass without a datagram
+    let collector = std::thread::spawn(move || {
+        let mut datagrams = Vec::new();
+        let mut buffer = vec![0u8; 1 << 16];
+        while let Ok(n) = listener.recv(&mut buffer) {
+            datagrams.push(buffer[..n].to_vec());
+        }
+        datagrams
+    });
+    let log = dir.path().join("live.npz");
+    let live = Live::start(
+        &f.model,
+        &[
+            "--no-filter",
+            "--log",
+            log.to_str().unwrap(),
+            "--idle-exit",
+            "1",
+            "--busy-poll",
+            "--output",
+            &output,
+            // as in udp_round: a test machine may deschedule the loop for a while
+            "--max-lag-ms",
+            "25",
+        ],
+    );
+    replay(&short, &live.url(), &["--rate", "100"]);
+    let (status, text) = live.wait();
+    assert!(status.success(), "{text}");
+    assert_eq!(stat(&text, "served,"), 300, "{text}");
+    assert_eq!(stat(&text, "dropped"), 0, "{text}");
+    let datagrams = collector.join().unwrap();
+    assert_eq!(datagrams.len(), 300, "one datagram per served frame");
+    let logged = Reconstruction::read_npz(&log).unwrap();
+    let live_log = NpzIn::open(&log).unwrap();
+    let frame_numbers = live_log.i64("frame", "").unwrap();
+    for (k, (d, r)) in datagrams.iter().zip(&logged.frames).enumerate() {
+        let o = fastrod_live::binary::decode_output(d).unwrap();
+        assert_eq!(o.frame, Some(frame_numbers[k]), "frame {k}");
+        assert_eq!(o.time.to_bits(), logged.time[k].to_bits(), "frame {k}");
+        assert_eq!(o.position, r.posture.position, "frame {k}");
+        assert_eq!(o.kappa, r.strain.kappa, "frame {k}");
+        assert_eq!(o.nu, r.strain.nu, "frame {k}");
+        assert_eq!(o.coefficients, r.coefficients, "frame {k}");
+        assert_eq!(o.objective.to_bits(), r.objective.to_bits(), "frame {k}");
+        assert_eq!(o.error.to_bits(), r.error.to_bits(), "frame {k}");
+        assert_eq!(o.iterations, r.iterations, "frame {k}");
+        assert_eq!((o.flagged, o.beyond_prior), (r.flagged, r.beyond_prior));
+        assert_eq!(o.valid, [true; 3], "frame {k}");
+        assert!(o.latency_s > 0.0 && o.solve_latency_s > 0.0 && o.latency_s < 1.0);
+    }
+    let offline = dir.path().join("offline.npz");
+    let o = fastrod(&[
+        "reconstruct",
+        "--solver",
+        "nn+lm",
+        short.to_str().unwrap(),
+        "--model",
+        f.model.to_str().unwrap(),
+        "--out",
+        offline.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_reproduces(&log, &offline, 1e-12, &[]);
+}
+
+#[test]
+fn busy_poll_and_binary_output_are_refused_where_they_do_not_apply() {
+    let f = fixture();
+    let o = fastrod(&[
+        "live",
+        "--model",
+        f.model.to_str().unwrap(),
+        "--input",
+        "stdin",
+        "--busy-poll",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--busy-poll"), "{}", stderr(&o));
+    let o = fastrod(&[
+        "live",
+        "--model",
+        f.model.to_str().unwrap(),
+        "--output",
+        "udp://127.0.0.1:9?format=msgpack",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("format=msgpack") && stderr(&o).contains("?format=binary"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 #[test]
 fn the_smoother_and_slow_solvers_are_refused_on_a_stream() {
     let f = fixture();

@@ -4,7 +4,8 @@
 //! the moment `recv` returns to the moment `send` returns. Criterion reports the mean;
 //! the percentiles over 20 000 frames and a sustained 1 kHz stream (a sender thread paced
 //! at 1 kHz, the log on) are printed after it; `json_output` times the JSON encoding of
-//! one reconstructed frame alone.
+//! one reconstructed frame alone. The same with the binary output
+//! (`udp://…?format=binary`, `fastrod_live::binary`): `…/binary`, `binary_output`.
 //!
 //! `cargo bench -p fastrod-live --bench live`
 
@@ -19,7 +20,7 @@ use fastrod_io::MarkerRecording;
 use fastrod_learn::synthetic::br2_like;
 use fastrod_learn::{BasisOptions, Model, SampleOptions, StrainBasis, TrainOptions, sample, train};
 use fastrod_live::json::encode_frame;
-use fastrod_live::transport::{Sink, UdpJsonSink, UdpSource};
+use fastrod_live::transport::{OutputFormat, Sink, UdpBinarySink, UdpJsonSink, UdpSource};
 use fastrod_live::{LiveEngine, LiveLog, LiveOptions, LogHeader, MarkerNames, Quantiles, Step};
 use fastrod_solve::{Reconstructor, ReconstructorOptions, SolverKind};
 
@@ -103,50 +104,86 @@ fn renumber(d: &[u8], frame: i64) -> Vec<u8> {
     format!("{{\"frame\":{frame}{rest}").into_bytes()
 }
 
+/// A loop on loopback UDP: its input socket, the engine publishing to a socket of its
+/// own in `format`, and that socket (non-blocking, drained after each frame).
+struct Rig<'a> {
+    source: UdpSource,
+    engine: LiveEngine<'a>,
+    out: UdpSocket,
+}
+
+fn rig<'a>(model: &Model, format: OutputFormat) -> Rig<'a> {
+    let names = MarkerNames::default_for(3);
+    let source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names).unwrap();
+    let out = UdpSocket::bind("127.0.0.1:0").unwrap();
+    out.set_nonblocking(true).unwrap();
+    let to = out.local_addr().unwrap();
+    let sink: Box<dyn Sink> = match format {
+        OutputFormat::Json => Box::new(UdpJsonSink::new(to).unwrap()),
+        OutputFormat::Binary => Box::new(UdpBinarySink::new(to).unwrap()),
+    };
+    let engine = LiveEngine::new(
+        reconstructor(model),
+        vec![sink],
+        None,
+        LiveOptions::default(),
+    )
+    .unwrap();
+    Rig {
+        source,
+        engine,
+        out,
+    }
+}
+
 fn bench(c: &mut Criterion) {
     let s = setup();
     let arm = s.model.arm().clone();
-    let rec = reconstructor(&s.model);
-    let names = MarkerNames::default_for(3);
-    let mut source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names).unwrap();
-    let to = source.local_addr();
-    let out = UdpSocket::bind("127.0.0.1:0").unwrap();
-    out.set_nonblocking(true).unwrap();
-    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(
-        UdpJsonSink::new(out.local_addr().unwrap()).unwrap(),
-    )];
-    let mut engine = LiveEngine::new(rec, sinks, None, LiveOptions::default()).unwrap();
     let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut frame = 0i64;
     let mut events = |_e: fastrod_live::LiveEvent<'_>| {};
     let mut drain = vec![0u8; 1 << 16];
-    let mut one = |engine: &mut LiveEngine<'_>, frame: &mut i64| -> f64 {
+    let mut one = |rig: &mut Rig<'_>, frame: &mut i64| -> f64 {
         let d = renumber(&s.datagrams[*frame as usize % s.datagrams.len()], *frame);
         *frame += 1;
-        tx.send_to(&d, to).unwrap();
-        while engine
-            .step(&mut source, Duration::from_millis(100), &mut events)
+        tx.send_to(&d, rig.source.local_addr()).unwrap();
+        while rig
+            .engine
+            .step(&mut rig.source, Duration::from_millis(100), &mut events)
             .unwrap()
             != Step::Served
         {}
-        while out.recv(&mut drain).is_ok() {}
-        engine.last_latency()
+        while rig.out.recv(&mut drain).is_ok() {}
+        rig.engine.last_latency()
     };
-    for _ in 0..2000 {
-        one(&mut engine, &mut frame);
+    let mut rigs = [
+        ("json", rig(&s.model, OutputFormat::Json)),
+        ("binary", rig(&s.model, OutputFormat::Binary)),
+    ];
+    for (_, rig) in &mut rigs {
+        for _ in 0..2000 {
+            one(rig, &mut frame);
+        }
     }
     let mut g = c.benchmark_group("live");
-    g.bench_function("receipt_to_output/br2_nn+lm", |b| {
-        b.iter_custom(|iters| {
-            let mut total = 0.0;
-            for _ in 0..iters {
-                total += one(&mut engine, &mut frame);
-            }
-            Duration::from_secs_f64(total)
+    for (format, rig) in &mut rigs {
+        let name = if *format == "json" {
+            "receipt_to_output/br2_nn+lm".to_string()
+        } else {
+            format!("receipt_to_output/br2_nn+lm/{format}")
+        };
+        g.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut total = 0.0;
+                for _ in 0..iters {
+                    total += one(rig, &mut frame);
+                }
+                Duration::from_secs_f64(total)
+            });
         });
-    });
-    // the JSON output of one frame alone (101 nodes: positions, κ, ν; the coefficients)
-    let result = engine.last_result().clone();
+    }
+    // the output of one frame alone (101 nodes: positions, κ, ν; the coefficients)
+    let result = rigs[0].1.engine.last_result().clone();
     let markers = fastrod_core::MarkerFrame::exact(&arm, arm.rest_strain());
     let published = fastrod_live::transport::Published {
         frame: Some(12),
@@ -161,41 +198,64 @@ fn bench(c: &mut Criterion) {
     g.bench_function("json_output/br2_nn+lm", |b| {
         b.iter(|| encoder.encode(std::hint::black_box(&published)).len())
     });
+    let mut binary = fastrod_live::binary::BinaryEncoder::default();
+    g.bench_function("binary_output/br2_nn+lm", |b| {
+        b.iter(|| binary.encode(std::hint::black_box(&published)).len())
+    });
     println!(
-        "live/json_output/br2_nn+lm: {} bytes per frame",
-        encoder.encode(&published).len()
+        "live/json_output/br2_nn+lm: {} bytes per frame; binary: {} bytes",
+        encoder.encode(&published).len(),
+        binary.encode(&published).len()
     );
     g.finish();
-    let latencies: Vec<f64> = (0..20_000).map(|_| one(&mut engine, &mut frame)).collect();
-    let q = Quantiles::of(&latencies);
-    println!(
-        "live/receipt_to_output/br2_nn+lm over {} frames: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
-        latencies.len(),
-        q.p50 * 1e6,
-        q.p99 * 1e6,
-        q.max * 1e6
-    );
-    let st = engine.stats();
-    println!(
-        "  (reconstruction alone: p50 {:.1} µs, p99 {:.1} µs; {} dropped)",
-        st.solve_latency.p50 * 1e6,
-        st.solve_latency.p99 * 1e6,
-        st.dropped
-    );
-    drop(engine);
-    sustained(&s, &arm);
+    // the percentiles, the two formats alternating in blocks of 1000 frames, so that a
+    // slow spell of the machine falls on both
+    let mut latencies = [Vec::new(), Vec::new()];
+    for _ in 0..20 {
+        for (k, (_, rig)) in rigs.iter_mut().enumerate() {
+            latencies[k].extend((0..1000).map(|_| one(rig, &mut frame)));
+        }
+    }
+    for ((format, rig), latencies) in rigs.iter().zip(&latencies) {
+        let q = Quantiles::of(latencies);
+        println!(
+            "live/receipt_to_output/br2_nn+lm ({format} output) over {} frames: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+            latencies.len(),
+            q.p50 * 1e6,
+            q.p99 * 1e6,
+            q.max * 1e6
+        );
+        let st = rig.engine.stats();
+        println!(
+            "  (reconstruction alone: p50 {:.1} µs, p99 {:.1} µs; {} dropped)",
+            st.solve_latency.p50 * 1e6,
+            st.solve_latency.p99 * 1e6,
+            st.dropped
+        );
+    }
+    drop(rigs);
+    for busy_poll in [false, true] {
+        for format in [OutputFormat::Json, OutputFormat::Binary] {
+            sustained(&s, &arm, format, busy_poll);
+        }
+    }
 }
 
-/// A sender thread at 1 kHz for 5 s, the loop with its log on, on the other core.
-fn sustained(s: &Setup, arm: &Arm) {
+/// A sender thread at 1 kHz for 5 s, the loop with its log on, on the other core;
+/// `busy_poll`: the loop polls its socket (`--busy-poll`) instead of sleeping in it.
+fn sustained(s: &Setup, arm: &Arm, format: OutputFormat, busy_poll: bool) {
     let rec = reconstructor(&s.model);
     let names = MarkerNames::default_for(3);
-    let mut source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names.clone()).unwrap();
+    let mut source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names.clone())
+        .unwrap()
+        .with_busy_poll(busy_poll);
     let to = source.local_addr();
     let out = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let sinks: Vec<Box<dyn Sink>> = vec![Box::new(
-        UdpJsonSink::new(out.local_addr().unwrap()).unwrap(),
-    )];
+    let output = out.local_addr().unwrap();
+    let sinks: Vec<Box<dyn Sink>> = vec![match format {
+        OutputFormat::Json => Box::new(UdpJsonSink::new(output).unwrap()),
+        OutputFormat::Binary => Box::new(UdpBinarySink::new(output).unwrap()),
+    }];
     let dir = tempfile::tempdir().unwrap();
     let header = LogHeader {
         arm: arm.to_json_string(),
@@ -254,7 +314,8 @@ fn sustained(s: &Setup, arm: &Arm) {
     drainer_stop.store(true, Ordering::Relaxed);
     let outputs = drainer.join().unwrap();
     println!(
-        "live/sustained_1khz/br2_nn+lm: {frames} frames sent ({late} sent > 1 ms late), {} served, {} dropped, {} outputs received, {} logged; latency p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; {:.1} s",
+        "live/sustained_1khz/br2_nn+lm ({format:?} output{}): {frames} frames sent ({late} sent > 1 ms late), {} served, {} dropped, {} outputs received, {} logged; latency p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs (reconstruction alone p50 {:.1} µs, p99 {:.1} µs); {:.1} s",
+        if busy_poll { ", busy poll" } else { "" },
         st.served,
         st.dropped,
         outputs,
@@ -262,6 +323,8 @@ fn sustained(s: &Setup, arm: &Arm) {
         st.latency.p50 * 1e6,
         st.latency.p99 * 1e6,
         st.latency.max * 1e6,
+        st.solve_latency.p50 * 1e6,
+        st.solve_latency.p99 * 1e6,
         wall
     );
 }

@@ -13,7 +13,8 @@
 //! from the first frames at rest), each marker is filtered by the SE(3) complementary
 //! [`PoseFilter`], `fastrod_solve`'s warm-started one-frame `Reconstructor` reconstructs
 //! the frame, and the loop publishes to its
-//! [`Sink`](transport::Sink)s (JSON lines over UDP or stdout; ROS 2 `PoseArray`, `Path`,
+//! [`Sink`](transport::Sink)s (JSON lines over UDP or stdout, binary frames over UDP for
+//! control loops, [`binary`]; ROS 2 `PoseArray`, `Path`,
 //! `MarkerArray`, `Float64MultiArray`), and appends the frame to a crash-safe
 //! [`LiveLog`] that becomes, once closed, a reconstruction file. [`replay`](replay::replay)
 //! sends a recording as a mocap system would, with faults on request.
@@ -47,6 +48,7 @@
 #![deny(missing_docs)]
 
 pub mod assembly;
+pub mod binary;
 pub mod engine;
 pub mod filter;
 pub mod json;

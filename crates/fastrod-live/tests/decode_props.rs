@@ -45,6 +45,21 @@ proptest! {
     }
 
     #[test]
+    fn binary_output_random_bytes_never_panic(
+        bytes in prop::collection::vec(any::<u8>(), 0..400),
+        header in any::<bool>(),
+    ) {
+        // with the magic and version in front, the decoder gets past them to the counts
+        let mut b = bytes;
+        if header {
+            let mut h = b"FRLB\x01\x00\x00\x00".to_vec();
+            h.extend_from_slice(&b);
+            b = h;
+        }
+        let _ = fastrod_live::binary::decode_output(&b);
+    }
+
+    #[test]
     fn json_random_text_never_panics(text in "[{}\\[\\]\":,a-z0-9. eE+-]{0,200}") {
         let mut m = Message::default();
         let _ = decode_frame(text.as_bytes(), &names(), &mut m);

@@ -125,3 +125,83 @@ fn the_output_is_serde_jsons_to_the_byte() {
     assert_eq!(line.iter().filter(|b| **b == b'\n').count(), 1);
     serde_json::from_slice::<serde_json::Value>(&line).unwrap();
 }
+
+/// The binary output (`?format=binary`, docs/live.md §7.2) carries what the JSON line
+/// carries, every number bit for bit (NaN included), plus `beyond_prior`; every cut of
+/// it is refused.
+#[test]
+fn the_binary_output_holds_the_json_outputs_numbers_bit_for_bit() {
+    use fastrod_live::binary::{BinaryEncoder, decode_output};
+    let arm = Arm::preset("br2").unwrap();
+    let map = cosine_curvature_basis(&arm, 2);
+    let mut r = Reconstructor::with_basis(
+        Basis::new(&arm, &map).unwrap(),
+        ReconstructorOptions::new(SolverKind::Lm),
+    )
+    .unwrap();
+    let mut bent = arm.rest_strain().clone();
+    for (i, k) in bent.kappa.iter_mut().enumerate() {
+        *k = Vec3::new(3.0 + 0.01 * i as f64, -1.0 / 3.0, 0.0);
+    }
+    let frame = MarkerFrame::exact(&arm, &bent);
+    let mut occluded = frame.clone();
+    occluded.valid.fill(false);
+    let mut partly = frame.clone();
+    partly.valid[1] = false;
+    let mut json = OutputEncoder::default();
+    let mut binary = BinaryEncoder::default();
+    let bits = |v: &[Vec3]| -> Vec<u64> { v.iter().flat_map(|x| x.0.map(f64::to_bits)).collect() };
+    for (markers, number, time, dropped) in [
+        (&frame, Some(12), 0.12, 0),
+        (&partly, None, 1e-300, u64::MAX),
+        (&occluded, Some(-7), 123_456.789, 3),
+    ] {
+        let result = r.reconstruct(markers).unwrap().clone();
+        let p = Published {
+            frame: number,
+            time,
+            stamp: (0, 0),
+            received: Instant::now(),
+            result: &result,
+            markers,
+            dropped_before: dropped,
+        };
+        let bytes = binary.encode(&p).to_vec();
+        let o = decode_output(&bytes).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(json.encode(&p)).unwrap();
+        assert_eq!(o.frame, number);
+        assert_eq!(v["frame"].as_i64(), number);
+        assert_eq!(o.time.to_bits(), time.to_bits());
+        assert_eq!(o.dropped_before, dropped);
+        assert_eq!(o.flagged, result.flagged());
+        assert_eq!(o.beyond_prior, result.beyond_prior);
+        assert_eq!(o.iterations, result.iterations);
+        assert_eq!(o.objective.to_bits(), result.objective().to_bits());
+        assert_eq!(o.error.to_bits(), result.error().to_bits());
+        assert_eq!(
+            o.solve_latency_s.to_bits(),
+            result.latency.as_secs_f64().to_bits()
+        );
+        assert!(o.latency_s >= 0.0);
+        assert_eq!(o.valid, markers.valid);
+        assert_eq!(bits(&o.position), bits(&result.posture.position));
+        assert_eq!(bits(&o.kappa), bits(&result.strain.kappa));
+        assert_eq!(bits(&o.nu), bits(&result.strain.nu));
+        let c: Vec<u64> = o.coefficients.iter().map(|c| c.to_bits()).collect();
+        let want: Vec<u64> = result.coefficients.iter().map(|c| c.to_bits()).collect();
+        assert_eq!(c, want);
+        // the JSON line's numbers are the same (NaN as null)
+        let back = |x: f64| x.is_finite().then_some(x);
+        for (j, x) in o.position.iter().enumerate() {
+            assert_eq!(v["position"][j][1].as_f64(), back(x[1]));
+        }
+        assert_eq!(v["J"].as_f64(), back(o.objective));
+        // 96 header bytes, 3 marker flags padded to 8, the arrays
+        let n = arm.elements();
+        let floats = 3 * ((n + 1) + (n - 1) + n) + result.coefficients.len();
+        assert_eq!(bytes.len(), 96 + 8 + 8 * floats);
+        for cut in [0, 4, 50, 95, 96, 103, 104, bytes.len() - 1] {
+            assert!(decode_output(&bytes[..cut]).is_err(), "cut at {cut}");
+        }
+    }
+}

@@ -2,7 +2,7 @@
 //!
 //! Without ROS: UDP datagrams and stdin lines of JSON frames in ([`UdpSource`],
 //! [`LineSource`]), JSON lines out over UDP or stdout ([`UdpJsonSink`],
-//! [`JsonLineSink`]). With the `ros2` feature: ROS 2 topics over DDS
+//! [`JsonLineSink`]) or binary frames over UDP ([`UdpBinarySink`]). With the `ros2` feature: ROS 2 topics over DDS
 //! (`crate::ros2`).
 
 mod stdio;
@@ -16,7 +16,10 @@ use fastrod_solve::FrameResult;
 use crate::message::{DecodeError, Message};
 
 pub use stdio::{JsonLineSender, JsonLineSink, LineSource};
-pub use udp::{UdpJsonSender, UdpJsonSink, UdpSource, parse_udp_address};
+pub use udp::{
+    OutputFormat, UdpBinarySink, UdpJsonSender, UdpJsonSink, UdpSource, parse_udp_address,
+    parse_udp_output,
+};
 
 /// A transport failed (not a bad message: those are counted and skipped).
 #[derive(Debug, thiserror::Error)]

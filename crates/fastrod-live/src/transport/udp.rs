@@ -1,9 +1,11 @@
-//! UDP: one JSON frame per datagram in, one JSON line per datagram out.
+//! UDP: one JSON frame per datagram in, one JSON line (or one binary frame,
+//! [`crate::binary`]) per datagram out.
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
 
+use crate::binary::BinaryEncoder;
 use crate::json::{OutputEncoder, decode_frame, encode_frame};
 use crate::message::{DecodeError, MarkerNames, Message};
 use crate::replay::{MocapSender, Outgoing};
@@ -28,6 +30,38 @@ pub fn parse_udp_address(spec: &str) -> Result<SocketAddr, TransportError> {
         .ok_or_else(|| TransportError::Invalid(format!("`{spec}` names no address")))
 }
 
+/// What a UDP output sends: a JSON line per datagram, or the binary frame of
+/// [`crate::binary`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutputFormat {
+    /// docs/live.md §7.1 (the default).
+    Json,
+    /// docs/live.md §7.2: the same content as little-endian `f64`s, bit-exact.
+    Binary,
+}
+
+/// `udp://host:port` (JSON) or `udp://host:port?format=json|binary` → the address and
+/// the format.
+///
+/// # Errors
+/// [`TransportError::Invalid`] naming the expected form.
+pub fn parse_udp_output(spec: &str) -> Result<(SocketAddr, OutputFormat), TransportError> {
+    let (address, query) = match spec.split_once('?') {
+        Some((a, q)) => (a, Some(q)),
+        None => (spec, None),
+    };
+    let format = match query {
+        None | Some("format=json") => OutputFormat::Json,
+        Some("format=binary") => OutputFormat::Binary,
+        Some(q) => {
+            return Err(TransportError::Invalid(format!(
+                "`{spec}`: unknown option `{q}`; write udp://host:port?format=json or ?format=binary"
+            )));
+        }
+    };
+    Ok((parse_udp_address(address)?, format))
+}
+
 /// Listens for JSON frames on a UDP port.
 pub struct UdpSource {
     socket: UdpSocket,
@@ -36,6 +70,7 @@ pub struct UdpSource {
     nonblocking: bool,
     timeout: Option<Duration>,
     address: SocketAddr,
+    busy_poll: bool,
 }
 
 impl UdpSource {
@@ -58,7 +93,48 @@ impl UdpSource {
             nonblocking: false,
             timeout: None,
             address,
+            busy_poll: false,
         })
+    }
+
+    /// Waits for datagrams by polling the socket without blocking, on and on, rather than
+    /// by sleeping in the kernel until one arrives (`fastrod live --busy-poll`): the
+    /// thread keeps its core (100 % of it) and its caches warm, so that a frame does not
+    /// wait for the thread to wake up and does not start on cold caches. For a loop with a
+    /// core of its own.
+    #[must_use]
+    pub fn with_busy_poll(mut self, on: bool) -> UdpSource {
+        self.busy_poll = on;
+        self
+    }
+
+    fn set_nonblocking(&mut self, on: bool) -> Result<(), TransportError> {
+        if self.nonblocking != on {
+            self.socket.set_nonblocking(on).map_err(|e| self.io(e))?;
+            self.nonblocking = on;
+        }
+        Ok(())
+    }
+
+    /// `recv`, with `WouldBlock`, `TimedOut` and `Interrupted` as `None` (nothing came),
+    /// and ICMP "port unreachable" of an earlier send (some systems report it on the
+    /// next receive: not ours) as well.
+    fn recv(&mut self) -> Result<Option<usize>, TransportError> {
+        match self.socket.recv(&mut self.buffer) {
+            Ok(n) => Ok(Some(n)),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    ErrorKind::WouldBlock
+                        | ErrorKind::TimedOut
+                        | ErrorKind::Interrupted
+                        | ErrorKind::ConnectionRefused
+                ) =>
+            {
+                Ok(None)
+            }
+            Err(e) => Err(self.io(e)),
+        }
     }
 
     /// The bound address (with the port picked for port 0).
@@ -81,36 +157,33 @@ impl Source for UdpSource {
         timeout: Duration,
         into: &mut Message,
     ) -> Result<Receipt, TransportError> {
-        if timeout.is_zero() {
-            if !self.nonblocking {
-                self.socket.set_nonblocking(true).map_err(|e| self.io(e))?;
-                self.nonblocking = true;
+        let received = if timeout.is_zero() {
+            self.set_nonblocking(true)?;
+            self.recv()?
+        } else if self.busy_poll {
+            self.set_nonblocking(true)?;
+            let until = Instant::now() + timeout;
+            loop {
+                if let Some(n) = self.recv()? {
+                    break Some(n);
+                }
+                if Instant::now() >= until {
+                    break None;
+                }
+                std::hint::spin_loop();
             }
         } else {
-            if self.nonblocking {
-                self.socket.set_nonblocking(false).map_err(|e| self.io(e))?;
-                self.nonblocking = false;
-            }
+            self.set_nonblocking(false)?;
             if self.timeout != Some(timeout) {
                 self.socket
                     .set_read_timeout(Some(timeout))
                     .map_err(|e| self.io(e))?;
                 self.timeout = Some(timeout);
             }
-        }
-        let n = match self.socket.recv(&mut self.buffer) {
-            Ok(n) => n,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::Interrupted
-                ) =>
-            {
-                return Ok(Receipt::Timeout);
-            }
-            // an ICMP "port unreachable" of an earlier send on some systems: not ours
-            Err(e) if e.kind() == ErrorKind::ConnectionRefused => return Ok(Receipt::Timeout),
-            Err(e) => return Err(self.io(e)),
+            self.recv()?
+        };
+        let Some(n) = received else {
+            return Ok(Receipt::Timeout);
         };
         let at = Instant::now();
         if n > MAX_DATAGRAM {
@@ -158,19 +231,56 @@ impl UdpJsonSink {
 impl Sink for UdpJsonSink {
     fn publish(&mut self, frame: &Published<'_>) -> Result<(), TransportError> {
         let bytes = self.encoder.encode(frame);
-        match self.socket.send_to(bytes, self.to) {
-            Ok(_) => Ok(()),
-            // nobody listening (yet): UDP does not care, neither do we
-            Err(e) if e.kind() == ErrorKind::ConnectionRefused => Ok(()),
-            Err(source) => Err(TransportError::Io {
-                what: format!("sending to udp://{}", self.to),
-                source,
-            }),
-        }
+        send(&self.socket, bytes, self.to)
     }
 
     fn describe(&self) -> String {
         format!("udp://{}", self.to)
+    }
+}
+
+/// Sends each reconstructed frame as one binary datagram ([`crate::binary`]).
+pub struct UdpBinarySink {
+    socket: UdpSocket,
+    to: SocketAddr,
+    encoder: BinaryEncoder,
+}
+
+impl UdpBinarySink {
+    /// A sink sending to `to`.
+    ///
+    /// # Errors
+    /// [`TransportError::Io`] when no local socket can be bound.
+    pub fn new(to: SocketAddr) -> Result<UdpBinarySink, TransportError> {
+        Ok(UdpBinarySink {
+            socket: local_for(to)?,
+            to,
+            encoder: BinaryEncoder::default(),
+        })
+    }
+}
+
+impl Sink for UdpBinarySink {
+    fn publish(&mut self, frame: &Published<'_>) -> Result<(), TransportError> {
+        let bytes = self.encoder.encode(frame);
+        send(&self.socket, bytes, self.to)
+    }
+
+    fn describe(&self) -> String {
+        format!("udp://{}?format=binary", self.to)
+    }
+}
+
+/// One datagram to `to`; nobody listening (yet) is not an error: UDP does not care,
+/// neither do we.
+fn send(socket: &UdpSocket, bytes: &[u8], to: SocketAddr) -> Result<(), TransportError> {
+    match socket.send_to(bytes, to) {
+        Ok(_) => Ok(()),
+        Err(e) if e.kind() == ErrorKind::ConnectionRefused => Ok(()),
+        Err(source) => Err(TransportError::Io {
+            what: format!("sending to udp://{to}"),
+            source,
+        }),
     }
 }
 
@@ -245,6 +355,54 @@ impl MocapSender for UdpJsonSender {
                 what: format!("sending to udp://{}", self.to),
                 source,
             }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn output_addresses_name_their_format() {
+        let (a, f) = parse_udp_output("udp://127.0.0.1:9871").unwrap();
+        assert_eq!((a.port(), f), (9871, OutputFormat::Json));
+        let (_, f) = parse_udp_output("udp://127.0.0.1:9871?format=json").unwrap();
+        assert_eq!(f, OutputFormat::Json);
+        let (_, f) = parse_udp_output("udp://127.0.0.1:9871?format=binary").unwrap();
+        assert_eq!(f, OutputFormat::Binary);
+        let e = parse_udp_output("udp://127.0.0.1:9871?format=cbor").unwrap_err();
+        assert!(e.to_string().contains("`format=cbor`"), "{e}");
+        assert!(parse_udp_output("tcp://127.0.0.1:1?format=binary").is_err());
+    }
+
+    /// Polling, the source waits out its timeout when nothing comes and returns a frame
+    /// that was sent, as the sleeping one does.
+    #[test]
+    fn a_busy_polling_source_times_out_and_receives() {
+        let names = MarkerNames::default_for(1);
+        for busy in [false, true] {
+            let mut source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names.clone())
+                .unwrap()
+                .with_busy_poll(busy);
+            let mut m = Message::default();
+            let start = Instant::now();
+            let r = source.receive(Duration::from_millis(20), &mut m).unwrap();
+            assert!(matches!(r, Receipt::Timeout), "{r:?}");
+            // (a kernel timeout may round to its tick)
+            assert!(start.elapsed() >= Duration::from_millis(15));
+            let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+            tx.send_to(
+                br#"{"frame": 3, "markers": [{"name": "marker1", "p": [0, 0, 0], "q": [0, 0, 0, 1]}]}"#,
+                source.local_addr(),
+            )
+            .unwrap();
+            let r = source.receive(Duration::from_secs(5), &mut m).unwrap();
+            assert!(matches!(r, Receipt::Message(_)), "{r:?}");
+            assert_eq!(m.frame, Some(3));
+            // and, non-blocking, nothing more
+            let r = source.receive(Duration::ZERO, &mut m).unwrap();
+            assert!(matches!(r, Receipt::Timeout), "{r:?}");
         }
     }
 }

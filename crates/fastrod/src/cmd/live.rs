@@ -12,7 +12,8 @@ use fastrod_core::Pose;
 use fastrod_io::{MarkerMap, Registration};
 use fastrod_learn::Model;
 use fastrod_live::transport::{
-    JsonLineSink, LineSource, Sink, Source, UdpJsonSink, UdpSource, parse_udp_address,
+    JsonLineSink, LineSource, OutputFormat, Sink, Source, UdpBinarySink, UdpJsonSink, UdpSource,
+    parse_udp_address, parse_udp_output,
 };
 use fastrod_live::{
     AssemblyOptions, FilterGains, LiveEngine, LiveEvent, LiveLog, LiveOptions, LogHeader,
@@ -36,7 +37,8 @@ pub struct Args {
     #[arg(long, default_value = "udp://127.0.0.1:9870")]
     input: String,
     /// Where results go: `none`, `stdout` (JSON lines), `udp://host:port` (JSON
-    /// datagrams) or `ros2`. Default: `ros2` for ROS 2 input, `stdout` for stdin, else
+    /// datagrams), `udp://host:port?format=binary` (little-endian binary frames, for
+    /// control loops: docs/live.md §7.2) or `ros2`; several, comma-separated. Default: `ros2` for ROS 2 input, `stdout` for stdin, else
     /// `none`.
     #[arg(long)]
     output: Option<String>,
@@ -119,6 +121,11 @@ pub struct Args {
     /// dropped as stale (no backlog); `0`: only the newest frame is ever reconstructed.
     #[arg(long, default_value_t = 2.0)]
     max_lag_ms: f64,
+    /// UDP input: wait for datagrams by polling the socket instead of sleeping until one
+    /// arrives. The loop keeps its core busy (100 %) and its caches warm, and a frame no
+    /// longer waits for the thread to wake: for a loop with a core of its own.
+    #[arg(long)]
+    busy_poll: bool,
     /// Stop after this many seconds without input (once input came).
     #[arg(long)]
     idle_exit: Option<f64>,
@@ -289,6 +296,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .context("cannot set up the reconstruction")?;
 
     // the input
+    if args.busy_poll && !args.input.starts_with("udp://") {
+        bail!(
+            "--busy-poll polls a UDP socket: it works with --input udp://host:port, not `{}`",
+            args.input
+        );
+    }
     let mut ros_node = None;
     let mut source: Box<dyn Source> = match args.input.as_str() {
         "stdin" | "-" => Box::new(LineSource::stdin(names.clone())),
@@ -300,7 +313,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         other if other.starts_with("udp://") => Box::new(
             UdpSource::bind(parse_udp_address(other)?, names.clone())
-                .context("cannot listen for frames")?,
+                .context("cannot listen for frames")?
+                .with_busy_poll(args.busy_poll),
         ),
         other => bail!("--input `{other}`: use udp://host:port, stdin or ros2"),
     };
@@ -325,10 +339,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let node = ros_node.as_ref().expect("just made");
                 sinks.push(args.ros.sink(node, &arm)?);
             }
-            o if o.starts_with("udp://") => sinks.push(Box::new(
-                UdpJsonSink::new(parse_udp_address(o)?).context("cannot open the UDP output")?,
-            )),
-            o => bail!("--output `{o}`: use none, stdout, udp://host:port or ros2"),
+            o if o.starts_with("udp://") => match parse_udp_output(o)? {
+                (to, OutputFormat::Json) => sinks.push(Box::new(
+                    UdpJsonSink::new(to).context("cannot open the UDP output")?,
+                )),
+                (to, OutputFormat::Binary) => sinks.push(Box::new(
+                    UdpBinarySink::new(to).context("cannot open the UDP output")?,
+                )),
+            },
+            o => bail!(
+                "--output `{o}`: use none, stdout, udp://host:port (JSON), udp://host:port?format=binary or ros2"
+            ),
         }
     }
     // the log
