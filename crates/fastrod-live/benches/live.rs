@@ -112,9 +112,11 @@ struct Rig<'a> {
     out: UdpSocket,
 }
 
-fn rig<'a>(model: &Model, format: OutputFormat) -> Rig<'a> {
+fn rig<'a>(model: &Model, format: OutputFormat, busy_poll: bool) -> Rig<'a> {
     let names = MarkerNames::default_for(3);
-    let source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names).unwrap();
+    let source = UdpSource::bind(([127, 0, 0, 1], 0).into(), names)
+        .unwrap()
+        .with_busy_poll(busy_poll);
     let out = UdpSocket::bind("127.0.0.1:0").unwrap();
     out.set_nonblocking(true).unwrap();
     let to = out.local_addr().unwrap();
@@ -157,8 +159,12 @@ fn bench(c: &mut Criterion) {
         rig.engine.last_latency()
     };
     let mut rigs = [
-        ("json", rig(&s.model, OutputFormat::Json)),
-        ("binary", rig(&s.model, OutputFormat::Binary)),
+        ("json", rig(&s.model, OutputFormat::Json, false)),
+        ("binary", rig(&s.model, OutputFormat::Binary, false)),
+        (
+            "binary+busy_poll",
+            rig(&s.model, OutputFormat::Binary, true),
+        ),
     ];
     for (_, rig) in &mut rigs {
         for _ in 0..2000 {
@@ -208,9 +214,9 @@ fn bench(c: &mut Criterion) {
         binary.encode(&published).len()
     );
     g.finish();
-    // the percentiles, the two formats alternating in blocks of 1000 frames, so that a
+    // the percentiles, the rigs alternating in blocks of 1000 frames, so that a
     // slow spell of the machine falls on both
-    let mut latencies = [Vec::new(), Vec::new()];
+    let mut latencies = [Vec::new(), Vec::new(), Vec::new()];
     for _ in 0..20 {
         for (k, (_, rig)) in rigs.iter_mut().enumerate() {
             latencies[k].extend((0..1000).map(|_| one(rig, &mut frame)));
@@ -219,7 +225,7 @@ fn bench(c: &mut Criterion) {
     for ((format, rig), latencies) in rigs.iter().zip(&latencies) {
         let q = Quantiles::of(latencies);
         println!(
-            "live/receipt_to_output/br2_nn+lm ({format} output) over {} frames: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+            "live/receipt_to_output/br2_nn+lm ({format}) over {} frames: p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
             latencies.len(),
             q.p50 * 1e6,
             q.p99 * 1e6,

@@ -442,8 +442,12 @@ pub fn simulate_reaches(
         .filter_map(|r| out_of_reach(setup, r.target, options.target_radius))
         .collect();
     let start = Instant::now();
+    // one reach per task (`with_max_len(1)`): rayon's default leaves of several reaches
+    // left one thread alone with the last of them, ending 27 reaches on 2 threads a whole
+    // reach (~20 s) later than taking them one at a time does
     let results: Vec<Result<ReachResult, SimError>> = reaches
         .par_iter()
+        .with_max_len(1)
         .enumerate()
         .map(|(i, spec)| {
             let r = simulate_reach(setup, spec, i, options, progress);

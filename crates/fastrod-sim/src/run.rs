@@ -369,9 +369,12 @@ pub fn simulate_protocol(
         }
     }
     let start = Instant::now();
+    // one run per task, so that the runs are shared out one at a time (see
+    // `simulate_reaches`)
     let results: Vec<Result<RunResult, SimError>> = protocol
         .runs
         .par_iter()
+        .with_max_len(1)
         .enumerate()
         .map(|(i, run)| {
             let r = simulate_run(setup, run, i, options, progress);
