@@ -55,12 +55,12 @@ fn reference(p: &Published<'_>, latency: f64) -> String {
     .unwrap()
 }
 
-#[test]
-fn the_output_is_serde_jsons_to_the_byte() {
+/// The BR2 arm, an `lm` reconstructor in a two-function curvature basis, and the exact
+/// markers of a bent posture.
+fn bent_br2() -> (Arm, Reconstructor, MarkerFrame) {
     let arm = Arm::preset("br2").unwrap();
-    let n = arm.elements();
     let map = cosine_curvature_basis(&arm, 2);
-    let mut r = Reconstructor::with_basis(
+    let r = Reconstructor::with_basis(
         Basis::new(&arm, &map).unwrap(),
         ReconstructorOptions::new(SolverKind::Lm),
     )
@@ -70,6 +70,13 @@ fn the_output_is_serde_jsons_to_the_byte() {
         *k = Vec3::new(3.0 + 0.01 * i as f64, -1.0 / 3.0, 0.0);
     }
     let frame = MarkerFrame::exact(&arm, &bent);
+    (arm, r, frame)
+}
+
+#[test]
+fn the_output_is_serde_jsons_to_the_byte() {
+    let (arm, mut r, frame) = bent_br2();
+    let n = arm.elements();
     let mut occluded = frame.clone();
     occluded.valid.fill(false);
     let mut encoder = OutputEncoder::default();
@@ -132,18 +139,7 @@ fn the_output_is_serde_jsons_to_the_byte() {
 #[test]
 fn the_binary_output_holds_the_json_outputs_numbers_bit_for_bit() {
     use fastrod_live::binary::{BinaryEncoder, decode_output};
-    let arm = Arm::preset("br2").unwrap();
-    let map = cosine_curvature_basis(&arm, 2);
-    let mut r = Reconstructor::with_basis(
-        Basis::new(&arm, &map).unwrap(),
-        ReconstructorOptions::new(SolverKind::Lm),
-    )
-    .unwrap();
-    let mut bent = arm.rest_strain().clone();
-    for (i, k) in bent.kappa.iter_mut().enumerate() {
-        *k = Vec3::new(3.0 + 0.01 * i as f64, -1.0 / 3.0, 0.0);
-    }
-    let frame = MarkerFrame::exact(&arm, &bent);
+    let (arm, mut r, frame) = bent_br2();
     let mut occluded = frame.clone();
     occluded.valid.fill(false);
     let mut partly = frame.clone();
