@@ -203,7 +203,11 @@ impl Source for UdpSource {
     }
 
     fn describe(&self) -> String {
-        format!("udp://{}", self.address)
+        if self.busy_poll {
+            format!("udp://{} (busy poll)", self.address)
+        } else {
+            format!("udp://{}", self.address)
+        }
     }
 }
 
@@ -403,6 +407,7 @@ mod tests {
             // and, non-blocking, nothing more
             let r = source.receive(Duration::ZERO, &mut m).unwrap();
             assert!(matches!(r, Receipt::Timeout), "{r:?}");
+            assert_eq!(source.describe().ends_with("(busy poll)"), busy);
         }
     }
 }
