@@ -125,8 +125,7 @@ impl BinaryEncoder {
     }
 }
 
-/// One binary frame, decoded: the fields of the JSON output (docs/live.md §7.1) and
-/// `beyond_prior`.
+/// One binary frame, decoded: the fields of the JSON output (docs/live.md §7.1).
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutputFrame {
     /// The input's frame number, when it had one.

@@ -192,7 +192,8 @@ pub fn encode_frame(
 /// Encodes reconstructed frames as JSON (schema in docs/live.md), reusing one buffer:
 /// ```text
 /// {"frame": 12, "time": 0.12, "latency_s": 2.1e-5, "solve_latency_s": 1.6e-5,
-///  "flagged": false, "J": …, "error": …, "iterations": 2, "dropped_before": 0,
+///  "flagged": false, "beyond_prior": false, "J": …, "error": …, "iterations": 2,
+///  "dropped_before": 0,
 ///  "valid": [true, …], "position": [[x, y, z], …], "kappa": [[κ1, κ2, κ3], …],
 ///  "nu": [[ν1, ν2, ν3], …], "coefficients": […]}
 /// ```
@@ -247,6 +248,11 @@ impl OutputEncoder {
             b",\"flagged\":true"
         } else {
             b",\"flagged\":false"
+        });
+        w.raw(if r.beyond_prior {
+            b",\"beyond_prior\":true"
+        } else {
+            b",\"beyond_prior\":false"
         });
         w.raw(b",\"J\":");
         w.float(r.objective());

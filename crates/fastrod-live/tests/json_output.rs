@@ -22,6 +22,7 @@ struct Reference<'a> {
     latency_s: f64,
     solve_latency_s: f64,
     flagged: bool,
+    beyond_prior: bool,
     #[serde(rename = "J")]
     objective: f64,
     error: f64,
@@ -42,6 +43,7 @@ fn reference(p: &Published<'_>, latency: f64) -> String {
         latency_s: latency,
         solve_latency_s: r.latency.as_secs_f64(),
         flagged: r.flagged(),
+        beyond_prior: r.beyond_prior,
         objective: r.objective(),
         error: r.error(),
         iterations: r.iterations,
@@ -86,7 +88,9 @@ fn the_output_is_serde_jsons_to_the_byte() {
         (&frame, None, 1e-300, u64::MAX),
         (&occluded, Some(-7), 123_456.789, 3),
     ] {
-        let result = r.reconstruct(markers).unwrap().clone();
+        let mut result = r.reconstruct(markers).unwrap().clone();
+        // as `nn+map` flags a frame beyond its prior (the frame without a number here)
+        result.beyond_prior = number.is_none();
         let p = Published {
             frame: number,
             time,
@@ -103,6 +107,7 @@ fn the_output_is_serde_jsons_to_the_byte() {
         assert!(latency >= 0.0);
         assert_eq!(ours, reference(&p, latency));
         assert_eq!(v["flagged"], result.flagged());
+        assert_eq!(v["beyond_prior"], result.beyond_prior);
         // numbers read back exactly, NaN as null
         let back = |x: f64| x.is_finite().then_some(x);
         assert_eq!(
@@ -134,7 +139,7 @@ fn the_output_is_serde_jsons_to_the_byte() {
 }
 
 /// The binary output (`?format=binary`, docs/live.md §7.2) carries what the JSON line
-/// carries, every number bit for bit (NaN included), plus `beyond_prior`; every cut of
+/// carries, every number bit for bit (NaN included); every cut of
 /// it is refused.
 #[test]
 fn the_binary_output_holds_the_json_outputs_numbers_bit_for_bit() {
@@ -152,7 +157,9 @@ fn the_binary_output_holds_the_json_outputs_numbers_bit_for_bit() {
         (&partly, None, 1e-300, u64::MAX),
         (&occluded, Some(-7), 123_456.789, 3),
     ] {
-        let result = r.reconstruct(markers).unwrap().clone();
+        let mut result = r.reconstruct(markers).unwrap().clone();
+        // as `nn+map` flags a frame beyond its prior (the frame without a number here)
+        result.beyond_prior = number.is_none();
         let p = Published {
             frame: number,
             time,
@@ -171,6 +178,7 @@ fn the_binary_output_holds_the_json_outputs_numbers_bit_for_bit() {
         assert_eq!(o.dropped_before, dropped);
         assert_eq!(o.flagged, result.flagged());
         assert_eq!(o.beyond_prior, result.beyond_prior);
+        assert_eq!(v["beyond_prior"], o.beyond_prior);
         assert_eq!(o.iterations, result.iterations);
         assert_eq!(o.objective.to_bits(), result.objective().to_bits());
         assert_eq!(o.error.to_bits(), result.error().to_bits());
