@@ -104,6 +104,14 @@ fn renumber(d: &[u8], frame: i64) -> Vec<u8> {
     format!("{{\"frame\":{frame}{rest}").into_bytes()
 }
 
+/// The UDP output of `format` to `to`.
+fn sink(format: OutputFormat, to: std::net::SocketAddr) -> Box<dyn Sink> {
+    match format {
+        OutputFormat::Json => Box::new(UdpJsonSink::new(to).unwrap()),
+        OutputFormat::Binary => Box::new(UdpBinarySink::new(to).unwrap()),
+    }
+}
+
 /// A loop on loopback UDP: its input socket, the engine publishing to a socket of its
 /// own in `format`, and that socket (non-blocking, drained after each frame).
 struct Rig<'a> {
@@ -119,11 +127,7 @@ fn rig<'a>(model: &Model, format: OutputFormat, busy_poll: bool) -> Rig<'a> {
         .with_busy_poll(busy_poll);
     let out = UdpSocket::bind("127.0.0.1:0").unwrap();
     out.set_nonblocking(true).unwrap();
-    let to = out.local_addr().unwrap();
-    let sink: Box<dyn Sink> = match format {
-        OutputFormat::Json => Box::new(UdpJsonSink::new(to).unwrap()),
-        OutputFormat::Binary => Box::new(UdpBinarySink::new(to).unwrap()),
-    };
+    let sink = sink(format, out.local_addr().unwrap());
     let engine = LiveEngine::new(
         reconstructor(model),
         vec![sink],
@@ -257,11 +261,7 @@ fn sustained(s: &Setup, arm: &Arm, format: OutputFormat, busy_poll: bool) {
         .with_busy_poll(busy_poll);
     let to = source.local_addr();
     let out = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let output = out.local_addr().unwrap();
-    let sinks: Vec<Box<dyn Sink>> = vec![match format {
-        OutputFormat::Json => Box::new(UdpJsonSink::new(output).unwrap()),
-        OutputFormat::Binary => Box::new(UdpBinarySink::new(output).unwrap()),
-    }];
+    let sinks = vec![sink(format, out.local_addr().unwrap())];
     let dir = tempfile::tempdir().unwrap();
     let header = LogHeader {
         arm: arm.to_json_string(),
