@@ -111,24 +111,6 @@ fn udp_at_100_hz_reproduces_the_offline_reconstruction() {
     reproduces_at_100_hz(dir.path(), &["--solver", "nn+lm"], &[]);
 }
 
-/// `fastrod reconstruct --solver nn+lm <recording>` with the fixture's model, into
-/// `dir/offline.npz`.
-fn offline_nn_lm(dir: &std::path::Path, recording: &std::path::Path) -> std::path::PathBuf {
-    let offline = dir.join("offline.npz");
-    let o = fastrod(&[
-        "reconstruct",
-        "--solver",
-        "nn+lm",
-        recording.to_str().unwrap(),
-        "--model",
-        fixture().model.to_str().unwrap(),
-        "--out",
-        offline.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    offline
-}
-
 /// The first `frames` frames of the fixture's recording, written to `dir/short.npz`.
 fn shortened(dir: &std::path::Path, frames: usize) -> std::path::PathBuf {
     let f = fixture();
@@ -224,7 +206,7 @@ fn binary_output_with_busy_poll_carries_the_logged_frames_bit_for_bit() {
         assert_eq!(o.valid, [true; 3], "frame {k}");
         assert!(o.latency_s > 0.0 && o.solve_latency_s > 0.0 && o.latency_s < 1.0);
     }
-    let offline = offline_nn_lm(dir.path(), &short);
+    let offline = offline_nn_lm(dir.path(), &short, &f.model);
     assert_reproduces(&log, &offline, 1e-12, &[]);
 }
 
@@ -741,7 +723,7 @@ fn marker_map_calibrated_from_the_first_frames_at_rest() {
     motion.time.drain(..60);
     let motion_path = dir.path().join("motion.npz");
     motion.write_npz(&motion_path).unwrap();
-    let offline = offline_nn_lm(dir.path(), &motion_path);
+    let offline = offline_nn_lm(dir.path(), &motion_path, &f.model);
     let map = dir.path().join("markers.toml");
     std::fs::write(
         &map,

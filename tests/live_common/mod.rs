@@ -71,18 +71,7 @@ pub fn fixture() -> &'static Fixture {
         let rec = MarkerRecording::from_dataset(&held, &noise, 3);
         let recording = dir.path().join("recording.npz");
         rec.write_npz(&recording).unwrap();
-        let offline = dir.path().join("offline.npz");
-        let o = fastrod(&[
-            "reconstruct",
-            "--solver",
-            "nn+lm",
-            recording.to_str().unwrap(),
-            "--model",
-            model_path.to_str().unwrap(),
-            "--out",
-            offline.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", stderr(&o));
+        let offline = offline_nn_lm(dir.path(), &recording, &model_path);
         Fixture {
             _dir: dir,
             model: model_path,
@@ -90,6 +79,24 @@ pub fn fixture() -> &'static Fixture {
             offline,
         }
     })
+}
+
+/// `fastrod reconstruct --solver nn+lm <recording> --model <model>` into
+/// `dir/offline.npz`.
+pub fn offline_nn_lm(dir: &Path, recording: &Path, model: &Path) -> PathBuf {
+    let offline = dir.join("offline.npz");
+    let o = fastrod(&[
+        "reconstruct",
+        "--solver",
+        "nn+lm",
+        recording.to_str().unwrap(),
+        "--model",
+        model.to_str().unwrap(),
+        "--out",
+        offline.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    offline
 }
 
 /// A running `fastrod live`, with the address it listens on.

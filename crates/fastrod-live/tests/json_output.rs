@@ -11,7 +11,7 @@ use common::cosine_curvature_basis;
 use fastrod_core::{Arm, MarkerFrame, Vec3};
 use fastrod_live::json::OutputEncoder;
 use fastrod_live::transport::Published;
-use fastrod_solve::{Basis, Reconstructor, ReconstructorOptions, SolverKind};
+use fastrod_solve::{Basis, FrameResult, Reconstructor, ReconstructorOptions, SolverKind};
 use serde::Serialize;
 
 /// The schema of docs/live.md as serde_json writes it.
@@ -75,6 +75,25 @@ fn bent_br2() -> (Arm, Reconstructor, MarkerFrame) {
     (arm, r, frame)
 }
 
+/// `result` of `markers` as the live loop hands it to its sinks, received now.
+fn published<'a>(
+    result: &'a FrameResult,
+    markers: &'a MarkerFrame,
+    frame: Option<i64>,
+    time: f64,
+    dropped_before: u64,
+) -> Published<'a> {
+    Published {
+        frame,
+        time,
+        stamp: (0, 0),
+        received: Instant::now(),
+        result,
+        markers,
+        dropped_before,
+    }
+}
+
 #[test]
 fn the_output_is_serde_jsons_to_the_byte() {
     let (arm, mut r, frame) = bent_br2();
@@ -91,15 +110,7 @@ fn the_output_is_serde_jsons_to_the_byte() {
         let mut result = r.reconstruct(markers).unwrap().clone();
         // as `nn+map` flags a frame beyond its prior (the frame without a number here)
         result.beyond_prior = number.is_none();
-        let p = Published {
-            frame: number,
-            time,
-            stamp: (0, 0),
-            received: Instant::now(),
-            result: &result,
-            markers,
-            dropped_before: dropped,
-        };
+        let p = published(&result, markers, number, time, dropped);
         let ours = String::from_utf8(encoder.encode(&p).to_vec()).unwrap();
         let v: serde_json::Value = serde_json::from_str(&ours).unwrap();
         // the latency is the encoder's own clock: the reference takes the value it wrote
@@ -123,15 +134,7 @@ fn the_output_is_serde_jsons_to_the_byte() {
     assert_eq!(flagged, 1, "the occluded frame is flagged");
     // the line form: the document and one newline
     let result = r.reconstruct(&frame).unwrap().clone();
-    let p = Published {
-        frame: Some(1),
-        time: 0.0,
-        stamp: (0, 0),
-        received: Instant::now(),
-        result: &result,
-        markers: &frame,
-        dropped_before: 0,
-    };
+    let p = published(&result, &frame, Some(1), 0.0, 0);
     let line = encoder.encode_line(&p).to_vec();
     assert_eq!(line.last(), Some(&b'\n'));
     assert_eq!(line.iter().filter(|b| **b == b'\n').count(), 1);
@@ -160,15 +163,7 @@ fn the_binary_output_holds_the_json_outputs_numbers_bit_for_bit() {
         let mut result = r.reconstruct(markers).unwrap().clone();
         // as `nn+map` flags a frame beyond its prior (the frame without a number here)
         result.beyond_prior = number.is_none();
-        let p = Published {
-            frame: number,
-            time,
-            stamp: (0, 0),
-            received: Instant::now(),
-            result: &result,
-            markers,
-            dropped_before: dropped,
-        };
+        let p = published(&result, markers, number, time, dropped);
         let bytes = binary.encode(&p).to_vec();
         let o = decode_output(&bytes).unwrap();
         let v: serde_json::Value = serde_json::from_slice(json.encode(&p)).unwrap();
