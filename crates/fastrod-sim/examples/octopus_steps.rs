@@ -1,5 +1,6 @@
 //! Steps per second of the octopus arm: rod + legacy damping, + drag, + muscles (all 11
-//! active). `cargo run --release -p fastrod-sim --example octopus_steps`
+//! active). `cargo run --release -p fastrod-sim --example octopus_steps -- [config…]`: the
+//! configurations named (default: all five).
 
 use std::time::Instant;
 
@@ -24,6 +25,7 @@ fn main() {
     let setup = SimulationSetup::preset("octopus").expect("preset");
     // activations like the controller's for grid target 21 (max per group)
     let reach = [0.9, 1.0, 1.0, 1.0, 0.0, 0.0, 0.35];
+    let named: Vec<String> = std::env::args().skip(1).collect();
     for config in [
         "damping",
         "damping+drag",
@@ -31,6 +33,9 @@ fn main() {
         "all",
         "reach-like",
     ] {
+        if !named.is_empty() && !named.iter().any(|c| c == config) {
+            continue;
+        }
         let (mut rod, mut model) = setup.build();
         let full = config == "all" || config == "reach-like";
         if !config.contains("drag") && !full {
@@ -51,18 +56,28 @@ fn main() {
         for _ in 0..20_000 {
             t = stepper.step(&mut rod, &model, &inputs, t);
         }
-        let n = 200_000;
+        // 40 blocks of 5,000 steps; the fastest block is the least disturbed by other
+        // processes (on a shared machine)
+        let (blocks, per_block) = (40, 5_000);
+        let n = blocks * per_block;
+        let mut fastest = f64::INFINITY;
         let (start, cpu) = (Instant::now(), thread_cpu());
-        for _ in 0..n {
-            t = stepper.step(&mut rod, &model, &inputs, t);
+        for _ in 0..blocks {
+            let block = Instant::now();
+            for _ in 0..per_block {
+                t = stepper.step(&mut rod, &model, &inputs, t);
+            }
+            fastest = fastest.min(block.elapsed().as_secs_f64() / per_block as f64);
         }
         let s = start.elapsed().as_secs_f64();
         let c = thread_cpu() - cpu;
         println!(
-            "{config:>16}: {:.0} steps/s wall ({:.2} µs/step), {:.0} steps/s of CPU time",
+            "{config:>16}: {:.0} steps/s wall ({:.2} µs/step), {:.0} steps/s of CPU time, \
+             fastest block {:.2} µs/step",
             n as f64 / s,
             s / n as f64 * 1e6,
-            n as f64 / c
+            n as f64 / c,
+            fastest * 1e6
         );
     }
 }

@@ -249,7 +249,7 @@ impl EnergyShapingController {
             shear: split(&static_rod.shear),
             bend: split(&static_rod.bend),
             rod: static_rod,
-            muscles: MuscleSet::new(&refs, n),
+            muscles: MuscleSet::new(&refs, n, false),
             groups: groups.to_vec(),
             target,
             options,

@@ -470,7 +470,7 @@ fn step_body<V: Lanes<N>, const N: usize>(
     if muscle_inputs && fs.muscles.is_none() {
         let groups = model.muscle_groups();
         fs.muscles = Some(FastMuscles {
-            set: muscles::MuscleSet::new(&groups, n),
+            set: muscles::MuscleSet::new(&groups, n, true),
             inputs: model
                 .actuators
                 .iter()

@@ -17,6 +17,17 @@
 //! not wait for the square root (`a σ_max A / e`) multiplied first. (An explicit-lane
 //! version, one pass over the elements with every muscle summed in registers and `q` made
 //! where it is used, was 10–15 % slower than these loops and was not kept.)
+//!
+//! The stepper evaluates muscles mirrored through the axis (`ρ_b = −ρ_a`: COOMM's muscles
+//! at angles `θ` and `θ + π`) as pairs, in one loop that shares their `q` (see
+//! [`pair_mirrored`]): the all-muscles kernel ran in 3.8–4.1 µs against 5.3–5.7 µs one muscle
+//! at a time (best of 200 blocks of 1000 calls, alternating builds). Three other forms were
+//! measured and not kept: a stencil on `ρ` shared by all muscles instead of each muscle's
+//! `q` loop (5.8–6.2 µs: fewer instructions, but one chain too long for the out-of-order
+//! window), the same split into three loops (5.8–6.0 µs), and `1/√x` by Newton steps from a
+//! bit-level guess instead of the square root and division (no gain, or 25 % slower in the
+//! paired loop). The controller keeps one muscle at a time, and its results bit for bit:
+//! with pairs, its iteration counts were the same, but its speed gain was lost in the noise.
 
 // index loops over several arrays of one length: the form the vectoriser takes
 #![allow(clippy::needless_range_loop)]
@@ -42,6 +53,9 @@ pub(crate) struct MuscleSoa {
     inv_rest_length: Vec<f64>,
     /// Index of the muscle's group.
     pub(crate) group: usize,
+    /// A later muscle of the same kind whose `ρ` is this one's mirrored through the axis,
+    /// `ρ_b = −ρ_a` (to round-off), if mirrored pairs are evaluated together.
+    mirror: Option<usize>,
 }
 
 /// The muscles of some groups, and the scratch of their evaluation.
@@ -69,8 +83,9 @@ pub(crate) struct SoaGeometry<'a> {
 }
 
 impl MuscleSet {
-    /// The muscles of `groups`, in order.
-    pub(crate) fn new(groups: &[&MuscleGroup], n: usize) -> MuscleSet {
+    /// The muscles of `groups`, in order; with `mirrored_pairs`, muscles mirrored through
+    /// the axis are evaluated together (see [`pair_mirrored`]).
+    pub(crate) fn new(groups: &[&MuscleGroup], n: usize, mirrored_pairs: bool) -> MuscleSet {
         let mut muscles = Vec::new();
         for (gi, g) in groups.iter().enumerate() {
             for m in &g.muscles {
@@ -83,8 +98,12 @@ impl MuscleSet {
                     stress_area: m.rest_area.iter().map(|a| m.max_stress * a).collect(),
                     inv_rest_length: m.rest_length.iter().map(|l| 1.0 / l).collect(),
                     group: gi,
+                    mirror: None,
                 });
             }
+        }
+        if mirrored_pairs {
+            pair_mirrored(&mut muscles);
         }
         MuscleSet {
             muscles,
@@ -155,17 +174,24 @@ impl MuscleSet {
         let [cx, cy, cz] = couple.map(|v| &mut v[..n]);
         let [rx, ry, rz] = self.r.each_mut().map(|v| &mut v[..n]);
         let [qx, qy, qz] = self.q.each_mut().map(|v| &mut v[..n + 1]);
-        for m in &self.muscles {
-            if group.is_some_and(|g| g != m.group) {
+        // an idle muscle (±0 everywhere) adds exact zeros: the OR of the values' bits
+        // without their signs vectorises, where an early-exit test ran at several cycles an
+        // element (a tenth of the reach-like step; perf)
+        let acts = |m: &MuscleSoa| {
+            group.is_none_or(|g| g == m.group)
+                && activation(m.group)[..n]
+                    .iter()
+                    .fold(0u64, |acc, x| acc | x.to_bits())
+                    << 1
+                    != 0
+        };
+        // the second muscles of the pairs evaluated (muscle indices below 64)
+        let mut done = 0u64;
+        for (index, m) in self.muscles.iter().enumerate() {
+            if index < 64 && done >> index & 1 == 1 || !acts(m) {
                 continue;
             }
             let a = &activation(m.group)[..n];
-            // an idle muscle (±0 everywhere) adds exact zeros: the OR of the values' bits
-            // without their signs vectorises, where an early-exit test ran at several
-            // cycles an element (a tenth of the reach-like step; perf)
-            if a.iter().fold(0u64, |acc, x| acc | x.to_bits()) << 1 == 0 {
-                continue;
-            }
             let sa = &m.stress_area[..n];
             let irl = &m.inv_rest_length[..n];
             if m.centred {
@@ -184,6 +210,10 @@ impl MuscleSet {
                 continue;
             }
             let [px, py, pz] = m.ratio.each_ref().map(|v| &v[..n]);
+            let mirror = m
+                .mirror
+                .filter(|&b| b < 64 && acts(&self.muscles[b]))
+                .map(|b| &self.muscles[b]);
             if m.planar {
                 // r_3 = 0: κ × r̄ = (−κ3 r̄2, κ3 r̄1, κ1 r̄2 − κ2 r̄1), r × f = (r2 f3, −r1 f3, r1 f2 − r2 f1)
                 for i in 0..n - 1 {
@@ -221,6 +251,51 @@ impl MuscleSet {
                             cz[k] += rkx * f1 - rky * f0;
                         }
                     };
+                }
+                if let Some(b) = mirror {
+                    // the mirrored muscle: its q is −q (q is linear in r), so
+                    // ν_b = ν + e3 − ½(q_k + q_k+1), and r_b × f_b = −r × f_b
+                    done |= 1 << m.mirror.unwrap_or(0);
+                    let ab = &activation(b.group)[..n];
+                    let (sab, irlb) = (&b.stress_area[..n], &b.inv_rest_length[..n]);
+                    macro_rules! mirrored_loads {
+                        ($length:expr) => {
+                            for k in 0..n {
+                                let dx = (qx[k] + qx[k + 1]) * 0.5;
+                                let dy = (qy[k] + qy[k + 1]) * 0.5;
+                                let dz = (qz[k] + qz[k + 1]) * 0.5;
+                                let (ox, oy, oz) = (sx[k], sy[k], sz[k] + 1.0);
+                                let (nx, ny, nz) = (ox + dx, oy + dy, oz + dz);
+                                let norm = (nx * nx + ny * ny + nz * nz).sqrt();
+                                let inv = 1.0 / norm;
+                                let length: f64 = $length(norm, inv);
+                                let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
+                                let (mx, my, mz) = (ox - dx, oy - dy, oz - dz);
+                                let norm = (mx * mx + my * my + mz * mz).sqrt();
+                                let inv = 1.0 / norm;
+                                let length: f64 = $length(norm, inv);
+                                let mirrored =
+                                    force_scale(length * irlb[k], ab[k] * sab[k] * ie[k], inv);
+                                let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
+                                let (g0, g1, g2) = (mirrored * mx, mirrored * my, mirrored * mz);
+                                fx[k] += f0 + g0;
+                                fy[k] += f1 + g1;
+                                fz[k] += f2 + g2;
+                                let (d0, d1, d2) = (f0 - g0, f1 - g1, f2 - g2);
+                                let (rkx, rky) = (px[k] * rad[k], py[k] * rad[k]);
+                                cx[k] += rky * d2;
+                                cy[k] += -(rkx * d2);
+                                cz[k] += rkx * d1 - rky * d0;
+                            }
+                        };
+                    }
+                    match m.kind {
+                        MuscleKind::Longitudinal => mirrored_loads!(|norm: f64, _inv: f64| norm),
+                        MuscleKind::Transverse => {
+                            mirrored_loads!(|_norm: f64, inv: f64| inv.sqrt())
+                        }
+                    }
+                    continue;
                 }
                 match m.kind {
                     MuscleKind::Longitudinal => planar_loads!(|norm: f64, _inv: f64| norm),
@@ -280,6 +355,45 @@ impl MuscleSet {
     }
 }
 
+/// Marks mirrored pairs: for each planar, off-axis muscle `a`, the first later muscle `b` of
+/// the same kind, not yet paired, whose `ρ_b = −ρ_a` at every element to round-off
+/// (`|ρ_a + ρ_b| ≤ 1e-12 |ρ_a|`; COOMM's muscles at angles `θ` and `θ + π` differ from an
+/// exact mirror by one rounding of their cosine and sine).
+///
+/// Why: `q` is linear in `r`, so a pair needs one `q` loop and one pass over the elements
+/// for both muscles, sharing `ν`, `q` and the accumulation of the loads (`f_a + f_b`,
+/// `r_a × (f_a − f_b)`). COOMM's twelve off-axis muscles form six pairs, and the
+/// all-muscles step needs about a quarter fewer instructions in the kernel. Using
+/// `−ρ_a` for `ρ_b` changes `b`'s loads at the round-off of `ρ`.
+fn pair_mirrored(muscles: &mut [MuscleSoa]) {
+    let mut paired = vec![false; muscles.len()];
+    for a in 0..muscles.len() {
+        let ma = &muscles[a];
+        if paired[a] || ma.centred || !ma.planar {
+            continue;
+        }
+        let scale = ma.ratio[..2]
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        let mirrors = |mb: &MuscleSoa| {
+            mb.kind == ma.kind
+                && mb.planar
+                && (0..2).all(|c| {
+                    ma.ratio[c]
+                        .iter()
+                        .zip(&mb.ratio[c])
+                        .all(|(x, y)| (x + y).abs() <= 1e-12 * scale)
+                })
+        };
+        if let Some(b) = (a + 1..muscles.len()).find(|&b| !paired[b] && mirrors(&muscles[b])) {
+            muscles[a].mirror = Some(b);
+            paired[a] = true;
+            paired[b] = true;
+        }
+    }
+}
+
 /// `f/ν_m = a σ_max A w(ℓ/ℓ_rest) / (e |ν_m|)` from `lt = ℓ/ℓ_rest`, `pre = a σ_max A / e`
 /// and `inv = 1/|ν_m|`: the force–length curve of
 /// [`force_length_weight`](crate::actuators::force_length_weight) (zero below 0 and past
@@ -299,9 +413,22 @@ mod tests {
     use crate::actuators::MuscleGeometry;
     use crate::{SimulationSetup, Stepper};
 
-    /// The kernel against the scalar muscles on a bent, moving octopus arm.
+    /// The kernel against the scalar muscles on a bent, moving octopus arm, muscle by
+    /// muscle and with mirrored pairs (six of COOMM's muscles are the mirrors of six
+    /// others).
     #[test]
     fn kernel_matches_the_scalar_muscles() {
+        // every group active; reach-like, where LM1's mirror LM3 and OM+ are idle
+        let all: Vec<f64> = (0..7).map(|i| 0.3 + 0.1 * i as f64).collect();
+        let reach = vec![0.9, 1.0, 1.0, 1.0, 0.0, 0.0, 0.35];
+        for mirrored in [false, true] {
+            for acting in [&all, &reach] {
+                kernel_matches_the_scalar_muscles_with(mirrored, acting);
+            }
+        }
+    }
+
+    fn kernel_matches_the_scalar_muscles_with(mirrored: bool, acting: &[f64]) {
         let setup = SimulationSetup::preset("octopus").unwrap();
         let (mut rod, model) = setup.build();
         let inputs: Vec<f64> = (0..7).map(|i| 0.3 + 0.1 * i as f64).collect();
@@ -312,7 +439,9 @@ mod tests {
         }
         let groups = model.muscle_groups();
         let n = rod.elements();
-        let mut set = MuscleSet::new(&groups, n);
+        let mut set = MuscleSet::new(&groups, n, mirrored);
+        let pairs = set.muscles.iter().filter(|m| m.mirror.is_some()).count();
+        assert_eq!(pairs, if mirrored { 6 } else { 0 });
         let f = &rod.fields;
         let split = |v: &[Vec3]| -> [Vec<f64>; 3] {
             core::array::from_fn(|a| v.iter().map(|x| x[a]).collect())
@@ -332,7 +461,7 @@ mod tests {
         let acts: Vec<Vec<f64>> = groups
             .iter()
             .enumerate()
-            .map(|(g, gr)| gr.activation.iter().map(|p| p * inputs[g]).collect())
+            .map(|(g, gr)| gr.activation.iter().map(|p| p * acting[g]).collect())
             .collect();
         let mut force: [Vec<f64>; 3] = core::array::from_fn(|_| vec![0.0; n]);
         let mut couple: [Vec<f64>; 3] = core::array::from_fn(|_| vec![0.0; n]);
