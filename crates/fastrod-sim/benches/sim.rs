@@ -6,7 +6,7 @@
 //! The octopus arm (muscles, water drag, legacy ν damping) from a moving state: at rest
 //! inputs (drag and damping only), with the activation pattern of a reach (the controller's
 //! largest activation per group for grid target 21: TM 0.9, LM0–LM2 1, LM3 0, OM_pos 0,
-//! OM_neg 0.35), and with all 11 muscles active. The energy-shaping controller: one
+//! OM_neg 0.35), and with all 13 muscles active. The energy-shaping controller: one
 //! iteration (throughput 1 = iterations/s), and a whole target (grid target 21, 53,540
 //! iterations).
 

@@ -1,4 +1,4 @@
-//! Steps per second of the octopus arm: rod + legacy damping, + drag, + muscles (all 11
+//! Steps per second of the octopus arm: rod + legacy damping, + drag, + muscles (all 13
 //! active). `cargo run --release -p fastrod-sim --example octopus_steps -- [config…]`: the
 //! configurations named (default: all five).
 

@@ -11,7 +11,7 @@
 //! [`Stepper`] advances the rod by PyElastica 1.0's position-Verlet step, operation by
 //! operation (docs/models.md §3), so that its results agree with PyElastica's to round-off.
 //!
-//! The octopus arm of COOMM adds [`MuscleGroup`]s (11 muscles in 7 groups, internal
+//! The octopus arm of COOMM adds [`MuscleGroup`]s (13 muscles in 7 groups, internal
 //! stresses like the chambers', [`octopus_muscle_groups`]) and [`WaterDrag`]; its
 //! [`EnergyShapingController`] computes the static activations for a target, and
 //! [`simulate_reach`] / [`simulate_reaches`] run COOMM's reaching protocol (`reach27`,

@@ -53,7 +53,7 @@ const STANDARD_GRAVITY: Vec3 = Vec3([0.0, 0.0, -9.80665]);
 /// `drag = { kind = "coomm" }` (COOMM's water drag, [`WaterDrag::coomm`], from the arm's
 /// length and base and tip radii) or `drag = { kind = "quadratic", scale_per = …,
 /// scale_tan = … }` (kg/m⁴); actuator kinds `uniform_internal_couple` with `name` and
-/// `couple` (N m, material) and `octopus_muscles` (COOMM's 11 muscles in 7 groups, inputs
+/// `couple` (N m, material) and `octopus_muscles` (COOMM's 13 muscles in 7 groups, inputs
 /// `TM`, `LM0`…`LM3`, `OM_pos`, `OM_neg`, activations in [0, 1]; see
 /// [`octopus_muscle_groups`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,4 +1,4 @@
-//! The COOMM octopus arm against `f1_octopus_muscles.npz`: 11 muscles in 7 groups with
+//! The COOMM octopus arm against `f1_octopus_muscles.npz`: 13 muscles in 7 groups with
 //! fixed test activations ramped over 0.2 s and updated every 200 steps, water drag and
 //! PyElastica-0.2 rod-internal damping, 0.5 s; every 30 Hz frame's node positions to 1e-9 m.
 

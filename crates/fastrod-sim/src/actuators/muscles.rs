@@ -7,7 +7,7 @@
 //! in and out with the cross-section. Its stretch comes from the rod's strains; its force
 //! follows the force–length curve, is scaled by its activation and acts along the fibre as
 //! an internal stress (docs/models.md §3.6). Muscles share one activation per element within
-//! their [`MuscleGroup`]; the 11 muscles of the arm form 7 groups
+//! their [`MuscleGroup`]; the 13 muscles of the arm form 7 groups
 //! ([`octopus_muscle_groups`]).
 
 use fastrod_core::Vec3;
@@ -279,7 +279,7 @@ pub const OCTOPUS_MUSCLE_GROUPS: [&str; 7] = ["TM", "LM0", "LM1", "LM2", "LM3", 
 /// Turns of the oblique muscles along the arm (`OM_rotation_number`).
 pub const OBLIQUE_TURNS: f64 = 6.0;
 
-/// The 11 muscles of COOMM's octopus arm in its 7 groups (`set_arm_environment.py`,
+/// The 13 muscles of COOMM's octopus arm in its 7 groups (`set_arm_environment.py`,
 /// `add_muscle_actuation`; docs/models.md §2.2), for `rod` in its initial state, whose
 /// lengths become the muscles' rest lengths. With `R = 12 mm` the base radius and `r0_k`
 /// the rod's element radii (`A_k = π r0_k²`):

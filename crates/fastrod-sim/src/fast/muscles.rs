@@ -7,7 +7,7 @@
 //! per instruction with AVX2; the loops are compiled for AVX2 + FMA when the CPU has them,
 //! detected once). Divisions become multiplications by reciprocals formed once per step;
 //! the results differ from the scalar path at round-off only (tested below).
-//! Why by hand: 11 muscles × 100 elements per step dominate the octopus step (a scalar
+//! Why by hand: 13 muscles × 100 elements per step dominate the octopus step (a scalar
 //! version ran at 10 k steps/s).
 //!
 //! The loops are bound by the latency of the chain from `ν_m` to `f` more than by their
@@ -440,6 +440,8 @@ mod tests {
         let groups = model.muscle_groups();
         let n = rod.elements();
         let mut set = MuscleSet::new(&groups, n, mirrored);
+        // TM, LM0–LM3, four OM+ and four OM− (docs/models.md §2.2)
+        assert_eq!(set.muscles.len(), 13);
         let pairs = set.muscles.iter().filter(|m| m.mirror.is_some()).count();
         assert_eq!(pairs, if mirrored { 6 } else { 0 });
         let f = &rod.fields;
