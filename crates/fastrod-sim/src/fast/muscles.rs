@@ -20,14 +20,17 @@
 //!
 //! The stepper evaluates muscles mirrored through the axis (`ρ_b = −ρ_a`: COOMM's muscles
 //! at angles `θ` and `θ + π`) as pairs, in one loop that shares their `q` (see
-//! [`pair_mirrored`]): the all-muscles kernel ran in 3.8–4.1 µs against 5.3–5.7 µs one muscle
-//! at a time (best of 200 blocks of 1000 calls, alternating builds). Three other forms were
-//! measured and not kept: a stencil on `ρ` shared by all muscles instead of each muscle's
-//! `q` loop (5.8–6.2 µs: fewer instructions, but one chain too long for the out-of-order
-//! window), the same split into three loops (5.8–6.0 µs), and `1/√x` by Newton steps from a
-//! bit-level guess instead of the square root and division (no gain, or 25 % slower in the
-//! paired loop). The controller keeps one muscle at a time, and its results bit for bit:
-//! with pairs, its iteration counts were the same, but its speed gain was lost in the noise.
+//! [`pair_mirrored`]). Measured on Zen 3, alternating the builds: the all-muscles kernel
+//! took 3.8–4.5 µs against 5.3–5.7 µs one muscle at a time (a temporary probe, best of 200
+//! blocks of 1000 calls), and the whole step (`examples/octopus_steps`, fastest block)
+//! 10.2–10.8 µs against 11.5–12.9 µs with every muscle active, 8.9–9.5 µs against 9.6–10.6 µs
+//! with reach-like activations. Three other forms were measured in the probe and not kept:
+//! a stencil on `ρ` shared by all muscles instead of each muscle's `q` loop (5.8–6.2 µs:
+//! fewer instructions, but one chain too long for the out-of-order window), the same split
+//! into three loops (5.8–6.0 µs), and `1/√x` by Newton steps from a bit-level guess instead
+//! of the square root and the division (no gain one muscle at a time; 4.8–4.9 µs paired).
+//! The controller keeps one muscle at a time and its results bit for bit (with pairs, its
+//! iteration counts were the same, and its speed gain was lost in the machine's noise).
 
 // index loops over several arrays of one length: the form the vectoriser takes
 #![allow(clippy::needless_range_loop)]
