@@ -23,7 +23,7 @@
 //! [`pair_mirrored`]). Measured on Zen 3, alternating the builds: the all-muscles kernel
 //! took 3.8–4.5 µs against 5.3–5.7 µs one muscle at a time (a temporary probe, best of 200
 //! blocks of 1000 calls), and the whole step (`examples/octopus_steps`, fastest block)
-//! 10.2–10.8 µs against 11.5–12.9 µs with every muscle active, 8.9–9.5 µs against 9.6–10.6 µs
+//! 10.2–10.8 µs against 11.5–12.9 µs with every muscle active, 8.8–9.6 µs against 9.6–10.6 µs
 //! with reach-like activations. Three other forms were measured in the probe and not kept:
 //! a stencil on `ρ` shared by all muscles instead of each muscle's `q` loop (5.8–6.2 µs:
 //! fewer instructions, but one chain too long for the out-of-order window), the same split
