@@ -59,6 +59,8 @@ pub(crate) struct MuscleSoa {
     /// A later muscle of the same kind whose `ρ` is this one's mirrored through the axis,
     /// `ρ_b = −ρ_a` (to round-off), if mirrored pairs are evaluated together.
     mirror: Option<usize>,
+    /// The earlier muscle whose `mirror` this one is.
+    mirror_of: Option<usize>,
 }
 
 /// The muscles of some groups, and the scratch of their evaluation.
@@ -102,6 +104,7 @@ impl MuscleSet {
                     inv_rest_length: m.rest_length.iter().map(|l| 1.0 / l).collect(),
                     group: gi,
                     mirror: None,
+                    mirror_of: None,
                 });
             }
         }
@@ -188,10 +191,9 @@ impl MuscleSet {
                     << 1
                     != 0
         };
-        // the second muscles of the pairs evaluated (muscle indices below 64)
-        let mut done = 0u64;
-        for (index, m) in self.muscles.iter().enumerate() {
-            if index < 64 && done >> index & 1 == 1 || !acts(m) {
+        for m in &self.muscles {
+            // a mirror whose first muscle acts too was evaluated with it
+            if !acts(m) || m.mirror_of.is_some_and(|a| acts(&self.muscles[a])) {
                 continue;
             }
             let a = &activation(m.group)[..n];
@@ -215,7 +217,7 @@ impl MuscleSet {
             let [px, py, pz] = m.ratio.each_ref().map(|v| &v[..n]);
             let mirror = m
                 .mirror
-                .filter(|&b| b < 64 && acts(&self.muscles[b]))
+                .filter(|&b| acts(&self.muscles[b]))
                 .map(|b| &self.muscles[b]);
             if m.planar {
                 // r_3 = 0: κ × r̄ = (−κ3 r̄2, κ3 r̄1, κ1 r̄2 − κ2 r̄1), r × f = (r2 f3, −r1 f3, r1 f2 − r2 f1)
@@ -258,7 +260,6 @@ impl MuscleSet {
                 if let Some(b) = mirror {
                     // the mirrored muscle: its q is −q (q is linear in r), so
                     // ν_b = ν + e3 − ½(q_k + q_k+1), and r_b × f_b = −r × f_b
-                    done |= 1 << m.mirror.unwrap_or(0);
                     let ab = &activation(b.group)[..n];
                     let (sab, irlb) = (&b.stress_area[..n], &b.inv_rest_length[..n]);
                     macro_rules! mirrored_loads {
@@ -391,6 +392,7 @@ fn pair_mirrored(muscles: &mut [MuscleSoa]) {
         };
         if let Some(b) = (a + 1..muscles.len()).find(|&b| !paired[b] && mirrors(&muscles[b])) {
             muscles[a].mirror = Some(b);
+            muscles[b].mirror_of = Some(a);
             paired[a] = true;
             paired[b] = true;
         }
