@@ -43,6 +43,8 @@ pub struct KalmanFilter {
     fresh: bool,
     /// `Δt` of the last prediction (0 for the first frame).
     last_interval: f64,
+    /// Whether the last prediction kept the prior: the first frame of a track.
+    started_track: bool,
     // the state saved by `save`
     saved_state: Vec<f64>,
     saved_covariance: Vec<f64>,
@@ -154,6 +156,7 @@ impl KalmanFilter {
             initial_covariance,
             fresh: true,
             last_interval: 0.0,
+            started_track: false,
             cc: vec![0.0; p * p],
             gain: vec![0.0; n * p],
             factor: vec![0.0; p * p],
@@ -245,9 +248,11 @@ impl KalmanFilter {
     }
 
     /// The prediction `Δt` after the last update (the prior itself on the first frame
-    /// after a reset). Allocation-free. A negative `Δt` counts as 0.
+    /// after a reset). Allocation-free. A negative `Δt` counts as 0 (the reconstructor's
+    /// filter, whose clock went back, resets instead: a new track).
     pub fn predict(&mut self, dt: f64) {
         let dt = if dt.is_finite() { dt.max(0.0) } else { 0.0 };
+        self.started_track = self.fresh;
         if self.fresh {
             self.fresh = false;
             self.last_interval = 0.0;
@@ -294,6 +299,14 @@ impl KalmanFilter {
     #[must_use]
     pub fn last_interval(&self) -> f64 {
         self.last_interval
+    }
+
+    /// Whether the last [`predict`](Self::predict) kept the prior (the first frame after
+    /// construction or a [`reset`](Self::reset)): the frame starts a track, which the
+    /// smoother does not link to the frames before it.
+    #[must_use]
+    pub fn started_track(&self) -> bool {
+        self.started_track
     }
 
     /// The predicted coefficients `x⁻_c` and their covariance `P⁻_cc` (into `cov`,

@@ -8,7 +8,9 @@
 //! prediction as its prior, and the refined posterior `N(ĉ, H⁻¹)` updates the state. A frame
 //! whose markers are all occluded is served by the prediction; occluded markers of the
 //! network's input are filled from the predicted posture; a gap in the time stamps widens
-//! the prediction. The smoother needs the whole recording
+//! the prediction. A time stamp before the last one starts a new track (the next take of a
+//! recording made of several, a stream restarted): the filter starts again from the prior,
+//! and the smoother does not link the tracks. The smoother needs the whole recording
 //! ([`reconstruct`](crate::reconstruct) with [`Temporal::Smoother`](crate::Temporal::Smoother)).
 
 mod kalman;
@@ -125,8 +127,14 @@ impl FrameFilter {
     }
 
     /// Predicts to `time` (`None`: one frame interval on) and prepares the refinement's
-    /// prior.
+    /// prior. A `time` before the last one starts a new track: the prediction is the prior.
     pub(crate) fn predict(&mut self, time: Option<f64>) {
+        if let (Some(t), Some(last)) = (time, self.last_time)
+            && t < last
+        {
+            // the clock went back: another take, not a motion of −Δt
+            self.kalman.reset();
+        }
         let dt = match (time, self.last_time) {
             (Some(t), Some(last)) => t - last,
             _ => self.frame_interval,

@@ -10,6 +10,8 @@ use fastrod_core::dense as cholesky;
 struct Step {
     /// `Δt` of the prediction into this frame.
     interval: f64,
+    /// Whether the prediction into this frame was the prior (a new track).
+    starts_track: bool,
     predicted_state: Vec<f64>,
     predicted_covariance: Vec<f64>,
     state: Vec<f64>,
@@ -30,7 +32,10 @@ pub type Gaussian = (Vec<f64>, Vec<f64>);
 /// Pˢ_k  = P_k + C_k (Pˢ_{k+1} − P⁻_{k+1}) C_kᵀ,        xˢ_T = x_T, Pˢ_T = P_T
 /// ```
 /// With the filter's measurements linearised at the filtered estimates, this is the
-/// extended RTS smoother.
+/// extended RTS smoother. A frame whose prediction was the prior (the filter was
+/// [`reset`](KalmanFilter::reset): a new track, such as the next take of a recording made of
+/// several) ends the track before it: `xˢ_k = x_k`, `Pˢ_k = P_k` for the frame before, and
+/// no gain links the two tracks.
 #[derive(Clone, Debug, Default)]
 pub struct RtsSmoother {
     steps: Vec<Step>,
@@ -48,6 +53,7 @@ impl RtsSmoother {
     pub fn record(&mut self, filter: &KalmanFilter) {
         self.steps.push(Step {
             interval: filter.last_interval(),
+            starts_track: filter.started_track(),
             predicted_state: filter.predicted_state().to_vec(),
             predicted_covariance: filter.predicted_covariance().to_vec(),
             state: filter.state().to_vec(),
@@ -88,6 +94,11 @@ impl RtsSmoother {
         let mut tmp = vec![0.0; n * n];
         for k in (0..t - 1).rev() {
             let (now, next) = (&self.steps[k], &self.steps[k + 1]);
+            if next.starts_track {
+                // the last frame of a track: its filtered estimate is its smoothed one
+                out[k] = (now.state.clone(), now.covariance.clone());
+                continue;
+            }
             let f = filter.transition(next.interval);
             // Cᵀ = (P⁻_{k+1})⁻¹ F P_k
             // a prior without variance in some direction (a basis function the dataset
