@@ -119,6 +119,71 @@ fn octopus_bad_inputs_are_refused_or_said() {
     assert!(stderr(&o).contains("coomm") && stderr(&o).contains("none"));
 }
 
+/// Reaches of 1 s (enough frames for the prior): the default solver is nn+map, and the
+/// demo also reconstructs every reach offline with the smoother, reach by reach (each is
+/// its own take), into the report and `targets.csv`.
+#[test]
+fn octopus_demo_quick_with_the_smoother() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = fastrod(&[
+        "demo",
+        "--arm",
+        "octopus",
+        "--out",
+        out.to_str().unwrap(),
+        "--targets",
+        "2",
+        "--heldout",
+        "1",
+        "--duration",
+        "1.0",
+        "--samples",
+        "400",
+        "--epochs",
+        "2",
+        "--seeds",
+        "1",
+        "--no-bench",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let report = text(&o.stdout);
+    assert!(
+        report.contains("with the default solver (nn+map)")
+            && report.contains("offline with the smoother"),
+        "{report}"
+    );
+    let csv = std::fs::read_to_string(out.join("targets.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (centre, smoothed) = (
+        col("centreline_error_percent_L"),
+        col("smoothed_centreline_error_percent_L"),
+    );
+    let e_t = col("smoothed_e_t");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            [centre, smoothed, e_t]
+                .map(|c| v[c].parse::<f64>().unwrap())
+                .to_vec()
+        })
+        .collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    for r in &rows {
+        assert!(
+            r.iter().all(|v| v.is_finite() && *v > 0.0),
+            "every reach has its smoothed errors: {csv}"
+        );
+        assert!(r[1] < 5.0, "a smoothed centreline error of {} % of L", r[1]);
+    }
+    // the held-out reach (grid target 5, outside W): beyond the prior, the default solver
+    // answers from each frame's markers alone; the smoother also uses the frames around
+    assert!(rows[2][1] < rows[2][0], "{csv}");
+}
+
 #[test]
 fn octopus_demo_quick() {
     let dir = tempfile::tempdir().unwrap();

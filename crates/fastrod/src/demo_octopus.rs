@@ -98,6 +98,12 @@ pub struct TargetErrors {
     pub centreline: f64,
     /// The mean over frames of the tip distance, as a fraction of L.
     pub tip: f64,
+    /// `e_t` of the offline smoother (`nn+map` with `--temporal smoother`; NaN when the
+    /// model cannot run it).
+    pub smoothed_e_t: f64,
+    /// The mean centreline error of the offline smoother, as a fraction of L (NaN when the
+    /// model cannot run it).
+    pub smoothed_centreline: f64,
 }
 
 /// What the demo measured (also in `report.txt` and `targets.csv`).
@@ -111,6 +117,8 @@ pub struct OctopusDemoReport {
     pub in_sample_centreline: f64,
     /// Mean centreline error over the out-of-sample reaches (fraction of L; NaN without).
     pub out_of_sample_centreline: f64,
+    /// The same two means for the offline smoother (NaN when the model cannot run it).
+    pub smoothed_centreline: [f64; 2],
     /// Files written.
     pub files: Vec<PathBuf>,
 }
@@ -384,6 +392,14 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         }
     };
     let recon_opts = ReconstructOptions::new(default_solver);
+    // the offline smoother too (recordings only: it uses every frame of a reach; each
+    // reach is its own take, docs/estimation.md)
+    let smoother_opts = (default_solver == SolverKind::NnMap).then(|| {
+        let mut o = ReconstructOptions::new(SolverKind::NnMap);
+        o.frame = o.frame.with_temporal(fastrod_solve::Temporal::Smoother);
+        o
+    });
+    let mut smoother_wall = 0.0;
     let mut targets = Vec::new();
     let mut worst: Option<(
         f64,
@@ -435,8 +451,33 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             .clone()
             .expect("simulated recordings carry truth");
         let err = figures::centreline_error(&rec, &truth);
+        let smoothed = match &smoother_opts {
+            Some(o) => {
+                let t = Instant::now();
+                let smoothed = reconstruct_with_model(&model, &recording, o);
+                smoother_wall += t.elapsed().as_secs_f64();
+                match smoothed {
+                    Ok(r) => {
+                        let e = figures::centreline_error(&r.reconstruction, &truth);
+                        Some((r.reconstruction, e))
+                    }
+                    Err(why) => {
+                        say(&mut text, format!("  no smoother: {why}"));
+                        None
+                    }
+                }
+            }
+            None => None,
+        };
         for (range, reach) in run_ranges(data).into_iter().zip(&reaches.reaches) {
             let e_t = mean(rec.frames[range.clone()].iter().map(|f| f.error));
+            let (smoothed_e_t, smoothed_centreline) = match &smoothed {
+                Some((r, e)) => (
+                    mean(r.frames[range.clone()].iter().map(|f| f.error)),
+                    mean(e.mean[range.clone()].iter().copied()) / l,
+                ),
+                None => (f64::NAN, f64::NAN),
+            };
             let te = TargetErrors {
                 spec: reach.spec.clone(),
                 in_sample,
@@ -445,6 +486,8 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
                 e_t,
                 centreline: mean(err.mean[range.clone()].iter().copied()) / l,
                 tip: mean(err.tip[range.clone()].iter().copied()) / l,
+                smoothed_e_t,
+                smoothed_centreline,
             };
             if in_sample && worst.as_ref().is_none_or(|w| e_t > w.0) {
                 let sub = MarkerRecording {
@@ -474,16 +517,34 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             format_seconds(recon_wall / frames_done.max(1) as f64)
         ),
     );
+    if smoother_opts.is_some() {
+        say(
+            &mut text,
+            format!(
+                "           and offline with the smoother (nn+map, then Rauch–Tung–Striebel over each reach) in {smoother_wall:.2} s ({} per frame, in order)",
+                format_seconds(smoother_wall / frames_done.max(1) as f64)
+            ),
+        );
+    }
 
     // the per-target table
     let mut table = String::new();
     let _ = writeln!(
         table,
-        "{:<8} {:>5} {:>22} {:>8} {:>7} {:>10} {:>12} {:>8}",
-        "sample", "grid", "target [m]", "reached", "frames", "e_t", "centre % L", "tip % L"
+        "{:<8} {:>5} {:>22} {:>8} {:>7} {:>10} {:>12} {:>8} {:>12} {:>14}",
+        "sample",
+        "grid",
+        "target [m]",
+        "reached",
+        "frames",
+        "e_t",
+        "centre % L",
+        "tip % L",
+        "smoothed e_t",
+        "smoothed % L"
     );
     let mut csv = String::from(
-        "sample,grid_index,x,y,z,reached,frames,e_t,centreline_error_percent_L,tip_error_percent_L\n",
+        "sample,grid_index,x,y,z,reached,frames,e_t,centreline_error_percent_L,tip_error_percent_L,smoothed_e_t,smoothed_centreline_error_percent_L\n",
     );
     for t in &targets {
         let x = t.spec.target;
@@ -493,7 +554,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             .map_or_else(|| "-".to_string(), |i| i.to_string());
         let _ = writeln!(
             table,
-            "{:<8} {:>5} ({:.3}, {:.3}, {:.3}) {:>8} {:>7} {:>10.3e} {:>12.3} {:>8.3}",
+            "{:<8} {:>5} ({:.3}, {:.3}, {:.3}) {:>8} {:>7} {:>10.3e} {:>12.3} {:>8.3} {:>12.3e} {:>14.3}",
             if t.in_sample { "in" } else { "out" },
             grid,
             x[0],
@@ -503,11 +564,13 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             t.frames,
             t.e_t,
             100.0 * t.centreline,
-            100.0 * t.tip
+            100.0 * t.tip,
+            t.smoothed_e_t,
+            100.0 * t.smoothed_centreline
         );
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{:e},{},{}",
+            "{},{},{},{},{},{},{},{:e},{},{},{:e},{}",
             if t.in_sample { "in" } else { "out" },
             t.spec.grid_index.map_or(-1, |i| i as i64),
             x[0],
@@ -517,7 +580,9 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             t.frames,
             t.e_t,
             100.0 * t.centreline,
-            100.0 * t.tip
+            100.0 * t.tip,
+            t.smoothed_e_t,
+            100.0 * t.smoothed_centreline
         );
     }
     for line in table.lines() {
@@ -537,19 +602,21 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
     say(
         &mut text,
         format!(
-            "  in-sample ({} reaches): e_t mean {ie:.3e} (max {ie_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %)",
+            "  in-sample ({} reaches): e_t mean {ie:.3e} (max {ie_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %); smoothed {:.3} % of L",
             group(true).count(),
             100.0 * ic,
-            100.0 * ic_max
+            100.0 * ic_max,
+            100.0 * mean(group(true).map(|t| t.smoothed_centreline))
         ),
     );
     say(
         &mut text,
         format!(
-            "  out-of-sample ({} reaches): e_t mean {oe:.3e} (max {oe_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %)",
+            "  out-of-sample ({} reaches): e_t mean {oe:.3e} (max {oe_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %); smoothed {:.3} % of L",
             group(false).count(),
             100.0 * oc,
-            100.0 * oc_max
+            100.0 * oc_max,
+            100.0 * mean(group(false).map(|t| t.smoothed_centreline))
         ),
     );
     // the out-of-sample reaches apart: inside W (the protocol's workspace, which the prior
@@ -569,11 +636,17 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         say(
             &mut text,
             format!(
-                "    {what} ({} reaches): e_t mean {:.3e}, centreline error mean {:.3} % of L (max {:.3} %)",
+                "    {what} ({} reaches): e_t mean {:.3e}, centreline error mean {:.3} % of L (max {:.3} %); smoothed {:.3} % of L (max {:.3} %)",
                 part.len(),
                 mean(part.iter().map(|t| t.e_t)),
                 100.0 * mean(part.iter().map(|t| t.centreline)),
-                100.0 * part.iter().map(|t| t.centreline).fold(f64::NAN, f64::max)
+                100.0 * part.iter().map(|t| t.centreline).fold(f64::NAN, f64::max),
+                100.0 * mean(part.iter().map(|t| t.smoothed_centreline)),
+                100.0
+                    * part
+                        .iter()
+                        .map(|t| t.smoothed_centreline)
+                        .fold(f64::NAN, f64::max)
             ),
         );
     }
@@ -662,6 +735,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         text,
         in_sample_centreline: ic,
         out_of_sample_centreline: oc,
+        smoothed_centreline: [true, false].map(|s| mean(group(s).map(|t| t.smoothed_centreline))),
         targets,
         files,
     })
