@@ -119,11 +119,9 @@ fn octopus_bad_inputs_are_refused_or_said() {
     assert!(stderr(&o).contains("coomm") && stderr(&o).contains("none"));
 }
 
-/// Reaches of 1 s (enough frames for the prior): the default solver is nn+map, and the
-/// demo also reconstructs every reach offline with the smoother, reach by reach (each is
-/// its own take), into the report and `targets.csv`.
-#[test]
-fn octopus_demo_quick_with_the_smoother() {
+/// `fastrod demo --arm octopus` in seconds: 2 reaches of the protocol and 1 held out, of
+/// `duration` s each, 400 samples, 2 epochs, one network, into `<dir>/demo`.
+fn quick_demo(duration: &str) -> (tempfile::TempDir, std::process::Output) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let o = fastrod(&[
@@ -137,7 +135,7 @@ fn octopus_demo_quick_with_the_smoother() {
         "--heldout",
         "1",
         "--duration",
-        "1.0",
+        duration,
         "--samples",
         "400",
         "--epochs",
@@ -147,6 +145,16 @@ fn octopus_demo_quick_with_the_smoother() {
         "--no-bench",
         "--quiet",
     ]);
+    (dir, o)
+}
+
+/// Reaches of 1 s (enough frames for the prior): the default solver is nn+map, and the
+/// demo also reconstructs every reach offline with the smoother, reach by reach (each is
+/// its own take), into the report and `targets.csv`.
+#[test]
+fn octopus_demo_quick_with_the_smoother() {
+    let (dir, o) = quick_demo("1.0");
+    let out = dir.path().join("demo");
     assert!(o.status.success(), "{}", stderr(&o));
     let report = text(&o.stdout);
     assert!(
@@ -186,29 +194,8 @@ fn octopus_demo_quick_with_the_smoother() {
 
 #[test]
 fn octopus_demo_quick() {
-    let dir = tempfile::tempdir().unwrap();
+    let (dir, o) = quick_demo("0.2");
     let out = dir.path().join("demo");
-    let o = fastrod(&[
-        "demo",
-        "--arm",
-        "octopus",
-        "--out",
-        out.to_str().unwrap(),
-        "--targets",
-        "2",
-        "--heldout",
-        "1",
-        "--duration",
-        "0.2",
-        "--samples",
-        "400",
-        "--epochs",
-        "2",
-        "--seeds",
-        "1",
-        "--no-bench",
-        "--quiet",
-    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let report = text(&o.stdout);
     assert!(report.contains("in-sample (2 reaches)"), "{report}");

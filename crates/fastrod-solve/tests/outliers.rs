@@ -111,29 +111,6 @@ fn without_the_test_the_wild_marker_wrecks_the_frame() {
     }
 }
 
-/// `nn+map` with a unit prior on the BR2 model's 9 coefficients, the reference noise and,
-/// with `filter`, the temporal filter (unit process noise).
-fn map_options(filter: bool) -> ReconstructOptions {
-    let p = 9;
-    let mut identity = vec![0.0; p * p];
-    for j in 0..p {
-        identity[j * p + j] = 1.0;
-    }
-    let mut options = ReconstructOptions::new(SolverKind::NnMap);
-    options.frame = with_map_prior(options.frame, p);
-    if filter {
-        let process = fastrod_solve::ProcessNoise::new(identity.clone(), identity, 0.01).unwrap();
-        options.frame = options
-            .frame
-            .with_temporal(fastrod_solve::Temporal::Filter)
-            .with_filter(fastrod_solve::FilterOptions {
-                process: Some(Arc::new(process)),
-                ..fastrod_solve::FilterOptions::default()
-            });
-    }
-    options
-}
-
 #[test]
 fn the_map_refinement_and_its_filter_reject_a_wild_marker_as_if_occluded() {
     let model = Arc::new(br2_model());
@@ -143,7 +120,12 @@ fn the_map_refinement_and_its_filter_reject_a_wild_marker_as_if_occluded() {
     occluded.frames[7].valid[1] = false;
     let inputs = Inputs::with_guess(model);
     for filter in [false, true] {
-        let options = map_options(filter);
+        let temporal = if filter {
+            fastrod_solve::Temporal::Filter
+        } else {
+            fastrod_solve::Temporal::None
+        };
+        let options = map_tracking_options(9, temporal);
         let a = reconstruct(&inputs, &wild, &options).unwrap();
         let b = reconstruct(&inputs, &occluded, &options).unwrap();
         let (fa, fb) = (&a.reconstruction.frames, &b.reconstruction.frames);

@@ -11,26 +11,7 @@ use std::sync::Arc;
 
 use common::*;
 use fastrod_io::MarkerRecording;
-use fastrod_solve::{Inputs, ReconstructOptions, SolverKind, Temporal, reconstruct};
-
-/// `nn+map` with a unit prior on the BR2 model's 9 coefficients, the reference noise and
-/// the temporal filter or smoother (unit process noise).
-fn tracking(temporal: Temporal) -> ReconstructOptions {
-    let p = 9;
-    let mut identity = vec![0.0; p * p];
-    for j in 0..p {
-        identity[j * p + j] = 1.0;
-    }
-    let mut options = ReconstructOptions::new(SolverKind::NnMap);
-    let process = fastrod_solve::ProcessNoise::new(identity.clone(), identity, 0.01).unwrap();
-    options.frame = with_map_prior(options.frame, p)
-        .with_temporal(temporal)
-        .with_filter(fastrod_solve::FilterOptions {
-            process: Some(Arc::new(process)),
-            ..fastrod_solve::FilterOptions::default()
-        });
-    options
-}
+use fastrod_solve::{Inputs, Temporal, reconstruct};
 
 /// Frames `range` of `rec`, as a recording of their own.
 fn part(rec: &MarkerRecording, range: std::ops::Range<usize>) -> MarkerRecording {
@@ -61,7 +42,7 @@ fn a_clock_going_back_starts_a_new_track() {
     assert!(takes.time[20] < takes.time[19], "the clock goes back");
     let inputs = Inputs::with_guess(model);
     for temporal in [Temporal::Filter, Temporal::Smoother] {
-        let options = tracking(temporal);
+        let options = map_tracking_options(9, temporal);
         let whole = reconstruct(&inputs, &takes, &options).unwrap();
         let alone: Vec<_> = [&a, &b]
             .map(|r| reconstruct(&inputs, r, &options).unwrap())

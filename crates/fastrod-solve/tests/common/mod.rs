@@ -316,3 +316,30 @@ pub fn with_map_prior(
             fastrod_solve::CoefficientPrior::diagonal(vec![0.0; p], &vec![1.0; p]).unwrap(),
         )))
 }
+
+/// `nn+map` with a unit prior on `p` coefficients and the reference noise (see
+/// [`with_map_prior`]), tracking with `temporal` (unit process noise at 100 frames/s) or
+/// frame by frame (`Temporal::None`).
+pub fn map_tracking_options(
+    p: usize,
+    temporal: fastrod_solve::Temporal,
+) -> fastrod_solve::ReconstructOptions {
+    let mut options = fastrod_solve::ReconstructOptions::new(fastrod_solve::SolverKind::NnMap);
+    options.frame = with_map_prior(options.frame, p);
+    if temporal != fastrod_solve::Temporal::None {
+        let mut identity = vec![0.0; p * p];
+        for j in 0..p {
+            identity[j * p + j] = 1.0;
+        }
+        let process = fastrod_solve::ProcessNoise::new(identity.clone(), identity, 0.01).unwrap();
+        options.frame =
+            options
+                .frame
+                .with_temporal(temporal)
+                .with_filter(fastrod_solve::FilterOptions {
+                    process: Some(Arc::new(process)),
+                    ..fastrod_solve::FilterOptions::default()
+                });
+    }
+    options
+}
