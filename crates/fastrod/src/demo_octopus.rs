@@ -597,26 +597,43 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             group(s).map(|t| t.centreline).fold(f64::NAN, f64::max),
         )
     };
+    // the smoother's means, when it ran
+    let smoothed = |parts: &[&TargetErrors]| {
+        let m = mean(parts.iter().map(|t| t.smoothed_centreline));
+        let max = parts
+            .iter()
+            .map(|t| t.smoothed_centreline)
+            .fold(f64::NAN, f64::max);
+        if m.is_finite() {
+            format!(
+                "; smoothed {:.3} % of L (max {:.3} %)",
+                100.0 * m,
+                100.0 * max
+            )
+        } else {
+            String::new()
+        }
+    };
     let (ie, ie_max, ic, ic_max) = summary(true);
     let (oe, oe_max, oc, oc_max) = summary(false);
     say(
         &mut text,
         format!(
-            "  in-sample ({} reaches): e_t mean {ie:.3e} (max {ie_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %); smoothed {:.3} % of L",
+            "  in-sample ({} reaches): e_t mean {ie:.3e} (max {ie_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %){}",
             group(true).count(),
             100.0 * ic,
             100.0 * ic_max,
-            100.0 * mean(group(true).map(|t| t.smoothed_centreline))
+            smoothed(&group(true).collect::<Vec<_>>())
         ),
     );
     say(
         &mut text,
         format!(
-            "  out-of-sample ({} reaches): e_t mean {oe:.3e} (max {oe_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %); smoothed {:.3} % of L",
+            "  out-of-sample ({} reaches): e_t mean {oe:.3e} (max {oe_max:.3e}), centreline error mean {:.3} % of L (max {:.3} %){}",
             group(false).count(),
             100.0 * oc,
             100.0 * oc_max,
-            100.0 * mean(group(false).map(|t| t.smoothed_centreline))
+            smoothed(&group(false).collect::<Vec<_>>())
         ),
     );
     // the out-of-sample reaches apart: inside W (the protocol's workspace, which the prior
@@ -636,17 +653,12 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         say(
             &mut text,
             format!(
-                "    {what} ({} reaches): e_t mean {:.3e}, centreline error mean {:.3} % of L (max {:.3} %); smoothed {:.3} % of L (max {:.3} %)",
+                "    {what} ({} reaches): e_t mean {:.3e}, centreline error mean {:.3} % of L (max {:.3} %){}",
                 part.len(),
                 mean(part.iter().map(|t| t.e_t)),
                 100.0 * mean(part.iter().map(|t| t.centreline)),
                 100.0 * part.iter().map(|t| t.centreline).fold(f64::NAN, f64::max),
-                100.0 * mean(part.iter().map(|t| t.smoothed_centreline)),
-                100.0
-                    * part
-                        .iter()
-                        .map(|t| t.smoothed_centreline)
-                        .fold(f64::NAN, f64::max)
+                smoothed(&part)
             ),
         );
     }
