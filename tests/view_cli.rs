@@ -44,6 +44,7 @@ fn write_files(dir: &Path, frames: usize, prefix: &str) {
                 let terms = objective.value_at_posture(&arm, &s, &posture, m, &mut ws);
                 ReconstructedFrame {
                     beyond_prior: false,
+                    smoothed: false,
                     posture,
                     strain: s,
                     coefficients: vec![0.0],

@@ -659,7 +659,11 @@ impl PyReconstructor {
     ) -> PyResult<PyReconstruction> {
         let chunk = usize::try_from(chunk)
             .map_err(|_| invalid(format!("chunk = {chunk} is out of range: 0 or more frames")))?;
-        let options = RecordingOptions { chunk, parallel };
+        let options = RecordingOptions {
+            chunk,
+            parallel,
+            ..RecordingOptions::default()
+        };
         // a fork: this object stays usable from other threads while the GIL is released
         let reconstructor = slf.borrow().lock().fork();
         let arm = reconstructor.arm().clone();

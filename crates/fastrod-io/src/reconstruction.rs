@@ -43,6 +43,10 @@ pub struct ReconstructedFrame {
     /// served the frame (a posture outside the training motions; `false` for the other
     /// solvers).
     pub beyond_prior: bool,
+    /// Whether the smoother served the frame: asked for (`--temporal smoother`), or by
+    /// `nn+map` in a recording, for every frame of a take that has a frame beyond the prior
+    /// (docs/estimation.md).
+    pub smoothed: bool,
 }
 
 /// A reconstructed trajectory.
@@ -61,7 +65,7 @@ pub struct Reconstruction {
 impl Reconstruction {
     /// Writes `time`, `position`, `director`, `kappa`, `nu`, `coefficients`, `J`, `error`,
     /// `latency_s`, and the extras `iterations`, `converged`, `flagged`, `beyond_prior`,
-    /// `rejected (T, M)`,
+    /// `smoothed`, `rejected (T, M)`,
     /// `normalized_loss`, `solver`, plus the rod (`rest_lengths`, …, `arm`).
     ///
     /// # Errors
@@ -121,6 +125,11 @@ impl Reconstruction {
             &[t],
             self.frames.iter().map(|f| f.beyond_prior).collect(),
         )?;
+        out.bool(
+            "smoothed",
+            &[t],
+            self.frames.iter().map(|f| f.smoothed).collect(),
+        )?;
         let m = self.arm.marker_count();
         let mut rejected = Vec::with_capacity(t * m);
         for f in &self.frames {
@@ -169,7 +178,9 @@ impl Reconstruction {
             npz.expect_shape(name, a, &[t], "(T)")?;
         }
         let it = if npz.has("iterations") {
-            Some(npz.i64("iterations", "")?)
+            let a = npz.i64("iterations", "")?;
+            npz.expect_shape("iterations", &a, &[t], "(T)")?;
+            Some(a)
         } else {
             None
         };
@@ -182,17 +193,30 @@ impl Reconstruction {
             None
         };
         let conv = if npz.has("converged") {
-            Some(npz.bool("converged", "")?)
+            let a = npz.bool("converged", "")?;
+            npz.expect_shape("converged", &a, &[t], "(T)")?;
+            Some(a)
         } else {
             None
         };
         let fl = if npz.has("flagged") {
-            Some(npz.bool("flagged", "")?)
+            let a = npz.bool("flagged", "")?;
+            npz.expect_shape("flagged", &a, &[t], "(T)")?;
+            Some(a)
         } else {
             None
         };
         let beyond = if npz.has("beyond_prior") {
-            Some(npz.bool("beyond_prior", "")?)
+            let a = npz.bool("beyond_prior", "")?;
+            npz.expect_shape("beyond_prior", &a, &[t], "(T)")?;
+            Some(a)
+        } else {
+            None
+        };
+        let smoothed = if npz.has("smoothed") {
+            let a = npz.bool("smoothed", "")?;
+            npz.expect_shape("smoothed", &a, &[t], "(T)")?;
+            Some(a)
         } else {
             None
         };
@@ -211,6 +235,7 @@ impl Reconstruction {
         let frames = (0..t)
             .map(|i| ReconstructedFrame {
                 beyond_prior: beyond.as_ref().is_some_and(|a| a[i]),
+                smoothed: smoothed.as_ref().is_some_and(|a| a[i]),
                 posture: posture_at(&x, &d, i),
                 strain: strain_at(&k, &nu, i),
                 coefficients: (0..p).map(|q| c[[i, q]]).collect(),

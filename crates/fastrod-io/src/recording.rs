@@ -90,6 +90,22 @@ impl MarkerRecording {
         }
     }
 
+    /// Frames `range` as a recording of their own (their times, markers and ground truth).
+    ///
+    /// # Panics
+    /// If `range` is not within the recording.
+    #[must_use]
+    pub fn frames_in(&self, range: std::ops::Range<usize>) -> MarkerRecording {
+        MarkerRecording {
+            arm: self.arm.clone(),
+            time: self.time[range.clone()].to_vec(),
+            marker_s: self.marker_s.clone(),
+            frames: self.frames[range.clone()].to_vec(),
+            truth: self.truth.as_ref().map(|t| t[range].to_vec()),
+            input: self.input.clone(),
+        }
+    }
+
     /// Number of frames.
     #[must_use]
     pub fn len(&self) -> usize {

@@ -152,6 +152,7 @@ fn reconstruction_round_trips() {
     let s = bent(&arm, 3.0);
     let frame = ReconstructedFrame {
         beyond_prior: false,
+        smoothed: false,
         posture: integrate(&arm, &s),
         strain: s,
         coefficients: vec![0.1, -0.2, 0.3],

@@ -22,6 +22,13 @@ pub struct RecordingOptions {
     /// Run independent frames (and chunks) in parallel (default `true`; `false` for
     /// timing on one core).
     pub parallel: bool,
+    /// `nn+map` frame by frame: a take (the frames between two time stamps that go back,
+    /// see [`takes`]) with a frame whose MAP answer lies beyond the prior is served as a
+    /// whole by the smoother over that take, instead of solving those frames from their
+    /// markers alone by `nn+lm` (docs/estimation.md, "Where the prior does not hold").
+    /// Needs the filter's process noise (a model trained by this fastrod stores it);
+    /// without it the frames stay with `nn+lm`. (default `true`)
+    pub smooth_beyond_prior: bool,
 }
 
 impl Default for RecordingOptions {
@@ -29,8 +36,27 @@ impl Default for RecordingOptions {
         RecordingOptions {
             chunk: 0,
             parallel: true,
+            smooth_beyond_prior: true,
         }
     }
+}
+
+/// The takes of a recording: runs of frames whose time stamps do not go back (a time
+/// stamp before the last one starts the next take, as for the temporal filter).
+#[must_use]
+pub fn takes(time: &[f64]) -> Vec<core::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..time.len() {
+        if time[i] < time[i - 1] {
+            out.push(start..i);
+            start = i;
+        }
+    }
+    if start < time.len() {
+        out.push(start..time.len());
+    }
+    out
 }
 
 /// Settings of a reconstruction of a recording: each frame's reconstructor, and the
@@ -173,6 +199,76 @@ pub fn reconstruct_with_progress(
     reconstructor.reconstruct_recording_with_progress(recording, &options.recording, progress)
 }
 
+/// Serves every take of `recording` that has a frame beyond the prior with the smoother
+/// over that take ([`RecordingOptions::smooth_beyond_prior`]): its frames' answers (and
+/// covariances, if kept) become the smoothed ones, flagged `smoothed`; `beyond_prior` keeps
+/// saying which frames the prior check flagged. The summary is made again.
+fn smooth_takes_beyond_prior(
+    inputs: &Inputs,
+    recording: &MarkerRecording,
+    frame_options: &ReconstructorOptions,
+    output: &mut ReconstructionOutput,
+) -> Result<(), SolveError> {
+    let mut frame = frame_options.clone();
+    frame.filter.motion = Some(frame.filter.motion_for(Temporal::Smoother));
+    frame.temporal = Temporal::Filter;
+    let smoother = Reconstructor::new(inputs.clone(), frame)?;
+    let frames = &mut output.reconstruction.frames;
+    for take in takes(&recording.time) {
+        if !frames[take.clone()].iter().any(|f| f.beyond_prior) {
+            continue;
+        }
+        let part = recording.frames_in(take.clone());
+        let smoothed = crate::temporal::smooth_recording(&smoother, &part)
+            .map_err(|e| shift_frame(e, take.start))?;
+        for (i, s) in take.clone().zip(smoothed.reconstruction.frames) {
+            if s.flagged {
+                continue;
+            }
+            let out = &mut frames[i];
+            copy_posture(&mut out.posture, &s.posture);
+            copy_strain(&mut out.strain, &s.strain);
+            out.coefficients.copy_from_slice(&s.coefficients);
+            out.objective = s.objective;
+            out.error = s.error;
+            out.normalized_loss = s.normalized_loss;
+            out.smoothed = true;
+        }
+        if let (Some(all), Some(part)) = (&mut output.covariance, smoothed.covariance) {
+            for (i, c) in take.zip(part) {
+                if c.len() == all[i].len() {
+                    all[i] = c;
+                }
+            }
+        }
+    }
+    output.reconstruction.solver = format!(
+        "{} (takes beyond the prior: {}+smoother)",
+        output.reconstruction.solver, output.reconstruction.solver
+    );
+    let valid: Vec<usize> = recording
+        .frames
+        .iter()
+        .map(MarkerFrame::valid_count)
+        .collect();
+    output.summary = Summary::of(&output.reconstruction, &valid, recording.truth.as_deref());
+    Ok(())
+}
+
+/// An error of frame `i` of a part of a recording, as frame `start + i` of the whole.
+fn shift_frame(e: SolveError, start: usize) -> SolveError {
+    match e {
+        SolveError::Frame { frame, source } => SolveError::Frame {
+            frame: frame + start,
+            source,
+        },
+        SolveError::NoValidMarkers { frame } => SolveError::NoValidMarkers {
+            frame: frame + start,
+        },
+        other => other,
+    }
+}
+
 impl Reconstructor {
     /// Reconstructs every frame of `recording` (checked first) with forks of this
     /// reconstructor (it is left as it is), in order or in parallel as `options` and the
@@ -302,12 +398,27 @@ impl Reconstructor {
             (true, SolverKind::LmFull) => (None, Some(uncertainty)),
             (true, _) => (Some(uncertainty), None),
         };
-        Ok(ReconstructionOutput {
+        let mut output = ReconstructionOutput {
             reconstruction,
             summary,
             covariance,
             variance,
-        })
+        };
+        let options_of_frames = self.options();
+        if options.smooth_beyond_prior
+            && self.solver() == SolverKind::NnMap
+            && options_of_frames.temporal == Temporal::None
+            && options_of_frames.filter.process.is_some()
+            && output.summary.beyond_prior > 0
+        {
+            smooth_takes_beyond_prior(
+                &self.setup().inputs(),
+                recording,
+                options_of_frames,
+                &mut output,
+            )?;
+        }
+        Ok(output)
     }
 }
 
@@ -316,6 +427,7 @@ impl Reconstructor {
 pub(crate) fn blank_frame(n: usize, p: usize) -> ReconstructedFrame {
     ReconstructedFrame {
         beyond_prior: false,
+        smoothed: false,
         posture: Posture::new(n),
         strain: Strain::straight(n),
         coefficients: vec![0.0; p],

@@ -108,8 +108,10 @@ pub struct Summary {
     /// Frames with at least one rejected marker.
     pub frames_with_rejections: usize,
     /// Frames whose `nn+map` answer lay beyond the prior's `χ²` threshold, served by
-    /// `nn+lm` (postures outside the training motions).
+    /// `nn+lm` or by the smoother over their take (postures outside the training motions).
     pub beyond_prior: usize,
+    /// Frames served by the smoother.
+    pub smoothed: usize,
     /// Time per frame \[s\].
     pub latency: Distribution,
     /// Normalised loss `J/(η·N_m)` per frame (valid markers).
@@ -156,6 +158,7 @@ impl Summary {
                 .filter(|f| f.rejected.iter().any(|r| *r))
                 .count(),
             beyond_prior: frames.iter().filter(|f| f.beyond_prior).count(),
+            smoothed: frames.iter().filter(|f| f.smoothed).count(),
             latency: Distribution::of(frames.iter().map(|f| f.latency_s)),
             normalized_loss: Distribution::of(
                 frames
@@ -213,7 +216,14 @@ impl Summary {
                 self.rejected_markers, self.frames_with_rejections
             );
         }
-        if self.beyond_prior > 0 {
+        if self.beyond_prior > 0 && self.smoothed > 0 {
+            s += &format!(
+                "\nbeyond the prior: {} of {done} frames had a MAP answer beyond the prior's χ² quantile of tail {:e} (postures outside the training motions); the {} frames of the takes that have them were served by the smoother over each take (per frame in `beyond_prior` and `smoothed`; `--frame-by-frame` solves those frames by nn+lm instead, `--trust-prior` keeps the MAP answer); a dataset that covers these postures would serve them better",
+                self.beyond_prior,
+                crate::PRIOR_TAIL,
+                self.smoothed
+            );
+        } else if self.beyond_prior > 0 {
             s += &format!(
                 "\nbeyond the prior: {} of {done} frames had a MAP answer beyond the prior's χ² quantile of tail {:e} (postures outside the training motions) and were solved by nn+lm (per frame in `beyond_prior`; `--trust-prior` keeps the MAP answer); a dataset that covers these postures would serve them better",
                 self.beyond_prior,

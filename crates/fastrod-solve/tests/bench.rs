@@ -146,6 +146,9 @@ fn the_map_refinement_and_the_filter_are_benchmarked_against_nn_lm_frame_by_fram
         alone.frame = with_map_prior(alone.frame, p)
             .with_temporal(temporal)
             .with_filter(filter.clone());
+        // the bench times every frame as it comes (a recording's takes beyond the prior
+        // are not smoothed there)
+        alone.recording.smooth_beyond_prior = false;
         let out = reconstruct(&inputs, &rec, &alone).unwrap();
         let row = report.row(solver).unwrap();
         let eta = inputs.arm.eta();

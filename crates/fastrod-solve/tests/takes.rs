@@ -13,18 +13,6 @@ use common::*;
 use fastrod_io::MarkerRecording;
 use fastrod_solve::{Inputs, Temporal, reconstruct};
 
-/// Frames `range` of `rec`, as a recording of their own.
-fn part(rec: &MarkerRecording, range: std::ops::Range<usize>) -> MarkerRecording {
-    MarkerRecording {
-        arm: rec.arm.clone(),
-        time: rec.time[range.clone()].to_vec(),
-        marker_s: rec.marker_s.clone(),
-        frames: rec.frames[range.clone()].to_vec(),
-        truth: rec.truth.as_ref().map(|t| t[range].to_vec()),
-        input: rec.input.clone(),
-    }
-}
-
 #[test]
 fn a_clock_going_back_starts_a_new_track() {
     let model = Arc::new(br2_model());
@@ -32,7 +20,7 @@ fn a_clock_going_back_starts_a_new_track() {
     // starts again at the first take's start
     let rec = br2_held_out(2, 20, 41);
     assert_eq!(rec.len(), 40);
-    let (a, b) = (part(&rec, 0..20), part(&rec, 20..40));
+    let (a, b) = (rec.frames_in(0..20), rec.frames_in(20..40));
     let mut takes = rec.clone();
     takes.time = a.time.iter().chain(&a.time).copied().collect();
     let b = MarkerRecording {
@@ -84,6 +72,103 @@ fn a_clock_going_back_starts_a_new_track() {
             moved[20] > 1e-3,
             "{temporal:?}: the second take's first frame is linked to the first take ({:e})",
             moved[20]
+        );
+    }
+}
+
+/// `nn+map` on a recording: a take with frames beyond the prior is served by the smoother
+/// over that take (the default), with every frame flagged `smoothed`; frame by frame
+/// (`smooth_beyond_prior: false`) those frames keep nn+lm's answers; with the model's own
+/// prior no frame is beyond it and nothing is smoothed.
+#[test]
+fn takes_beyond_the_prior_are_served_by_the_smoother() {
+    let model = Arc::new(br2_model());
+    let rec = br2_held_out(2, 20, 43);
+    let mut takes = rec.clone();
+    takes.time = rec.time[..20]
+        .iter()
+        .chain(&rec.time[..20])
+        .copied()
+        .collect();
+    let stored = model.prior().expect("the model's prior");
+    let p = stored.mean.len();
+    // the prior moved 10 standard deviations along every other coefficient: every
+    // held-out frame lies beyond it
+    let moved: Vec<f64> = (0..p)
+        .map(|j| {
+            let shift = if j % 2 == 1 { 10.0 } else { 0.0 };
+            stored.mean[j] + shift * stored.covariance[j * p + j].sqrt()
+        })
+        .collect();
+    let inputs = Inputs::with_guess(model.clone());
+    let with_prior = |mean: &[f64], temporal: Temporal| {
+        let mut o = map_tracking_options(p, temporal);
+        o.frame = o
+            .frame
+            .with_noise(Some(model.noise()))
+            .with_prior(Some(Arc::new(
+                fastrod_solve::CoefficientPrior::new(mean.to_vec(), stored.covariance.clone())
+                    .unwrap(),
+            )));
+        // the process noise without the filter: what the smoother of the takes uses
+        let tracked = map_tracking_options(p, Temporal::Filter);
+        o.frame.filter = tracked.frame.filter;
+        o
+    };
+    let served = reconstruct(&inputs, &takes, &with_prior(&moved, Temporal::None)).unwrap();
+    let frames = &served.reconstruction.frames;
+    assert_eq!(
+        served.summary.beyond_prior, 40,
+        "every frame beyond the moved prior"
+    );
+    assert_eq!(served.summary.smoothed, 40);
+    assert!(frames.iter().all(|f| f.smoothed && f.beyond_prior));
+    assert!(
+        served.reconstruction.solver.contains("smoother"),
+        "{}",
+        served.reconstruction.solver
+    );
+    // each take as the smoother serves it alone
+    for take in [0..20, 20..40] {
+        let mut alone = takes.frames_in(take.clone());
+        alone.time = rec.time[..20].to_vec();
+        let s = reconstruct(&inputs, &alone, &with_prior(&moved, Temporal::Smoother)).unwrap();
+        for (t, f) in take.zip(&s.reconstruction.frames) {
+            assert!(
+                frames[t].coefficients == f.coefficients && frames[t].posture == f.posture,
+                "frame {t}: not the smoother's answer for the take alone"
+            );
+        }
+    }
+    // frame by frame: nn+lm's answers, nothing smoothed
+    let mut by_frame = with_prior(&moved, Temporal::None);
+    by_frame.recording.smooth_beyond_prior = false;
+    let lm = reconstruct(&inputs, &takes, &by_frame).unwrap();
+    assert_eq!(lm.summary.beyond_prior, 40);
+    assert_eq!(lm.summary.smoothed, 0);
+    let moved_by = |a: &[fastrod_io::ReconstructedFrame], b: &[fastrod_io::ReconstructedFrame]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x.posture.tip() - y.posture.tip()).norm())
+            .fold(0.0, f64::max)
+    };
+    assert!(moved_by(frames, &lm.reconstruction.frames) > 1e-4);
+    // the model's own prior: nothing beyond it, nothing smoothed
+    let own = reconstruct(&inputs, &takes, &with_prior(&stored.mean, Temporal::None)).unwrap();
+    assert_eq!((own.summary.beyond_prior, own.summary.smoothed), (0, 0));
+    let mut own_by_frame = with_prior(&stored.mean, Temporal::None);
+    own_by_frame.recording.smooth_beyond_prior = false;
+    let own_lm = reconstruct(&inputs, &takes, &own_by_frame).unwrap();
+    for (t, (a, b)) in own
+        .reconstruction
+        .frames
+        .iter()
+        .zip(&own_lm.reconstruction.frames)
+        .enumerate()
+    {
+        assert!(
+            a.coefficients == b.coefficients && a.posture == b.posture && !a.smoothed,
+            "frame {t}: the own prior's answers change"
         );
     }
 }

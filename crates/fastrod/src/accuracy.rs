@@ -337,9 +337,11 @@ pub fn bench_accuracy(
                         .with_filter(opts.filter.clone());
                     let options = ReconstructOptions {
                         frame,
+                        // each estimator as it is: `map` frame by frame
                         recording: RecordingOptions {
                             chunk: 0,
                             parallel: false,
+                            smooth_beyond_prior: false,
                         },
                     };
                     let out = reconstruct_with_model(model, &recording, &options)?;

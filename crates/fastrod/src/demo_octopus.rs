@@ -400,6 +400,8 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         o
     });
     let mut smoother_wall = 0.0;
+    // frames beyond the prior, and the frames of their reaches the smoother served
+    let (mut beyond_prior, mut served_by_smoother) = (0, 0);
     let mut targets = Vec::new();
     let mut worst: Option<(
         f64,
@@ -428,6 +430,8 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
         let result = reconstruct_with_model(&model, &recording, &recon_opts)?;
         recon_wall += t.elapsed().as_secs_f64();
         frames_done += recording.len();
+        beyond_prior += result.summary.beyond_prior;
+        served_by_smoother += result.summary.smoothed;
         let rec = result.reconstruction;
         let path = out.join(if in_sample {
             "reconstruction.npz".to_string()
@@ -490,14 +494,7 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
                 smoothed_centreline,
             };
             if in_sample && worst.as_ref().is_none_or(|w| e_t > w.0) {
-                let sub = MarkerRecording {
-                    arm: recording.arm.clone(),
-                    time: recording.time[range.clone()].to_vec(),
-                    marker_s: recording.marker_s.clone(),
-                    frames: recording.frames[range.clone()].to_vec(),
-                    truth: Some(truth[range.clone()].to_vec()),
-                    input: Default::default(),
-                };
+                let sub = recording.frames_in(range.clone());
                 worst = Some((
                     e_t,
                     slice(&rec, range.clone()),
@@ -517,6 +514,14 @@ pub fn run(opts: &OctopusDemoOptions) -> Result<OctopusDemoReport, DemoError> {
             format_seconds(recon_wall / frames_done.max(1) as f64)
         ),
     );
+    if beyond_prior > 0 {
+        say(
+            &mut text,
+            format!(
+                "           {beyond_prior} frames lay beyond the prior (postures outside the training motions); the smoother served the {served_by_smoother} frames of their reaches (docs/estimation.md)"
+            ),
+        );
+    }
     if smoother_opts.is_some() {
         say(
             &mut text,

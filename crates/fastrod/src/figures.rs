@@ -354,6 +354,7 @@ mod tests {
             });
             frames.push(ReconstructedFrame {
                 beyond_prior: false,
+                smoothed: false,
                 posture: integrate(&arm, &est),
                 strain: est,
                 coefficients: vec![],

@@ -34,6 +34,15 @@ pub(crate) struct Setup {
 }
 
 impl Setup {
+    /// The inputs again (the arm with the options' `η`, the basis, the network).
+    pub(crate) fn inputs(&self) -> Inputs {
+        Inputs {
+            arm: self.arm.clone(),
+            basis: self.basis.clone(),
+            guess: self.guess.clone(),
+        }
+    }
+
     fn resolve(
         inputs: Inputs,
         solver: SolverKind,

@@ -239,6 +239,7 @@ pub(crate) fn smooth_recording(
             continue;
         }
         out.coefficients.copy_from_slice(&state[..p]);
+        out.smoothed = true;
         let frame: &MarkerFrame = &recording.frames[i];
         let terms = objective.value_coefficients(&arm, map, &out.coefficients, frame, &mut ws);
         crate::lm::copy_strain(&mut out.strain, &ws.strain);

@@ -61,6 +61,7 @@ pub fn trajectory(
             let terms = objective.value_at_posture(arm, &s, &posture, markers, &mut ws);
             ReconstructedFrame {
                 beyond_prior: false,
+                smoothed: false,
                 posture,
                 strain: s,
                 coefficients: vec![],

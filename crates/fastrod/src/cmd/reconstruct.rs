@@ -113,7 +113,8 @@ pub struct SolverArgs {
     pub noise_angle: Option<f64>,
     /// `nn+map` without the filter: always keep the MAP answer. By default a frame whose
     /// MAP answer lies beyond the prior's χ²_p quantile of tail 1e-5 (a posture outside
-    /// the training motions) is solved by nn+lm instead and counted in the summary
+    /// the training motions) is solved by nn+lm instead (`fastrod reconstruct`: its take is
+    /// served by the smoother, see `--frame-by-frame`) and counted in the summary
     /// (docs/estimation.md, "Where the prior does not hold").
     #[arg(long)]
     pub trust_prior: bool,
@@ -241,6 +242,13 @@ pub struct Args {
     /// frames, each starting afresh.
     #[arg(long, default_value_t = 0)]
     chunk: usize,
+    /// `nn+map`: solve each frame whose MAP answer lies beyond the prior by nn+lm, from its
+    /// markers alone. By default a take (the frames between two time stamps that go back)
+    /// with such a frame is served as a whole by the smoother over the take, which
+    /// estimates a posture outside the training motions from the frames around it
+    /// (docs/estimation.md, "Where the prior does not hold").
+    #[arg(long)]
+    frame_by_frame: bool,
     /// Worker threads for frames run in parallel (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -451,6 +459,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         recording: RecordingOptions {
             chunk: args.chunk,
             parallel: true,
+            smooth_beyond_prior: !args.frame_by_frame,
         },
     };
     let frames = recording.len() as u64;
