@@ -1,6 +1,6 @@
 //! The file schemas: round trips, files written by NumPy, PyElastica imports, and bad files.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use fastrod_core::{Arm, MarkerFrame, Strain, Vec3, integrate, so3};
 use fastrod_io::{
@@ -165,16 +165,68 @@ fn reconstruction_round_trips() {
         rejected: vec![false, true, false],
         flagged: false,
     };
+    let served = ReconstructedFrame {
+        beyond_prior: true,
+        smoothed: true,
+        ..frame.clone()
+    };
     let rec = Reconstruction {
         arm: arm.clone(),
         time: vec![0.0, 0.1],
-        frames: vec![frame.clone(), frame],
+        frames: vec![frame.clone(), served],
         solver: "nn+lm".into(),
     };
     let path = dir.path().join("x.npz");
     rec.write_npz(&path).unwrap();
     let back = Reconstruction::read_npz(&path).unwrap();
     assert!(back == rec);
+
+    // a per-frame flag array of another length (a corrupt or hand-made file) is refused,
+    // naming the array, instead of a panic
+    let short = dir.path().join("short.npz");
+    Reconstruction {
+        time: vec![0.0],
+        frames: vec![frame],
+        ..rec.clone()
+    }
+    .write_npz(&short)
+    .unwrap();
+    for name in [
+        "smoothed",
+        "beyond_prior",
+        "flagged",
+        "converged",
+        "iterations",
+    ] {
+        let bad = dir.path().join(format!("bad_{name}.npz"));
+        splice_member(&path, &short, &format!("{name}.npy"), &bad);
+        let err = Reconstruction::read_npz(&bad).unwrap_err().to_string();
+        assert!(err.contains(name) && err.contains("(T)"), "{name}: {err}");
+    }
+}
+
+/// `to`: the members of `from`, with `member` taken from `donor` instead.
+fn splice_member(from: &Path, donor: &Path, member: &str, to: &Path) {
+    use std::io::{Read, Write};
+    let read = |p: &Path, name: &str| {
+        let mut z = zip::ZipArchive::new(std::fs::File::open(p).unwrap()).unwrap();
+        let mut bytes = Vec::new();
+        z.by_name(name).unwrap().read_to_end(&mut bytes).unwrap();
+        bytes
+    };
+    let names: Vec<String> = zip::ZipArchive::new(std::fs::File::open(from).unwrap())
+        .unwrap()
+        .file_names()
+        .map(str::to_string)
+        .collect();
+    let mut w = zip::ZipWriter::new(std::fs::File::create(to).unwrap());
+    for name in names {
+        let bytes = read(if name == member { donor } else { from }, &name);
+        w.start_file(name, zip::write::SimpleFileOptions::default())
+            .unwrap();
+        w.write_all(&bytes).unwrap();
+    }
+    w.finish().unwrap();
 }
 
 /// Whether `python3` can import NumPy, for the optional cross-checks. Without it they are

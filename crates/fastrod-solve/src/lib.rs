@@ -85,7 +85,7 @@ pub use lm::{Basis, BasisLm, FullLm, LmOptions, LmReport, StopReason};
 pub use map::{MapNormalEquations, MapObjective};
 pub use pipeline::{
     ReconstructOptions, ReconstructionOutput, RecordingOptions, check_recording, reconstruct,
-    reconstruct_with_progress,
+    reconstruct_with_progress, takes,
 };
 pub use reconstructor::{
     FrameResult, FrameStatus, Inputs, MarkerStatus, OutlierTest, Reconstructor,
