@@ -187,8 +187,10 @@ fn octopus_demo_quick_with_the_smoother() {
         );
         assert!(r[1] < 5.0, "a smoothed centreline error of {} % of L", r[1]);
     }
-    // the held-out reach (grid target 5, outside W): beyond the prior, the default solver
-    // answers from each frame's markers alone; the smoother also uses the frames around
+    // the held-out reach (grid target 5, outside W; none of its frames lies beyond this
+    // small prior, so the default answers frame by frame): the smoother, which also uses
+    // the frames around, does better
+    assert!(!report.contains("beyond the prior"), "{report}");
     assert!(rows[2][1] < rows[2][0], "{csv}");
 }
 

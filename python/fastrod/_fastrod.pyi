@@ -199,6 +199,8 @@ class Reconstruction:
     latency_s: _F64
     iterations: npt.NDArray[np.int64]
     flagged: _Bool
+    beyond_prior: _Bool
+    smoothed: _Bool
     covariance: Optional[_F64]
     strain_variance: Optional[_F64]
     solver: str

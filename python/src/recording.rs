@@ -330,8 +330,8 @@ impl PyRecording {
 ///
 /// ``position (T, 3, n+1)``, ``director (T, 3, 3, n)`` (row form), ``kappa (T, 3, n-1)``,
 /// ``nu (T, 3, n)``, ``coefficients (T, P)``, ``J``, ``error`` (``e_t = Φ/N_m``),
-/// ``normalized_loss``, ``latency_s`` (T,), ``iterations`` (T,) int64, ``flagged`` (T,)
-/// bool; ``covariance (T, P, P)`` (``lm``, ``nn+lm`` with ``covariance=True``) or
+/// ``normalized_loss``, ``latency_s`` (T,), ``iterations`` (T,) int64, ``flagged``,
+/// ``beyond_prior``, ``smoothed`` (T,) bool; ``covariance (T, P, P)`` (``lm``, ``nn+lm`` with ``covariance=True``) or
 /// ``strain_variance (T, N)`` (``lm-full`` with ``covariance=True``), else None.
 #[pyclass(name = "Reconstruction", module = "fastrod", frozen)]
 pub struct PyReconstruction {
@@ -371,6 +371,13 @@ pub struct PyReconstruction {
     /// Whether each frame was flagged (no valid marker; or an occluded one for ``nn``).
     #[pyo3(get)]
     flagged: Py<PyArrayDyn<bool>>,
+    /// Whether each frame's ``nn+map`` answer lay beyond the prior's χ² threshold.
+    #[pyo3(get)]
+    beyond_prior: Py<PyArrayDyn<bool>>,
+    /// Whether the smoother served each frame (``temporal="smoother"``, or ``nn+map``'s
+    /// takes with a frame beyond the prior; docs/estimation.md).
+    #[pyo3(get)]
+    smoothed: Py<PyArrayDyn<bool>>,
     /// Posterior covariance of the coefficients (T, P, P), or None.
     #[pyo3(get)]
     covariance: Option<Py<PyArrayDyn<f64>>>,
@@ -480,6 +487,8 @@ impl PyReconstruction {
         });
         let iterations: Vec<i64> = r.frames.iter().map(|f| i64::from(f.iterations)).collect();
         let flagged: Vec<bool> = r.frames.iter().map(|f| f.flagged).collect();
+        let beyond_prior: Vec<bool> = r.frames.iter().map(|f| f.beyond_prior).collect();
+        let smoothed: Vec<bool> = r.frames.iter().map(|f| f.smoothed).collect();
         PyReconstruction {
             time: time.unbind(),
             position: position.unbind(),
@@ -493,6 +502,8 @@ impl PyReconstruction {
             latency_s: latency_s.unbind(),
             iterations: PyArray1::from_vec(py, iterations).unbind(),
             flagged: new_bool(py, &[t], &flagged).unbind(),
+            beyond_prior: new_bool(py, &[t], &beyond_prior).unbind(),
+            smoothed: new_bool(py, &[t], &smoothed).unbind(),
             covariance: covariance.map(Bound::unbind),
             strain_variance: strain_variance.map(Bound::unbind),
             solver: r.solver.clone(),

@@ -48,6 +48,9 @@ def test_map_and_the_filter_match_the_command_line(small, cli):
         batch = fastrod.Reconstructor(model, "nn+map", temporal=temporal).reconstruct_recording(recording)
         assert batch.solver == solver
         np.testing.assert_allclose(batch.coefficients, ref["coefficients"], rtol=0, atol=1e-12)
+        # the per-frame flags of the file
+        np.testing.assert_array_equal(batch.beyond_prior, ref["beyond_prior"])
+        np.testing.assert_array_equal(batch.smoothed, ref["smoothed"])
     # trusted, the prior is never left
     trusted = fastrod.Reconstructor(model, "nn+map", trust_prior=True)
     assert not any(trusted.reconstruct(x[k], d[k], v[k]).beyond_prior for k in range(len(t)))

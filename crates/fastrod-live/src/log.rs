@@ -602,6 +602,8 @@ pub fn finalize(
             &[t],
             col(12, 1)?.into_iter().map(|w| w != 0).collect(),
         )?;
+        // a stream has no future frames: nothing is smoothed
+        out.bool("smoothed", &[t], vec![false; t])?;
         out.bool(
             "rejected",
             &[t, m],
