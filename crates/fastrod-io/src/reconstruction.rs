@@ -192,34 +192,19 @@ impl Reconstruction {
         } else {
             None
         };
-        let conv = if npz.has("converged") {
-            let a = npz.bool("converged", "")?;
-            npz.expect_shape("converged", &a, &[t], "(T)")?;
-            Some(a)
-        } else {
-            None
+        // the per-frame flags, absent in files of earlier versions
+        let flags = |name: &str| -> Result<Option<ndarray::ArrayD<bool>>, IoError> {
+            if !npz.has(name) {
+                return Ok(None);
+            }
+            let a = npz.bool(name, "")?;
+            npz.expect_shape(name, &a, &[t], "(T)")?;
+            Ok(Some(a))
         };
-        let fl = if npz.has("flagged") {
-            let a = npz.bool("flagged", "")?;
-            npz.expect_shape("flagged", &a, &[t], "(T)")?;
-            Some(a)
-        } else {
-            None
-        };
-        let beyond = if npz.has("beyond_prior") {
-            let a = npz.bool("beyond_prior", "")?;
-            npz.expect_shape("beyond_prior", &a, &[t], "(T)")?;
-            Some(a)
-        } else {
-            None
-        };
-        let smoothed = if npz.has("smoothed") {
-            let a = npz.bool("smoothed", "")?;
-            npz.expect_shape("smoothed", &a, &[t], "(T)")?;
-            Some(a)
-        } else {
-            None
-        };
+        let conv = flags("converged")?;
+        let fl = flags("flagged")?;
+        let beyond = flags("beyond_prior")?;
+        let smoothed = flags("smoothed")?;
         // files without the array: J over all markers (what it is when none is occluded)
         let all_markers = arm.eta() * arm.marker_count() as f64;
         let nl = if npz.has("normalized_loss") {

@@ -329,13 +329,7 @@ fn answers_beyond_the_prior_are_served_by_the_refinement() {
     let truth = rec.truth.as_ref().expect("ground truth");
     let arm = model.arm().clone();
     let stored = model.prior().expect("the model's prior");
-    let p = stored.mean.len();
-    let moved: Vec<f64> = (0..p)
-        .map(|j| {
-            let shift = if j % 2 == 1 { 10.0 } else { 0.0 };
-            stored.mean[j] + shift * stored.covariance[j * p + j].sqrt()
-        })
-        .collect();
+    let moved = moved_prior_mean(stored, 10.0);
     let inputs = || Inputs {
         arm: arm.clone(),
         basis: Some(Basis::new(&arm, model.basis().map()).unwrap()),

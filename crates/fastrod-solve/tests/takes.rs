@@ -94,12 +94,7 @@ fn takes_beyond_the_prior_are_served_by_the_smoother() {
     let p = stored.mean.len();
     // the prior moved 10 standard deviations along every other coefficient: every
     // held-out frame lies beyond it
-    let moved: Vec<f64> = (0..p)
-        .map(|j| {
-            let shift = if j % 2 == 1 { 10.0 } else { 0.0 };
-            stored.mean[j] + shift * stored.covariance[j * p + j].sqrt()
-        })
-        .collect();
+    let moved = moved_prior_mean(stored, 10.0);
     let inputs = Inputs::with_guess(model.clone());
     let with_prior = |mean: &[f64], temporal: Temporal| {
         let mut o = map_tracking_options(p, temporal);

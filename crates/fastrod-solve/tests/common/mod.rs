@@ -343,3 +343,15 @@ pub fn map_tracking_options(
     }
     options
 }
+
+/// The mean of `prior` moved `sigmas` standard deviations along every other coefficient
+/// (1, 3, …): a prior the model's own held-out postures lie far outside of.
+pub fn moved_prior_mean(prior: &fastrod_learn::ModelPrior, sigmas: f64) -> Vec<f64> {
+    let p = prior.mean.len();
+    (0..p)
+        .map(|j| {
+            let shift = if j % 2 == 1 { sigmas } else { 0.0 };
+            prior.mean[j] + shift * prior.covariance[j * p + j].sqrt()
+        })
+        .collect()
+}
