@@ -187,8 +187,6 @@ pub struct EnergyShapingController {
     target: TargetPose,
     options: ControllerOptions,
     activations: Vec<Vec<f64>>,
-    /// Unit activation (1 on every element).
-    ones: Vec<f64>,
     /// Unit-activation force `f_g,k` and couple density `c_g,k` per group on the current
     /// pose, by coordinate.
     unit_force: Vec<[Vec<f64>; 3]>,
@@ -254,7 +252,6 @@ impl EnergyShapingController {
             target,
             options,
             activations: vec![vec![0.0; n]; g],
-            ones: vec![1.0; n],
             unit_force: (0..g).map(|_| zeros(n)).collect(),
             unit_couple: (0..g).map(|_| zeros(n)).collect(),
             sigma: zeros(n),
@@ -275,6 +272,10 @@ impl EnergyShapingController {
             iterations: 0,
             last_change: f64::INFINITY,
         };
+        // the kernel evaluates the loads of unit activation (1 on every element)
+        for g in 0..g {
+            c.muscles.set_activation(g, &vec![1.0; n]);
+        }
         c.unit_loads();
         c
     }
@@ -345,7 +346,6 @@ impl EnergyShapingController {
             inv_dilatation: &self.inv_dilatation,
             inv_voronoi_scale: &self.inv_voronoi_scale,
         };
-        let ones = &self.ones;
         for g in 0..self.groups.len() {
             let (uf, uc) = (&mut self.unit_force[g], &mut self.unit_couple[g]);
             for a in 0..3 {
@@ -355,7 +355,6 @@ impl EnergyShapingController {
             self.muscles.add_loads_body(
                 Some(g),
                 &geo,
-                |_| ones,
                 uf.each_mut().map(|v| v.as_mut_slice()),
                 uc.each_mut().map(|v| v.as_mut_slice()),
             );

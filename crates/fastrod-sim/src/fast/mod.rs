@@ -517,6 +517,7 @@ fn step_body<V: Lanes<N>, const N: usize>(
                 for (a, p) in m.activation[g].iter_mut().zip(&group.activation) {
                     *a = (u * p).clamp(0.0, 1.0);
                 }
+                m.set.set_activation(g, &m.activation[g]);
                 m.made_for[g] = u;
             }
         }
@@ -551,10 +552,8 @@ fn step_body<V: Lanes<N>, const N: usize>(
             inv_dilatation: &m.inv_dilatation,
             inv_voronoi_scale: &m.inv_voronoi_scale,
         };
-        let activation = &m.activation;
         m.set.add_loads(
             &geo,
-            |g| &activation[g],
             muscle_force.each_mut().map(|v| &mut v[..]),
             muscle_couple.each_mut().map(|v| &mut v[..]),
         );

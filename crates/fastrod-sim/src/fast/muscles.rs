@@ -52,6 +52,11 @@ pub(crate) struct MuscleSoa {
     kind: MuscleKind,
     /// `σ_max A_m,k`.
     stress_area: Vec<f64>,
+    /// `a_k σ_max A_m,k` at the activations last set ([`MuscleSet::set_activation`]).
+    tension: Vec<f64>,
+    /// Whether the activation last set is non-zero somewhere (else the muscle adds exact
+    /// zeros and is skipped).
+    acting: bool,
     /// `1/l_rest,k`.
     inv_rest_length: Vec<f64>,
     /// Index of the muscle's group.
@@ -101,6 +106,8 @@ impl MuscleSet {
                     ratio,
                     kind: m.kind,
                     stress_area: m.rest_area.iter().map(|a| m.max_stress * a).collect(),
+                    tension: vec![0.0; n],
+                    acting: false,
                     inv_rest_length: m.rest_length.iter().map(|l| 1.0 / l).collect(),
                     group: gi,
                     mirror: None,
@@ -119,54 +126,70 @@ impl MuscleSet {
         }
     }
 
-    /// Adds every muscle's force `f_k` and couple density `c_k = r_m,k × f_k` at
-    /// activations `activation(group)` (per element) to `force` and `couple` (n each).
-    pub(crate) fn add_loads<'b>(
+    /// Sets the activation `a_k` (n) of the muscles of group `group` (idle, adding nothing,
+    /// until set): their tensions `a_k σ_max A_k` are made here, once per change, and
+    /// whether they act at all (testing the activations in the kernel instead, 25 scans of
+    /// 100 values a step, cost 4 % of the octopus step's instructions; callgrind).
+    pub(crate) fn set_activation(&mut self, group: usize, activation: &[f64]) {
+        let n = self.n;
+        for m in self.muscles.iter_mut().filter(|m| m.group == group) {
+            for ((t, a), sa) in m
+                .tension
+                .iter_mut()
+                .zip(&activation[..n])
+                .zip(&m.stress_area)
+            {
+                *t = a * sa;
+            }
+            // ±0 everywhere: exact zeros
+            m.acting = activation[..n].iter().any(|a| *a != 0.0);
+        }
+    }
+
+    /// Adds every muscle's force `f_k` and couple density `c_k = r_m,k × f_k` at the
+    /// activations set ([`MuscleSet::set_activation`]) to `force` and `couple` (n each).
+    pub(crate) fn add_loads(
         &mut self,
         geo: &SoaGeometry<'_>,
-        activation: impl Fn(usize) -> &'b [f64],
         force: [&mut [f64]; 3],
         couple: [&mut [f64]; 3],
     ) {
-        self.add_loads_of(None, geo, activation, force, couple);
+        self.add_loads_of(None, geo, force, couple);
     }
 
     /// [`add_loads`](MuscleSet::add_loads) of the muscles of group `group` only, or of all
     /// groups.
-    pub(crate) fn add_loads_of<'b>(
+    pub(crate) fn add_loads_of(
         &mut self,
         group: Option<usize>,
         geo: &SoaGeometry<'_>,
-        activation: impl Fn(usize) -> &'b [f64],
         force: [&mut [f64]; 3],
         couple: [&mut [f64]; 3],
     ) {
         #[cfg(target_arch = "x86_64")]
         if super::has_avx2() {
             #[target_feature(enable = "avx2,fma")]
-            unsafe fn avx2<'b>(
+            unsafe fn avx2(
                 s: &mut MuscleSet,
                 group: Option<usize>,
                 geo: &SoaGeometry<'_>,
-                activation: impl Fn(usize) -> &'b [f64],
                 force: [&mut [f64]; 3],
                 couple: [&mut [f64]; 3],
             ) {
-                s.add_loads_body(group, geo, activation, force, couple);
+                s.add_loads_body(group, geo, force, couple);
             }
             // SAFETY: the CPU has AVX2 and FMA.
-            unsafe { avx2(self, group, geo, activation, force, couple) };
+            unsafe { avx2(self, group, geo, force, couple) };
             return;
         }
-        self.add_loads_body(group, geo, activation, force, couple);
+        self.add_loads_body(group, geo, force, couple);
     }
 
     #[inline(always)]
-    pub(crate) fn add_loads_body<'b>(
+    pub(crate) fn add_loads_body(
         &mut self,
         group: Option<usize>,
         geo: &SoaGeometry<'_>,
-        activation: impl Fn(usize) -> &'b [f64],
         force: [&mut [f64]; 3],
         couple: [&mut [f64]; 3],
     ) {
@@ -180,24 +203,14 @@ impl MuscleSet {
         let [cx, cy, cz] = couple.map(|v| &mut v[..n]);
         let [rx, ry, rz] = self.r.each_mut().map(|v| &mut v[..n]);
         let [qx, qy, qz] = self.q.each_mut().map(|v| &mut v[..n + 1]);
-        // an idle muscle (±0 everywhere) adds exact zeros: the OR of the values' bits
-        // without their signs vectorises, where an early-exit test ran at several cycles an
-        // element (a tenth of the reach-like step; perf)
-        let acts = |m: &MuscleSoa| {
-            group.is_none_or(|g| g == m.group)
-                && activation(m.group)[..n]
-                    .iter()
-                    .fold(0u64, |acc, x| acc | x.to_bits())
-                    << 1
-                    != 0
-        };
+        let acts = |m: &MuscleSoa| m.acting && group.is_none_or(|g| g == m.group);
         for m in &self.muscles {
             // a mirror whose first muscle acts too was evaluated with it
             if !acts(m) || m.mirror_of.is_some_and(|a| acts(&self.muscles[a])) {
                 continue;
             }
-            let a = &activation(m.group)[..n];
-            let sa = &m.stress_area[..n];
+            // a σ_max A (the product made when the activation was set, as it was made here)
+            let t = &m.tension[..n];
             let irl = &m.inv_rest_length[..n];
             if m.centred {
                 // q = 0, ν_m = ν, no couple
@@ -207,7 +220,7 @@ impl MuscleSet {
                     let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                     let inv = 1.0 / norm;
                     let length = if transverse { inv.sqrt() } else { norm };
-                    let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
+                    let scale = force_scale(length * irl[k], t[k] * ie[k], inv);
                     fx[k] += scale * nx;
                     fy[k] += scale * ny;
                     fz[k] += scale * nz;
@@ -215,10 +228,7 @@ impl MuscleSet {
                 continue;
             }
             let [px, py, pz] = m.ratio.each_ref().map(|v| &v[..n]);
-            let mirror = m
-                .mirror
-                .filter(|&b| acts(&self.muscles[b]))
-                .map(|b| &self.muscles[b]);
+            let mirror = m.mirror.map(|b| &self.muscles[b]).filter(|mb| acts(mb));
             if m.planar {
                 // r_3 = 0: κ × r̄ = (−κ3 r̄2, κ3 r̄1, κ1 r̄2 − κ2 r̄1), r × f = (r2 f3, −r1 f3, r1 f2 − r2 f1)
                 for i in 0..n - 1 {
@@ -245,7 +255,7 @@ impl MuscleSet {
                             let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                             let inv = 1.0 / norm;
                             let length: f64 = $length(norm, inv);
-                            let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
+                            let scale = force_scale(length * irl[k], t[k] * ie[k], inv);
                             let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                             fx[k] += f0;
                             fy[k] += f1;
@@ -260,8 +270,7 @@ impl MuscleSet {
                 if let Some(b) = mirror {
                     // the mirrored muscle: its q is −q (q is linear in r), so
                     // ν_b = ν + e3 − ½(q_k + q_k+1), and r_b × f_b = −r × f_b
-                    let ab = &activation(b.group)[..n];
-                    let (sab, irlb) = (&b.stress_area[..n], &b.inv_rest_length[..n]);
+                    let (tb, irlb) = (&b.tension[..n], &b.inv_rest_length[..n]);
                     macro_rules! mirrored_loads {
                         ($length:expr) => {
                             for k in 0..n {
@@ -273,13 +282,12 @@ impl MuscleSet {
                                 let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                                 let inv = 1.0 / norm;
                                 let length: f64 = $length(norm, inv);
-                                let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
+                                let scale = force_scale(length * irl[k], t[k] * ie[k], inv);
                                 let (mx, my, mz) = (ox - dx, oy - dy, oz - dz);
                                 let norm = (mx * mx + my * my + mz * mz).sqrt();
                                 let inv = 1.0 / norm;
                                 let length: f64 = $length(norm, inv);
-                                let mirrored =
-                                    force_scale(length * irlb[k], ab[k] * sab[k] * ie[k], inv);
+                                let mirrored = force_scale(length * irlb[k], tb[k] * ie[k], inv);
                                 let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                                 let (g0, g1, g2) = (mirrored * mx, mirrored * my, mirrored * mz);
                                 fx[k] += f0 + g0;
@@ -340,7 +348,7 @@ impl MuscleSet {
                         let norm = (nx * nx + ny * ny + nz * nz).sqrt();
                         let inv = 1.0 / norm;
                         let length: f64 = $length(norm, inv);
-                        let scale = force_scale(length * irl[k], a[k] * sa[k] * ie[k], inv);
+                        let scale = force_scale(length * irl[k], t[k] * ie[k], inv);
                         let (f0, f1, f2) = (scale * nx, scale * ny, scale * nz);
                         fx[k] += f0;
                         fy[k] += f1;
@@ -472,9 +480,11 @@ mod tests {
             .collect();
         let mut force: [Vec<f64>; 3] = core::array::from_fn(|_| vec![0.0; n]);
         let mut couple: [Vec<f64>; 3] = core::array::from_fn(|_| vec![0.0; n]);
+        for (g, a) in acts.iter().enumerate() {
+            set.set_activation(g, a);
+        }
         set.add_loads(
             &geo,
-            |g| &acts[g],
             force.each_mut().map(|v| v.as_mut_slice()),
             couple.each_mut().map(|v| v.as_mut_slice()),
         );
