@@ -273,8 +273,9 @@ impl EnergyShapingController {
             last_change: f64::INFINITY,
         };
         // the kernel evaluates the loads of unit activation (1 on every element)
-        for g in 0..g {
-            c.muscles.set_activation(g, &vec![1.0; n]);
+        let ones = vec![1.0; n];
+        for group in 0..g {
+            c.muscles.set_activation(group, &ones);
         }
         c.unit_loads();
         c

@@ -128,8 +128,9 @@ impl MuscleSet {
 
     /// Sets the activation `a_k` (n) of the muscles of group `group` (idle, adding nothing,
     /// until set): their tensions `a_k σ_max A_k` are made here, once per change, and
-    /// whether they act at all (testing the activations in the kernel instead, 25 scans of
-    /// 100 values a step, cost 4 % of the octopus step's instructions; callgrind).
+    /// whether they act at all. (Testing the activations and multiplying `a σ_max A` in the
+    /// kernel, every step, took 6 % of the all-muscles octopus step's instructions —
+    /// callgrind, 3,000 steps: 246 M against 231 M — and 5–8 % of its time.)
     pub(crate) fn set_activation(&mut self, group: usize, activation: &[f64]) {
         let n = self.n;
         for m in self.muscles.iter_mut().filter(|m| m.group == group) {
