@@ -120,8 +120,9 @@ struct FastMuscles {
     set: muscles::MuscleSet,
     /// `(input index, group)` of every muscle group, in model order.
     inputs: Vec<usize>,
-    /// `a_k = clamp(u p_k, 0, 1)` per group, and the input it was made for.
-    activation: Vec<Vec<f64>>,
+    /// Scratch for a group's `a_k = clamp(u p_k, 0, 1)` (n), handed to the muscle set.
+    activation: Vec<f64>,
+    /// The input each group's activation in the muscle set was made for.
     made_for: Vec<f64>,
     inv_dilatation: Vec<f64>,
     inv_voronoi_scale: Vec<f64>,
@@ -478,7 +479,7 @@ fn step_body<V: Lanes<N>, const N: usize>(
                 .filter(|(_, a)| a.as_muscle_group().is_some())
                 .map(|(i, _)| i)
                 .collect(),
-            activation: vec![vec![0.0; n]; groups.len()],
+            activation: vec![0.0; n],
             made_for: vec![f64::NAN; groups.len()],
             inv_dilatation: vec![0.0; n],
             inv_voronoi_scale: vec![0.0; n - 1],
@@ -514,10 +515,10 @@ fn step_body<V: Lanes<N>, const N: usize>(
                 let group = model.actuators[i]
                     .as_muscle_group()
                     .expect("a muscle group");
-                for (a, p) in m.activation[g].iter_mut().zip(&group.activation) {
+                for (a, p) in m.activation.iter_mut().zip(&group.activation) {
                     *a = (u * p).clamp(0.0, 1.0);
                 }
-                m.set.set_activation(g, &m.activation[g]);
+                m.set.set_activation(g, &m.activation);
                 m.made_for[g] = u;
             }
         }

@@ -210,7 +210,8 @@ impl MuscleSet {
             if !acts(m) || m.mirror_of.is_some_and(|a| acts(&self.muscles[a])) {
                 continue;
             }
-            // a σ_max A (the product made when the activation was set, as it was made here)
+            // a σ_max A, made by set_activation (then × 1/e: the products in the order of the
+            // scalar muscles)
             let t = &m.tension[..n];
             let irl = &m.inv_rest_length[..n];
             if m.centred {
